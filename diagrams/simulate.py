@@ -1,0 +1,12 @@
+#!/usr/bin/env python3
+"""Simulates a scenario file: python diagrams/simulate.py [SCENARIO.yaml] [--out DIR] [--law LAW] [--duration S].
+
+Writes DIR/trajectory.npz, DIR/summary.json and DIR/figures/*.png (see README).
+"""
+
+import sys
+
+from drake_vs.cli import main
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,138 @@
+"""The panels of the paper's Figs. 2 and 3, drawn from a run's trajectory."""
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Patch, Rectangle  # noqa: E402
+
+from drake_vs.switching import Mode  # noqa: E402
+
+MODE_COLORS = {
+    Mode.CONVERGED: "#d9f2d9",
+    Mode.S1: "#ffffff",
+    Mode.S2R: "#cfe2ff",
+    Mode.S2T: "#fff3c4",
+    Mode.S3: "#f8c9c4",
+    Mode.HOLD: "#d0d0d0",
+}
+
+
+def _shade_states(ax, time: np.ndarray, state: np.ndarray) -> None:
+    """Shades each run of equal state over the time axis."""
+    if len(time) == 0:
+        return
+    period = time[1] - time[0] if len(time) > 1 else 1.0
+    starts = np.concatenate(([0], np.nonzero(np.diff(state))[0] + 1))
+    ends = np.concatenate((starts[1:], [len(state)]))
+    for a, b in zip(starts, ends, strict=True):
+        mode = Mode(int(state[a]))
+        if mode != Mode.S1:
+            ax.axvspan(time[a], time[b - 1] + period, color=MODE_COLORS[mode], lw=0)
+
+
+def _state_legend(ax) -> None:
+    handles = [Patch(facecolor=c, edgecolor="0.6", label=m.name) for m, c in MODE_COLORS.items()]
+    ax.legend(handles=handles, loc="upper right", fontsize="small", ncol=3)
+
+
+def plot_velocities(trajectory, path: Path) -> None:
+    """|v| and |omega| over time, with the state shaded (Figs. 2-3 (b), (c))."""
+    tr = trajectory
+    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(8, 5))
+    for ax, values, label in (
+        (axes[0], np.linalg.norm(tr.v, axis=1), "|v| [m/s]"),
+        (axes[1], np.linalg.norm(tr.omega, axis=1), "|ω| [rad/s]"),
+    ):
+        _shade_states(ax, tr.time, tr.state)
+        ax.step(tr.time, values, where="post", color="k", lw=1)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    _state_legend(axes[0])
+    axes[1].set_xlabel("time [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_camera_view(trajectory, scenario, path: Path) -> None:
+    """Each point's image trajectory, with the border and both bands (Figs. 2-3 (d))."""
+    tr, cam, ctl = trajectory, scenario.camera, scenario.controller
+    fig, ax = plt.subplots(figsize=(8, 8 * cam.height / cam.width + 0.6))
+    ax.add_patch(Rectangle((0, 0), cam.width, cam.height, fill=False, lw=1.5, color="k"))
+    for inset, style, label in ((ctl.outer_band, ":", "A2 | A1"), (ctl.outer_band + ctl.inner_band, "--", "A1 | A0")):
+        ax.add_patch(
+            Rectangle(
+                (inset, inset),
+                cam.width - 2 * inset,
+                cam.height - 2 * inset,
+                fill=False,
+                ls=style,
+                color="0.4",
+                label=label,
+            )
+        )
+    desired = scenario.desired_pixels()
+    for i in range(tr.image_points.shape[1]):
+        ax.plot(tr.image_points[:, i, 0], tr.image_points[:, i, 1], lw=1)
+    ax.plot(tr.image_points[0, :, 0], tr.image_points[0, :, 1], "o", mfc="none", color="C0", label="initial")
+    ax.plot(desired[:, 0], desired[:, 1], "x", color="r", label="desired")
+    ax.set_xlim(-0.05 * cam.width, 1.05 * cam.width)
+    ax.set_ylim(1.05 * cam.height, -0.05 * cam.height)  # image v axis points down
+    ax.set_aspect("equal")
+    ax.set_xlabel("u [px]")
+    ax.set_ylabel("v [px]")
+    ax.legend(loc="lower right", fontsize="small")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_path_3d(trajectory, scenario, path: Path) -> None:
+    """The camera-centre path with the target points and both camera frames (Figs. 2-3 (a), (e))."""
+    tr = trajectory
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_subplot(projection="3d")
+    p = tr.camera_position
+    ax.plot(p[:, 0], p[:, 1], p[:, 2], color="k", lw=1.2, label="camera centre")
+    points = scenario.points()
+    ax.scatter(points[:, 0], points[:, 1], points[:, 2], color="C3", s=15, label="target points")
+    scale = 0.15 * max(np.ptp(np.vstack((p, points)), axis=0).max(), 1e-3)
+    for R, origin, label in ((tr.camera_rotation[0], p[0], "initial"), (np.eye(3), np.zeros(3), "desired")):
+        for axis, color in zip(range(3), ("r", "g", "b"), strict=True):
+            d = scale * R[:, axis]
+            ax.quiver(*origin, *d, color=color, lw=1.5)
+        ax.text(*origin, f" {label}")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.legend(loc="upper left", fontsize="small")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_state_timeline(trajectory, path: Path) -> None:
+    """The controller's mode at every tick."""
+    tr = trajectory
+    fig, ax = plt.subplots(figsize=(8, 2.6))
+    _shade_states(ax, tr.time, tr.state)
+    ax.step(tr.time, tr.state, where="post", color="k", lw=1)
+    ax.set_yticks([int(m) for m in Mode], [m.name for m in Mode])
+    ax.set_xlabel("time [s]")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def save_figures(trajectory, scenario, folder: Path) -> None:
+    """Writes velocities.png, camera_view.png, path_3d.png and states.png into folder."""
+    folder = Path(folder)
+    plot_velocities(trajectory, folder / "velocities.png")
+    plot_camera_view(trajectory, scenario, folder / "camera_view.png")
+    plot_path_3d(trajectory, scenario, folder / "path_3d.png")
+    plot_state_timeline(trajectory, folder / "states.png")

@@ -1,0 +1,118 @@
+"""Measured figures of a run, and writing a run's results atomically."""
+
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from pydrake.math import RotationMatrix
+
+from drake_vs.camera import border_distance
+from drake_vs.diagram import Trajectory
+from drake_vs.figures import save_figures
+from drake_vs.scenario import Scenario
+from drake_vs.switching import Mode
+
+
+def _converged_since(state: np.ndarray):
+    """Index of the first tick of the converged run that ends the trajectory, or None."""
+    if len(state) == 0 or state[-1] != Mode.CONVERGED:
+        return None
+    not_converged = np.nonzero(state != Mode.CONVERGED)[0]
+    return 0 if len(not_converged) == 0 else int(not_converged[-1]) + 1
+
+
+def summarize(trajectory: Trajectory, scenario: Scenario) -> dict:
+    """The figures of summary.json (see README): convergence, field of view, path."""
+    tr, s = trajectory, scenario
+    margins = border_distance(tr.image_points.reshape(-1, 2), s.camera.width, s.camera.height)
+    margins = np.where(tr.depth.ravel() > 0, margins, -np.inf).reshape(tr.depth.shape)
+    steps = np.linalg.norm(np.diff(tr.camera_position, axis=0), axis=1)
+    shifts = np.linalg.norm(np.diff(tr.image_points, axis=0), axis=2)
+    since = _converged_since(tr.state)
+    centroid = s.points().mean(axis=0)
+    final_R = RotationMatrix(tr.camera_rotation[-1])
+    max_shift = float(shifts.max()) if shifts.size else 0.0
+    duration = s.simulation.duration
+    return {
+        "law": s.controller.law,
+        "converged": since is not None,
+        "time_to_converge": float(tr.time[since]) if since is not None else None,
+        "fov_kept": bool(np.all(margins >= 0)),
+        "min_margin_px": float(margins.min()),
+        "max_tick_shift_px": max_shift,
+        "assumption_1_held": max_shift <= s.controller.outer_band,
+        "ticks": {mode.name: int(np.count_nonzero(tr.state == mode)) for mode in Mode},
+        "switches": int(np.count_nonzero(np.diff(tr.state))),
+        "path_length": float(steps.sum()),
+        "straight_line_length": float(np.linalg.norm(tr.camera_position[0])),
+        "max_distance_to_target": float(np.linalg.norm(tr.camera_position - centroid, axis=1).max()),
+        "final_position_error": float(np.linalg.norm(tr.camera_position[-1])),
+        "final_rotation_error": float(final_R.ToAngleAxis().angle()),
+        "simulated_time": duration,
+        "wall_time": tr.wall_time,
+        "realtime_factor": duration / tr.wall_time if tr.wall_time > 0 else None,
+    }
+
+
+def format_summary(summary: dict) -> str:
+    """A few human-readable lines."""
+    s = summary
+    converged = f"converged at {s['time_to_converge']:.2f} s" if s["converged"] else "did NOT converge"
+    ticks = ", ".join(f"{name} {count}" for name, count in s["ticks"].items() if count)
+    return "\n".join(
+        (
+            f"law {s['law']}: {converged}; every point kept in the image: {'yes' if s['fov_kept'] else 'NO'} "
+            f"(closest {s['min_margin_px']:.1f} px from the border)",
+            f"ticks per state: {ticks}; {s['switches']} switches",
+            f"camera path {s['path_length']:.3f} m for a straight line of {s['straight_line_length']:.3f} m; "
+            f"farthest {s['max_distance_to_target']:.3f} m from the target",
+            f"final error {1000 * s['final_position_error']:.3f} mm, {np.degrees(s['final_rotation_error']):.4f} deg; "
+            f"largest image shift per tick {s['max_tick_shift_px']:.2f} px",
+            f"simulated {s['simulated_time']:.1f} s in {s['wall_time']:.2f} s ({s['realtime_factor']:.0f}x real time)",
+        )
+    )
+
+
+def trajectory_arrays(trajectory: Trajectory) -> dict:
+    """The arrays of trajectory.npz."""
+    tr = trajectory
+    return {
+        "time": tr.time,
+        "camera_position": tr.camera_position,
+        "camera_rotation": tr.camera_rotation,
+        "image_points": tr.image_points,
+        "depth": tr.depth,
+        "state": tr.state,
+        "omega": tr.omega,
+        "v": tr.v,
+    }
+
+
+def write_results(out_dir, trajectory: Trajectory, summary: dict, scenario: Scenario) -> list:
+    """Writes trajectory.npz, summary.json and figures/*.png under out_dir.
+
+    Everything is first written to a staging folder beside them and then moved into
+    place, so an error or an interrupt leaves no half-written file. Returns the paths.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=out_dir))
+    try:
+        with open(staging / "trajectory.npz", "wb") as f:
+            np.savez_compressed(f, **trajectory_arrays(trajectory))
+        (staging / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        (staging / "figures").mkdir()
+        save_figures(trajectory, scenario, staging / "figures")
+        written = []
+        for path in sorted(staging.rglob("*")):
+            if path.is_file():
+                target = out_dir / path.relative_to(staging)
+                target.parent.mkdir(parents=True, exist_ok=True)
+                os.replace(path, target)
+                written.append(target)
+        return written
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)

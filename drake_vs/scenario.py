@@ -1,0 +1,299 @@
+"""Scenario files: dataclass schemas for Drake's yaml_load_typed, and their checks.
+
+The world frame W is the desired camera frame. Every length is in metres, every angle
+in radians, every image quantity in pixels.
+"""
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.common.yaml import yaml_dump, yaml_load, yaml_load_typed
+from pydrake.math import RigidTransform, RotationMatrix
+
+from drake_vs.camera import normalize, project
+from drake_vs.estimation import EstimateStatus, estimate_relative_pose, image_error
+from drake_vs.motion import integrate_body_twist
+from drake_vs.switching import LAWS, ControlLaw, Gains, ImageBands, Mode, control, pose_twist
+
+IMAGE_ERRORS = ("mean_norm", "mean_squared_norm")
+PAPER_K = [[320.0, 0.0, 160.0], [0.0, 200.0, 100.0], [0.0, 0.0, 1.0]]
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be simulated; the message names the problem."""
+
+
+@dataclass
+class CameraConfig:
+    width: int = 320  # image width [px]
+    height: int = 200  # image height [px]
+    K: list[list[float]] = field(default_factory=lambda: [row[:] for row in PAPER_K])  # true intrinsics
+    K_estimate: list[list[float]] | None = None  # what the controller believes; default K
+    pixel_noise: float = 0.0  # standard deviation of Gaussian pixel noise [px]
+
+
+@dataclass
+class TargetConfig:
+    points: list[list[float]] = field(default_factory=list)  # (n, 3) [m], desired camera frame
+
+
+@dataclass
+class InitialCameraConfig:
+    rotation: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # exp. coords of R_WC [rad]
+    position: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # p_WC [m]
+
+
+@dataclass
+class GainsConfig:
+    rotation: float = 0.1  # lambda_r [1/s]
+    translation: float = 0.1  # lambda_t [m/s per unit image error]
+    backward: float = 0.1  # lambda_b [m/s per unit image error]
+    image: float = 0.1  # IBVS gain [1/s]
+
+
+@dataclass
+class ControllerConfig:
+    law: str = "switching"  # switching | pbvs | ibvs
+    period: float = 0.05  # control period [s]
+    inner_band: float = 5.0  # A1 thickness [px]
+    outer_band: float = 5.0  # A2 thickness [px]
+    rotation_threshold: float = 0.1  # |r| below which S1 is used with points in A1 [rad]
+    gains: GainsConfig = field(default_factory=GainsConfig)
+    image_error: str = "mean_norm"  # mean_norm | mean_squared_norm (the literal eq. 2)
+    stop_error: float = 1e-3  # image error at which the servo has converged [normalised units]
+
+
+@dataclass
+class SimulationConfig:
+    duration: float = 120.0  # simulated time [s]
+    seed: int = 0  # seed of the pixel noise
+
+
+@dataclass
+class Scenario:
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    target: TargetConfig = field(default_factory=TargetConfig)
+    initial_camera: InitialCameraConfig = field(default_factory=InitialCameraConfig)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    simulation: SimulationConfig = field(default_factory=SimulationConfig)
+
+    # Derived quantities, in the types the systems use.
+    def points(self) -> np.ndarray:
+        """Target points p_WP (n, 3) [m]."""
+        return np.asarray(self.target.points, dtype=float).reshape(-1, 3)
+
+    def K(self) -> np.ndarray:
+        return np.asarray(self.camera.K, dtype=float)
+
+    def K_hat(self) -> np.ndarray:
+        return self.K() if self.camera.K_estimate is None else np.asarray(self.camera.K_estimate, dtype=float)
+
+    def X_WC_initial(self) -> RigidTransform:
+        return RigidTransform(rotation_from_exponential(self.initial_camera.rotation), self.initial_camera.position)
+
+    def bands(self) -> ImageBands:
+        c = self.controller
+        return ImageBands(self.camera.width, self.camera.height, c.inner_band, c.outer_band)
+
+    def desired_pixels(self) -> np.ndarray:
+        """The desired view (n, 2) [px], taken by the true camera at X_WC = identity."""
+        return project(self.points(), RigidTransform(), self.K())[0]
+
+    def control_law(self) -> ControlLaw:
+        c = self.controller
+        g = c.gains
+        K_hat = self.K_hat()
+        return ControlLaw(
+            law=c.law,
+            bands=self.bands(),
+            K_hat=K_hat,
+            gains=Gains(g.rotation, g.translation, g.backward, g.image),
+            rotation_threshold=c.rotation_threshold,
+            stop_error=c.stop_error,
+            m_desired=normalize(self.desired_pixels(), np.linalg.inv(K_hat)),
+            depths_desired=self.points()[:, 2].copy(),
+        )
+
+
+def rotation_from_exponential(theta) -> RotationMatrix:
+    """R = exp([theta]x) for exponential coordinates theta (3,) [rad]."""
+    theta = np.asarray(theta, dtype=float)
+    angle = float(np.linalg.norm(theta))
+    return RotationMatrix(AngleAxis(angle, theta / angle)) if angle > 0.0 else RotationMatrix()
+
+
+def load_scenario(path) -> Scenario:
+    """Reads and checks a scenario file; raises ScenarioError naming the problem."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as e:
+        raise ScenarioError(f"{path}: cannot read scenario file: {e.strerror}") from None
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{path}: cannot read scenario file: not UTF-8 text") from None
+    try:
+        scenario = yaml_load_typed(schema=Scenario, data=text)
+    except Exception as e:  # the loader raises many types; each means the file does not fit the schema
+        lines = ["expected a mapping of fields"] if isinstance(e, AssertionError) else str(e).strip().splitlines()
+        lines = lines or [type(e).__name__]
+        field_name = _first_bad_field(Scenario, _raw_yaml(text))
+        where = f"{field_name}: " if field_name else ""
+        raise ScenarioError(f"{path}: invalid scenario: {where}{lines[0]}") from None
+    try:
+        check_scenario(scenario)
+    except ScenarioError as e:
+        raise ScenarioError(f"{path}: {e}") from None
+    return scenario
+
+
+def _raw_yaml(text: str):
+    try:
+        return yaml_load(data=text)
+    except Exception:  # the typed loader's message already says what is wrong
+        return None
+
+
+def _first_bad_field(schema, data, prefix: str = ""):
+    """The dotted name of the first field of raw YAML data that `schema` rejects, or None."""
+    if not isinstance(data, dict):
+        return None
+    unknown = sorted(set(data) - {f.name for f in dataclasses.fields(schema)})
+    if unknown:
+        return prefix + str(unknown[0])
+    for f in dataclasses.fields(schema):
+        if f.name not in data:
+            continue
+        name = prefix + f.name
+        if dataclasses.is_dataclass(f.type):
+            found = _first_bad_field(f.type, data[f.name], name + ".") if isinstance(data[f.name], dict) else name
+        else:
+            single = dataclasses.make_dataclass("Field", [(f.name, f.type, field(default=None))])
+            try:
+                yaml_load_typed(schema=single, data=yaml_dump({f.name: data[f.name]}))
+                found = None
+            except Exception:
+                found = name
+        if found:
+            return found
+    return None
+
+
+def _numbers(obj, name: str = ""):
+    """(name, value) of every float in a scenario, e.g. ("target.points[0][2]", 1.0)."""
+    if dataclasses.is_dataclass(obj):
+        for f in dataclasses.fields(obj):
+            yield from _numbers(getattr(obj, f.name), f"{name}.{f.name}" if name else f.name)
+    elif isinstance(obj, list):
+        for i, item in enumerate(obj):
+            yield from _numbers(item, f"{name}[{i}]")
+    elif isinstance(obj, float):
+        yield name, obj
+
+
+def _check_intrinsics(name: str, K) -> None:
+    K = np.asarray(K, dtype=float)
+    if K.shape != (3, 3):
+        raise ScenarioError(f"camera.{name} must be a 3x3 matrix, got shape {K.shape}")
+    if not np.array_equal(K[2], [0.0, 0.0, 1.0]):
+        raise ScenarioError(f"camera.{name} must have last row [0, 0, 1]")
+    if abs(np.linalg.det(K)) < 1e-9 or K[0, 0] <= 0 or K[1, 1] <= 0:
+        raise ScenarioError(f"camera.{name} is singular or has a non-positive focal length")
+
+
+def check_scenario(s: Scenario) -> None:
+    """Raises ScenarioError for a scenario that cannot be simulated as the paper intends."""
+    for name, value in _numbers(s):
+        if not math.isfinite(value):
+            raise ScenarioError(f"{name} is not a finite number ({value})")
+    cam, ctl = s.camera, s.controller
+    if cam.width <= 0 or cam.height <= 0:
+        raise ScenarioError("camera.width and camera.height must be positive")
+    _check_intrinsics("K", cam.K)
+    if cam.K_estimate is not None:
+        _check_intrinsics("K_estimate", cam.K_estimate)
+    if cam.pixel_noise < 0:
+        raise ScenarioError("camera.pixel_noise must be non-negative")
+    if len(s.initial_camera.rotation) != 3 or len(s.initial_camera.position) != 3:
+        raise ScenarioError("initial_camera.rotation and initial_camera.position must have 3 entries")
+    if ctl.law not in LAWS:
+        raise ScenarioError(f"controller.law must be one of {', '.join(LAWS)}, got {ctl.law!r}")
+    if ctl.image_error not in IMAGE_ERRORS:
+        raise ScenarioError(f"controller.image_error must be one of {', '.join(IMAGE_ERRORS)}")
+    for name in ("period", "inner_band", "outer_band", "rotation_threshold", "stop_error"):
+        if getattr(ctl, name) <= 0:
+            raise ScenarioError(f"controller.{name} must be positive, got {getattr(ctl, name)}")
+    for f in dataclasses.fields(GainsConfig):
+        if getattr(ctl.gains, f.name) <= 0:
+            raise ScenarioError(f"controller.gains.{f.name} must be positive")
+    if 2 * (ctl.inner_band + ctl.outer_band) >= min(cam.width, cam.height):
+        raise ScenarioError("controller.inner_band + outer_band leave no area A0 in the image")
+    if s.simulation.duration <= 0:
+        raise ScenarioError("simulation.duration must be positive")
+    if s.simulation.seed < 0:
+        raise ScenarioError("simulation.seed must be non-negative")
+    _check_points(s)
+
+
+def _check_points(s: Scenario) -> None:
+    if any(len(p) != 3 for p in s.target.points):
+        raise ScenarioError("every target point must have 3 coordinates [x, y, z]")
+    p_WP = s.points()
+    if len(p_WP) < 8:
+        raise ScenarioError(f"target.points has {len(p_WP)} points; the 8-point algorithm needs at least 8")
+    spread = np.linalg.svd(p_WP - p_WP.mean(axis=0), compute_uv=False)
+    if spread[2] < 1e-6 * spread[0]:
+        raise ScenarioError("target.points are coplanar (or collinear): the essential matrix is not determined")
+    bands = s.bands()
+    desired, depths = project(p_WP, RigidTransform(), s.K())
+    if np.any(depths <= 0):
+        raise ScenarioError("a target point is behind the desired camera (z <= 0)")
+    if np.any(bands.distances(desired) < bands.inner + bands.outer):
+        raise ScenarioError("the desired view is not inside A0 (assumption 2): a point lies in the bands")
+    initial, depths = project(p_WP, s.X_WC_initial(), s.K())
+    if np.any(depths <= 0):
+        raise ScenarioError(f"target point {int(np.argmin(depths))} is behind the initial camera")
+    if np.any(bands.distances(initial) < 0):
+        raise ScenarioError(f"target point {int(np.argmin(bands.distances(initial)))} is outside the initial image")
+    K_inv = np.linalg.inv(s.K())
+    pose = estimate_relative_pose(normalize(initial, K_inv), normalize(desired, K_inv))
+    if pose.status == EstimateStatus.DEGENERATE:
+        raise ScenarioError(
+            "target.points are degenerate for the 8-point algorithm (rank-deficient system, "
+            "e.g. a symmetric cube): the pose is not determined"
+        )
+
+
+def first_tick_shift(s: Scenario) -> float:
+    """Largest image shift [px] of any point over the first control period, for the
+    twist of each law the controller could pick at the start (true depths)."""
+    law = s.control_law()
+    K, K_inv_hat = s.K(), np.linalg.inv(law.K_hat)
+    p_WP, X_WC = s.points(), s.X_WC_initial()
+    pixels, _ = project(p_WP, X_WC, K)
+    m = normalize(pixels, K_inv_hat)
+    pose = estimate_relative_pose(m, law.m_desired)
+    error = image_error(m, law.m_desired, squared=s.controller.image_error == "mean_squared_norm")
+    if s.controller.law == "ibvs":
+        twists = [control(law, pixels, m, np.ones(len(m), bool), pose, error)[1]]
+    else:
+        twists = [pose_twist(mode, pose, error, law.gains) for mode in (Mode.S1, Mode.S2R, Mode.S2T, Mode.S3)]
+    shifts = [
+        np.max(np.linalg.norm(project(p_WP, integrate_body_twist(X_WC, w, s.controller.period), K)[0] - pixels, axis=1))
+        for w in twists
+    ]
+    return float(max(shifts))
+
+
+def assumption_1_warning(s: Scenario) -> str | None:
+    """A warning when the gains break assumption 1 at the start, else None."""
+    shift = first_tick_shift(s)
+    if shift > s.controller.outer_band:
+        return (
+            f"gains may break assumption 1: the first tick can move a point {shift:.1f} px, "
+            f"more than the outer band ({s.controller.outer_band:g} px)"
+        )
+    return None

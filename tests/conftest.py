@@ -1,0 +1,61 @@
+"""Shared fixtures: the paper's camera and random, non-degenerate two-view cases."""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.math import RigidTransform, RotationMatrix
+
+from drake_vs.camera import normalize, project
+
+ROOT = Path(__file__).resolve().parent.parent
+DIAGRAMS = ROOT / "diagrams"
+K_PAPER = np.array([[320.0, 0.0, 160.0], [0.0, 200.0, 100.0], [0.0, 0.0, 1.0]])
+
+
+@dataclass
+class TwoViews:
+    """Points seen from the desired camera (X_WC = identity) and from X_WC."""
+
+    p_WP: np.ndarray
+    X_WC: RigidTransform
+    pixels: np.ndarray
+    desired_pixels: np.ndarray
+
+    @property
+    def m(self):
+        return normalize(self.pixels, np.linalg.inv(K_PAPER))
+
+    @property
+    def m_desired(self):
+        return normalize(self.desired_pixels, np.linalg.inv(K_PAPER))
+
+    @property
+    def r(self):
+        """Axis-angle of R_CW."""
+        aa = self.X_WC.rotation().inverse().ToAngleAxis()
+        return aa.angle() * aa.axis()
+
+    @property
+    def t_dir(self):
+        t = self.X_WC.inverse().translation()
+        return t / np.linalg.norm(t)
+
+
+def random_two_views(rng, n=8, max_angle=2.5) -> TwoViews:
+    """A random pose and n random points in front of both cameras."""
+    while True:
+        p_WP = rng.uniform([-0.4, -0.4, 0.8], [0.4, 0.4, 1.6], (n, 3))
+        axis = rng.normal(size=3)
+        R_WC = RotationMatrix(AngleAxis(rng.uniform(0.05, max_angle), axis / np.linalg.norm(axis)))
+        X_WC = RigidTransform(R_WC, rng.uniform(-0.4, 0.4, 3))
+        pixels, depths = project(p_WP, X_WC, K_PAPER)
+        if np.all(depths > 0.1) and np.linalg.norm(X_WC.translation()) > 0.05:
+            return TwoViews(p_WP, X_WC, pixels, project(p_WP, RigidTransform(), K_PAPER)[0])
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20040601)

@@ -1,0 +1,226 @@
+"""The simulate script end to end: outputs, and bad input (exit 2, one line, nothing written)."""
+
+import copy
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from conftest import DIAGRAMS, ROOT
+from pydrake.common.yaml import yaml_dump_typed
+
+from drake_vs.scenario import load_scenario
+
+SCRIPT = ROOT / "diagrams" / "simulate.py"
+SUMMARY_KEYS = {
+    "converged",
+    "time_to_converge",
+    "fov_kept",
+    "min_margin_px",
+    "max_tick_shift_px",
+    "ticks",
+    "switches",
+    "path_length",
+    "straight_line_length",
+    "max_distance_to_target",
+    "final_position_error",
+    "final_rotation_error",
+    "wall_time",
+    "realtime_factor",
+}
+
+
+def simulate(*args, timeout=300):
+    return subprocess.run(
+        [sys.executable, str(SCRIPT), *map(str, args)], capture_output=True, text=True, timeout=timeout, cwd=ROOT
+    )
+
+
+def test_default_run_is_example2_and_writes_every_output(tmp_path):
+    out = tmp_path / "run"
+    result = simulate("--out", out, "--duration", 20)
+    assert result.returncode == 0, result.stderr
+    assert "example2.yaml" in result.stdout and "law switching" in result.stdout
+    data = np.load(out / "trajectory.npz")
+    n_ticks = 400
+    shapes = {
+        "time": (n_ticks,),
+        "camera_position": (n_ticks, 3),
+        "camera_rotation": (n_ticks, 3, 3),
+        "image_points": (n_ticks, 8, 2),
+        "depth": (n_ticks, 8),
+        "state": (n_ticks,),
+        "omega": (n_ticks, 3),
+        "v": (n_ticks, 3),
+    }
+    assert {k: data[k].shape for k in data.files} == shapes
+    np.testing.assert_allclose(data["camera_position"][0], [-0.6, -0.1, 1.5])
+    assert np.issubdtype(data["state"].dtype, np.integer)
+    summary = json.loads((out / "summary.json").read_text())
+    assert SUMMARY_KEYS <= summary.keys()
+    assert summary["ticks"]["S3"] > 0  # Example 2 backs off within 20 s
+    for name in ("velocities", "camera_view", "path_3d", "states"):
+        assert (out / "figures" / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no staging left
+
+
+def test_law_override_runs_the_pbvs_baseline(tmp_path):
+    result = simulate(DIAGRAMS / "example1.yaml", "--law", "pbvs", "--duration", 5, "--out", tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert json.loads((tmp_path / "summary.json").read_text())["law"] == "pbvs"
+
+
+def test_runs_are_reproducible_with_noise(tmp_path):
+    scenario = load_scenario(DIAGRAMS / "example1.yaml")
+    scenario.camera.pixel_noise = 0.5
+    path = tmp_path / "noisy.yaml"
+    path.write_text(yaml_dump_typed(scenario))
+    for out in ("a", "b"):
+        assert simulate(path, "--duration", 5, "--out", tmp_path / out).returncode == 0
+    a, b = (np.load(tmp_path / out / "trajectory.npz") for out in ("a", "b"))
+    np.testing.assert_array_equal(a["omega"], b["omega"])
+    assert np.any(a["state"] >= 0)
+
+
+def _example2():
+    return load_scenario(DIAGRAMS / "example2.yaml")
+
+
+def _with(change):
+    scenario = copy.deepcopy(_example2())
+    change(scenario)
+    return yaml_dump_typed(scenario)
+
+
+def _set(path, value):
+    def change(scenario):
+        *parents, last = path.split(".")
+        obj = scenario
+        for p in parents:
+            obj = getattr(obj, p)
+        setattr(obj, last, value)
+
+    return change
+
+
+CUBE = [[x, y, z] for x in (-0.15, 0.15) for y in (-0.15, 0.15) for z in (0.7, 1.0)]
+PLANE = [
+    [x, y, 0.8 + 0.1 * x]
+    for x, y in [(-0.2, -0.1), (0.1, 0.2), (0.15, -0.15), (-0.1, 0.1), (0, 0), (0.2, 0.05), (-0.05, -0.2), (0.05, 0.12)]
+]
+EXAMPLE2_TEXT = (DIAGRAMS / "example2.yaml").read_text()
+
+BAD_SCENARIOS = {
+    "unknown key": (EXAMPLE2_TEXT.replace("  pixel_noise: 0.0", "  pixel_nosie: 0.0"), "unknown"),
+    "wrong type": (EXAMPLE2_TEXT.replace("width: 320", "width: wide"), "width"),
+    "float for an int": (EXAMPLE2_TEXT.replace("width: 320", "width: 320.5"), "width"),
+    "not a mapping": ("- 1\n- 2\n", "dict"),
+    "empty file": ("", "invalid scenario"),
+    "fewer than 8 points": (_with(lambda s: s.target.points.pop()), "7 points"),
+    "coplanar points": (_with(_set("target.points", PLANE)), "coplanar"),
+    "symmetric cube": (_with(_set("target.points", CUBE)), "cube"),
+    "point behind the camera": (
+        _with(lambda s: s.target.points.append([-0.77, -0.15, 1.74])),
+        "behind the initial camera",
+    ),
+    "point outside the image at start": (
+        _with(lambda s: s.target.points.append([0.3, -0.35, 0.95])),
+        "outside the initial image",
+    ),
+    "desired view outside A0": (_with(lambda s: s.target.points.append([0.38, 0.0, 0.8])), "A0"),
+    "point behind the desired camera": (
+        _with(lambda s: s.target.points.append([0.0, 0.0, -0.5])),
+        "behind the desired camera",
+    ),
+    "singular K": (_with(_set("camera.K", [[320, 0, 160], [640, 0, 320], [0, 0, 1]])), "camera.K is singular"),
+    "singular K_estimate": (_with(_set("camera.K_estimate", [[0, 0, 160], [0, 200, 100], [0, 0, 1]])), "K_estimate"),
+    "K without last row 0 0 1": (_with(_set("camera.K", [[320, 0, 160], [0, 200, 100], [0, 1, 1]])), "last row"),
+    "non-finite number": (
+        EXAMPLE2_TEXT.replace("[-0.6, -0.1, 1.5]", "[-0.6, .nan, 1.5]"),
+        "initial_camera.position[1]",
+    ),
+    "infinite gain": (EXAMPLE2_TEXT.replace("backward: 0.2", "backward: .inf"), "controller.gains.backward"),
+    "zero period": (EXAMPLE2_TEXT.replace("period: 0.05 ", "period: 0.0 "), "controller.period"),
+    "negative band": (EXAMPLE2_TEXT.replace("inner_band: 5 ", "inner_band: -5 "), "controller.inner_band"),
+    "zero outer band": (EXAMPLE2_TEXT.replace("outer_band: 5 ", "outer_band: 0 "), "controller.outer_band"),
+    "unknown law": (EXAMPLE2_TEXT.replace("law: switching", "law: magic"), "controller.law"),
+}
+
+
+@pytest.fixture
+def previous_results(tmp_path):
+    """An output folder holding an earlier run's summary, which bad input must not touch."""
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "summary.json").write_text('{"earlier": true}\n')
+    return out
+
+
+def _assert_rejected(result, out, expected):
+    assert result.returncode == 2, (result.stdout, result.stderr)
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert "Traceback" not in result.stderr
+    assert expected.lower() in lines[0].lower(), lines[0]
+    assert sorted(p.name for p in out.iterdir()) == ["summary.json"]
+    assert (out / "summary.json").read_text() == '{"earlier": true}\n'
+
+
+@pytest.mark.parametrize("case", sorted(BAD_SCENARIOS))
+def test_bad_scenario_is_one_line_and_exit_2(case, tmp_path, previous_results):
+    text, expected = BAD_SCENARIOS[case]
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    _assert_rejected(simulate(path, "--out", previous_results), previous_results, expected)
+
+
+def test_missing_and_unreadable_files(tmp_path, previous_results):
+    _assert_rejected(simulate(tmp_path / "nope.yaml", "--out", previous_results), previous_results, "cannot read")
+    _assert_rejected(simulate(tmp_path, "--out", previous_results), previous_results, "cannot read")
+    binary = tmp_path / "binary.yaml"
+    binary.write_bytes(b"\xff\xfe\x00garbage")
+    _assert_rejected(simulate(binary, "--out", previous_results), previous_results, "cannot read")
+
+
+@pytest.mark.parametrize("args, expected", [(["--duration", "-1"], "positive"), (["--law", "magic"], "invalid choice")])
+def test_bad_arguments_are_one_line_and_exit_2(args, expected, previous_results):
+    _assert_rejected(simulate(*args, "--out", previous_results), previous_results, expected)
+
+
+def test_gains_that_break_assumption_1_warn(tmp_path):
+    path = tmp_path / "fast.yaml"
+    path.write_text(EXAMPLE2_TEXT.replace("rotation: 0.1, translation", "rotation: 0.5, translation"))
+    result = simulate(path, "--duration", 2, "--out", tmp_path / "out")
+    assert result.returncode == 0
+    assert "warning: gains may break assumption 1" in result.stderr
+
+
+def test_interrupt_writes_nothing(tmp_path):
+    out = tmp_path / "out"
+    process = subprocess.Popen(
+        [sys.executable, str(SCRIPT), "--duration", "1000000", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+    )
+    time.sleep(4.0)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_unwritable_output_is_one_line(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    result = simulate("--duration", 1, "--out", blocker / "sub")
+    assert result.returncode == 2
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert math.isfinite(os.path.getsize(blocker))

@@ -1,0 +1,116 @@
+import numpy as np
+import pytest
+from conftest import DIAGRAMS, K_PAPER
+from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.math import RigidTransform, RotationMatrix
+
+from drake_vs.camera import normalize, project
+from drake_vs.diagram import build_free_flying, simulate
+from drake_vs.estimation import EstimateStatus, estimate_relative_pose, image_error
+from drake_vs.motion import integrate_body_twist
+from drake_vs.scenario import load_scenario
+from drake_vs.switching import Mode, control
+from drake_vs.systems import CameraProjection, FreeFlyingCamera, PoseEstimator
+
+
+@pytest.fixture
+def example2():
+    return load_scenario(DIAGRAMS / "example2.yaml")
+
+
+def test_the_diagram_is_named_and_exports_its_ports(example2):
+    diagram = build_free_flying(example2).diagram
+    assert diagram.get_name() == "drake_vs_free_flying"
+    names = {s.get_name() for s in diagram.GetSystems()}
+    assert {"camera", "projection", "pose_estimator", "controller"} <= names
+    for port in ("X_WC", "twist", "mode"):
+        assert diagram.HasOutputPort(port)
+    controller = diagram.GetSubsystemByName("controller")
+    for i in range(controller.num_input_ports()):
+        for j in range(controller.num_output_ports()):
+            assert not controller.HasDirectFeedthrough(i, j)  # the twist is state: no algebraic loop
+
+
+def test_each_logged_tick_is_the_law_applied_to_that_ticks_view(example2):
+    example2.simulation.duration = 30.0
+    tr = simulate(example2)
+    law = example2.control_law()
+    K_inv_hat = np.linalg.inv(law.K_hat)
+    assert len(tr.time) == 600
+    np.testing.assert_allclose(np.diff(tr.time), 0.05)
+    for k in (0, 1, 57, 301, 599):
+        pixels = tr.image_points[k]
+        m = normalize(pixels, K_inv_hat)
+        pose = estimate_relative_pose(m, law.m_desired)
+        mode, twist = control(law, pixels, m, np.ones(8, bool), pose, image_error(m, law.m_desired))
+        assert tr.state[k] == mode
+        np.testing.assert_allclose(np.concatenate((tr.omega[k], tr.v[k])), twist, atol=1e-12)
+    # and the next pose is this one moved by the commanded twist for one period
+    X_k = RigidTransform(RotationMatrix(tr.camera_rotation[57]), tr.camera_position[57])
+    X_next = integrate_body_twist(X_k, np.concatenate((tr.omega[57], tr.v[57])), 0.05)
+    np.testing.assert_allclose(X_next.translation(), tr.camera_position[58], atol=1e-12)
+
+
+def test_free_flying_camera_holds_the_twist_exactly_between_ticks():
+    X0 = RigidTransform(RotationMatrix(AngleAxis(0.3, [1.0, 0.0, 0.0])), [0.1, 0.2, -0.3])
+    camera = FreeFlyingCamera(X0, period=0.05)
+    context = camera.CreateDefaultContext()
+    twist = np.array([0.1, -0.4, 0.2, 0.3, 0.0, -0.1])
+    camera.get_input_port().FixValue(context, twist)
+    context.SetTime(0.03)
+    expected = integrate_body_twist(X0, twist, 0.03)
+    np.testing.assert_allclose(camera.get_output_port().Eval(context).GetAsMatrix4(), expected.GetAsMatrix4())
+
+
+def test_projection_noise_is_seeded_and_has_the_requested_spread():
+    p_WP = np.random.default_rng(0).uniform([-0.3, -0.3, 0.8], [0.3, 0.3, 1.2], (400, 3))
+
+    def measure(seed, t):
+        system = CameraProjection(p_WP, K_PAPER, 320, 200, pixel_noise=0.5, seed=seed)
+        context = system.CreateDefaultContext()
+        system.get_input_port().FixValue(context, RigidTransform())
+        context.SetTime(t)
+        return system.GetOutputPort("image_points").Eval(context).copy()
+
+    truth = project(p_WP, RigidTransform(), K_PAPER)[0].ravel()
+    np.testing.assert_array_equal(measure(1, 0.05), measure(1, 0.05))
+    assert not np.allclose(measure(1, 0.05), measure(2, 0.05))
+    assert not np.allclose(measure(1, 0.05), measure(1, 0.10))
+    assert np.std(measure(1, 0.05) - truth) == pytest.approx(0.5, rel=0.1)
+
+
+def test_projection_marks_points_behind_or_outside_as_not_visible():
+    p_WP = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [2.0, 0.0, 1.0]])
+    system = CameraProjection(p_WP, K_PAPER, 320, 200)
+    context = system.CreateDefaultContext()
+    system.get_input_port().FixValue(context, RigidTransform())
+    np.testing.assert_array_equal(system.GetOutputPort("visible").Eval(context), [1, 0, 0])
+    np.testing.assert_array_equal(system.GetOutputPort("depths").Eval(context), [1, -1, 1])
+
+
+def test_pose_estimator_uses_only_the_visible_points():
+    rng = np.random.default_rng(5)
+    p_WP = rng.uniform([-0.3, -0.3, 0.8], [0.3, 0.3, 1.4], (10, 3))
+    X_WC = RigidTransform(RotationMatrix(AngleAxis(0.2, [0.0, 1.0, 0.0])), [0.1, 0.0, 0.05])
+    desired = project(p_WP, RigidTransform(), K_PAPER)[0]
+    pixels = project(p_WP, X_WC, K_PAPER)[0]
+    estimator = PoseEstimator(desired, K_PAPER)
+    context = estimator.CreateDefaultContext()
+    corrupted = pixels.copy()
+    corrupted[[3, 7]] = [[1e4, -1e4], [0.0, 0.0]]  # garbage on the two missing points
+    estimator.GetInputPort("image_points").FixValue(context, corrupted.ravel())
+    visible = np.ones(10)
+    visible[[3, 7]] = 0
+    estimator.GetInputPort("visible").FixValue(context, visible)
+    assert estimator.GetOutputPort("status").Eval(context)[0] == EstimateStatus.OK
+    r = estimator.GetOutputPort("r").Eval(context)
+    np.testing.assert_allclose(r, [0.0, -0.2, 0.0], atol=1e-9)
+    visible[[0, 1]] = 0  # seven left
+    estimator.GetInputPort("visible").FixValue(context, visible)
+    assert estimator.GetOutputPort("status").Eval(context)[0] == EstimateStatus.TOO_FEW_POINTS
+
+
+def test_modes_are_logged_as_integers(example2):
+    example2.simulation.duration = 2.0
+    tr = simulate(example2)
+    assert set(np.unique(tr.state)) <= {int(m) for m in Mode}

@@ -9,9 +9,9 @@ m^T E m* = 0 with E = [t]x R_CW. Only the direction of t is observable.
 import enum
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from pydrake.math import RotationMatrix
-from scipy.linalg import lapack
 
 MIN_POINTS = 8
 
@@ -39,25 +39,6 @@ class RelativePose:
 
 
 _ZERO = np.zeros(3)
-_W = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
-
-
-def _svd(A: np.ndarray):
-    """Thin SVD (U, s, Vt) through LAPACK's dgesdd (numpy's wrapper costs ~10x more here)."""
-    U, s, Vt, info = lapack.dgesdd(A, compute_uv=1, full_matrices=0)
-    if info != 0:
-        raise np.linalg.LinAlgError(f"dgesdd failed with info={info}")
-    return U, s, Vt
-
-
-def _hartley(m: np.ndarray):
-    """Hartley's normalisation: (T, T m) with the centroid at the origin and mean
-    distance sqrt(2)."""
-    centroid = m.sum(axis=0) / len(m)
-    d = m - centroid
-    scale = np.sqrt(2.0) * len(m) / np.sqrt((d * d).sum(axis=1)).sum()
-    T = np.array([[scale, 0.0, -scale * centroid[0]], [0.0, scale, -scale * centroid[1]], [0.0, 0.0, 1.0]])
-    return T, scale * d
 
 
 def _axis_angle(R: RotationMatrix) -> np.ndarray:
@@ -69,54 +50,83 @@ def _homogeneous(m: np.ndarray) -> np.ndarray:
     return np.column_stack((m, np.ones(len(m))))
 
 
-def _det(M: np.ndarray) -> float:
-    """Determinant of a 3x3 matrix (numpy's general routine costs ~10x more here)."""
-    a, b, c, d, e, f, g, h, i = M.ravel().tolist()
-    return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+# The next three functions run at every control tick. They are compiled with numba:
+# with numpy, whose per-call overhead dominates on 3x3 and 9x9 matrices, they cost
+# about 80 us per tick here; compiled, about 15 us (python -m drake_vs.bench).
 
 
+@numba.njit(cache=True)
+def _hartley(m: np.ndarray):
+    """Hartley's normalisation of points m (n, 2): (T, x, y) with (x, y) = T m, the
+    centroid at the origin and the mean distance from it sqrt(2)."""
+    n = m.shape[0]
+    cx = m[:, 0].sum() / n
+    cy = m[:, 1].sum() / n
+    x = m[:, 0] - cx
+    y = m[:, 1] - cy
+    scale = np.sqrt(2.0) * n / np.sqrt(x * x + y * y).sum()
+    T = np.array([[scale, 0.0, -scale * cx], [0.0, scale, -scale * cy], [0.0, 0.0, 1.0]])
+    return T, scale * x, scale * y
+
+
+@numba.njit(cache=True)
 def essential_matrix(m: np.ndarray, m_desired: np.ndarray, rank_tolerance: float):
-    """Least-squares E with m^T E m* = 0 on the essential manifold (singular values 1, 1, 0).
+    """Least-squares E with m^T E m* = 0, projected onto the essential manifold.
 
-    Returns (U, Vt) of E = U diag(1, 1, 0) Vt with det U = det Vt = 1, or None when
-    the linear system has a null space of more than one dimension (its eighth singular
-    value is below rank_tolerance times the largest).
+    Returns (full_rank, U, Vt): E = U diag(1, 1, 0) Vt with det U = det Vt = 1, and
+    full_rank False when the linear system has a null space of more than one
+    dimension (its eighth singular value is below rank_tolerance times the largest);
+    U and Vt then mean nothing.
     """
-    T, mn = _hartley(m)
-    T_desired, mn_desired = _hartley(m_desired)
-    # Row i is kron(x_i, x_i*), padded to 9 rows so that the thin SVD spans the null space.
-    A = (_homogeneous(mn)[:, :, None] * _homogeneous(mn_desired)[:, None, :]).reshape(-1, 9)
-    if len(A) < 9:
-        A = np.concatenate((A, np.zeros((9 - len(A), 9))))
-    _, s, Vt = _svd(A)
-    if s[7] < rank_tolerance * s[0]:
-        return None
-    U, _, Vt = _svd(T.T @ Vt[8].reshape(3, 3) @ T_desired)
-    if _det(U) < 0:
+    T, x, y = _hartley(m)
+    T_desired, xd, yd = _hartley(m_desired)
+    n = m.shape[0]
+    # Row i is kron([x, y, 1], [xd, yd, 1]); padded to 9 rows so that the thin SVD
+    # spans the null space.
+    A = np.zeros((max(n, 9), 9))
+    for i in range(n):
+        A[i] = (x[i] * xd[i], x[i] * yd[i], x[i], y[i] * xd[i], y[i] * yd[i], y[i], xd[i], yd[i], 1.0)
+    _, s, Vt = np.linalg.svd(A, full_matrices=False)
+    full_rank = s[7] >= rank_tolerance * s[0]
+    E = T.T @ np.ascontiguousarray(Vt[8]).reshape(3, 3) @ T_desired
+    U, _, Vt = np.linalg.svd(E)
+    if np.linalg.det(U) < 0:
         U = -U
-    if _det(Vt) < 0:
+    if np.linalg.det(Vt) < 0:
         Vt = -Vt
-    return U, Vt
+    return full_rank, np.ascontiguousarray(U), np.ascontiguousarray(Vt)
 
 
+@numba.njit(cache=True)
 def decompose_essential(U: np.ndarray, Vt: np.ndarray, m: np.ndarray, m_desired: np.ndarray):
     """Picks, among the four (R_CW, t_dir) factors of E = U diag(1, 1, 0) Vt, the one
     that puts the most points in front of both cameras (cheirality)."""
-    t = U[:, 2]
-    rotations = np.stack((U @ _W @ Vt, U @ _W.T @ Vt))
-    y = rotations @ _homogeneous(m_desired).T  # (2, 3, n): R m* for both rotations
-    x0, x1 = m[:, 0], m[:, 1]
-    # Z m = Z* R m* + t: the first two rows of m x (Z* R m* + t) = 0, with m = (x0, x1, 1),
-    # give a Z* = b; then Z = Z* (R m*)_z + t_z. Signs are taken after scaling by |a|^2 > 0.
-    a0 = y[:, 2] * x0 - y[:, 0]
-    a1 = y[:, 2] * x1 - y[:, 1]
-    depth_desired = a0 * (t[0] - t[2] * x0) + a1 * (t[1] - t[2] * x1)
-    depth = depth_desired * y[:, 2] + t[2] * (a0 * a0 + a1 * a1)
-    in_front = np.stack(
-        (((depth_desired > 0) & (depth > 0)).sum(axis=1), ((depth_desired < 0) & (depth < 0)).sum(axis=1))
-    )
-    sign_index, rotation_index = np.unravel_index(np.argmax(in_front), in_front.shape)
-    return rotations[rotation_index], (1.0 - 2.0 * sign_index) * t
+    t = np.ascontiguousarray(U[:, 2])
+    W = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    best_count, best_R, best_sign = -1, np.eye(3), 1.0
+    for R in (U @ W @ Vt, U @ np.ascontiguousarray(W.T) @ Vt):
+        in_front, behind = 0, 0
+        for i in range(m.shape[0]):
+            x0, x1 = m[i, 0], m[i, 1]
+            # y = R m*, and Z m = Z* y + t. With m = (x0, x1, 1), the first two rows of
+            # m x (Z* y + t) = 0 read a Z* = b, and Z = Z* y_z + t_z. Both depths are
+            # computed times |a|^2 > 0, which keeps their signs.
+            y0 = R[0, 0] * m_desired[i, 0] + R[0, 1] * m_desired[i, 1] + R[0, 2]
+            y1 = R[1, 0] * m_desired[i, 0] + R[1, 1] * m_desired[i, 1] + R[1, 2]
+            y2 = R[2, 0] * m_desired[i, 0] + R[2, 1] * m_desired[i, 1] + R[2, 2]
+            a0 = y2 * x0 - y0
+            a1 = y2 * x1 - y1
+            depth_desired = a0 * (t[0] - t[2] * x0) + a1 * (t[1] - t[2] * x1)
+            depth = depth_desired * y2 + t[2] * (a0 * a0 + a1 * a1)
+            if depth_desired > 0 and depth > 0:
+                in_front += 1
+            elif depth_desired < 0 and depth < 0:
+                behind += 1  # in front of both cameras for -t
+        if in_front > best_count:
+            best_count, best_R, best_sign = in_front, R, 1.0
+        if behind > best_count:
+            best_count, best_R, best_sign = behind, R, -1.0
+    return best_R, best_sign * t
 
 
 def rotation_from_homography(m: np.ndarray, m_desired: np.ndarray, tolerance: float):
@@ -134,14 +144,14 @@ def rotation_from_homography(m: np.ndarray, m_desired: np.ndarray, tolerance: fl
     A[0::2, 6:9] = -m[:, 0:1] * x_desired
     A[1::2, 3:6] = x_desired
     A[1::2, 6:9] = -m[:, 1:2] * x_desired
-    H = _svd(A)[2][8].reshape(3, 3)
+    H = np.linalg.svd(A)[2][8].reshape(3, 3)
     transferred = x_desired @ H.T
     if np.any(np.abs(transferred[:, 2]) < 1e-12):
         return None
     if np.max(np.abs(transferred[:, :2] / transferred[:, 2:3] - m)) > tolerance:
         return None
-    H = H / np.cbrt(_det(H))
-    if np.max(np.abs(_svd(H)[1] - 1.0)) > tolerance:
+    H = H / np.cbrt(np.linalg.det(H))
+    if np.max(np.abs(np.linalg.svd(H, compute_uv=False) - 1.0)) > tolerance:
         return None
     return RotationMatrix.ProjectToRotationMatrix(H)
 
@@ -163,13 +173,13 @@ def estimate_relative_pose(
     """
     if len(m) < MIN_POINTS:
         return RelativePose(EstimateStatus.TOO_FEW_POINTS, _ZERO, _ZERO)
-    factors = essential_matrix(m, m_desired, rank_tolerance)
-    if factors is None:
+    full_rank, U, Vt = essential_matrix(m, m_desired, rank_tolerance)
+    if not full_rank:
         R_CW = rotation_from_homography(m, m_desired, homography_tolerance)
         if R_CW is None:
             return RelativePose(EstimateStatus.DEGENERATE, _ZERO, _ZERO)
         return RelativePose(EstimateStatus.NO_TRANSLATION, _axis_angle(R_CW), _ZERO)
-    R_CW, t_dir = decompose_essential(*factors, m, m_desired)
+    R_CW, t_dir = decompose_essential(U, Vt, m, m_desired)
     return RelativePose(EstimateStatus.OK, _axis_angle(RotationMatrix(R_CW)), t_dir)
 
 
@@ -178,4 +188,4 @@ def image_error(m: np.ndarray, m_desired: np.ndarray, squared: bool = False) -> 
     or of its square when `squared` (the literal reading)."""
     d = m - m_desired
     norms2 = (d * d).sum(axis=1)
-    return float(np.mean(norms2 if squared else np.sqrt(norms2)))
+    return float((norms2 if squared else np.sqrt(norms2)).sum()) / len(d)

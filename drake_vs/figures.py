@@ -106,6 +106,7 @@ def plot_path_3d(trajectory, scenario, path: Path) -> None:
             d = scale * R[:, axis]
             ax.quiver(*origin, *d, color=color, lw=1.5)
         ax.text(*origin, f" {label}")
+    ax.set_box_aspect(np.maximum(np.ptp(np.vstack((p, points, np.zeros((1, 3)))), axis=0), 1e-3))
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")

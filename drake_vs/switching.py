@@ -89,8 +89,7 @@ def switching_mode(
         return Mode.S1
     if (d < bands.outer).any():
         return Mode.S3
-    r_norm = np.linalg.norm(pose.r)
-    if r_norm <= rotation_threshold:
+    if pose.r @ pose.r <= rotation_threshold**2:
         return Mode.S1
     J = K_hat[:2, :2]  # pixel velocity = J @ normalised velocity
     near = ~in_a0

@@ -1,0 +1,93 @@
+"""Benchmarks: python -m drake_vs.bench [--json] [--repeats N].
+
+Reports the median cost of one control tick's math (projection, pose estimation and
+the switching law) for several point counts, and the free-flying diagram's realtime
+factor on Example 2. Medians over repeats, because this is meant for noisy machines.
+"""
+
+import argparse
+import dataclasses
+import json
+import statistics
+import sys
+import timeit
+from pathlib import Path
+
+import numpy as np
+from pydrake.math import RigidTransform
+
+from drake_vs.camera import normalize, project
+from drake_vs.diagram import simulate
+from drake_vs.estimation import estimate_relative_pose, image_error
+from drake_vs.scenario import load_scenario, rotation_from_exponential
+from drake_vs.switching import ControlLaw, control
+
+EXAMPLE2 = Path(__file__).resolve().parent.parent / "diagrams" / "example2.yaml"
+POINT_COUNTS = (8, 32, 128, 512)
+
+
+def tick_case(n: int, seed: int = 0):
+    """A tick's inputs for n points: a law, the points, the true K and a camera pose
+    from which every point is inside the image."""
+    scenario = load_scenario(EXAMPLE2)
+    K = scenario.K()
+    rng = np.random.default_rng(seed)
+    X_WC = RigidTransform(rotation_from_exponential([0.1, -0.25, 0.05]), [0.08, -0.04, -0.1])
+    p_WP = rng.uniform([-0.2, -0.15, 0.65], [0.2, 0.15, 0.95], (n, 3))
+    desired = project(p_WP, RigidTransform(), K)[0]
+    law = dataclasses.replace(
+        scenario.control_law(),
+        m_desired=normalize(desired, np.linalg.inv(scenario.K_hat())),
+        depths_desired=p_WP[:, 2].copy(),
+    )
+    return law, p_WP, K, X_WC
+
+
+def control_tick(law: ControlLaw, p_WP: np.ndarray, K: np.ndarray, K_hat_inv: np.ndarray, X_WC: RigidTransform):
+    """The math of one tick, as the diagram runs it."""
+    pixels, depths = project(p_WP, X_WC, K)
+    visible = depths > 0
+    m = normalize(pixels, K_hat_inv)
+    pose = estimate_relative_pose(m, law.m_desired)
+    error = image_error(m, law.m_desired)
+    return control(law, pixels, m, visible, pose, error)
+
+
+def tick_microseconds(n: int, repeats: int) -> float:
+    law, p_WP, K, X_WC = tick_case(n)
+    K_hat_inv = np.linalg.inv(law.K_hat)
+    number = max(20, 4000 // n)
+    times = timeit.repeat(lambda: control_tick(law, p_WP, K, K_hat_inv, X_WC), number=number, repeat=repeats)
+    return 1e6 * statistics.median(times) / number
+
+
+def realtime_factor(repeats: int) -> float:
+    scenario = load_scenario(EXAMPLE2)
+    factors = []
+    for _ in range(repeats):
+        trajectory = simulate(scenario)
+        factors.append(scenario.simulation.duration / trajectory.wall_time)
+    return statistics.median(factors)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m drake_vs.bench", description=__doc__.splitlines()[0])
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--repeats", type=int, default=7, help="repeats for each median (default 7)")
+    args = parser.parse_args(argv)
+    results = {
+        "tick_us": {str(n): tick_microseconds(n, args.repeats) for n in POINT_COUNTS},
+        "example2_realtime_factor": realtime_factor(max(3, args.repeats // 2)),
+    }
+    if args.json:
+        print(json.dumps(results, indent=2))
+        return 0
+    print("control tick (projection + estimation + switching law), median µs:")
+    for n, us in results["tick_us"].items():
+        print(f"  n = {n:>3}: {us:8.1f} µs")
+    print(f"free-flying diagram, Example 2: {results['example2_realtime_factor']:.0f}x faster than real time")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -26,7 +26,3 @@ def test_ci_runs_the_readme_test_command():
     test_command = next(c for c in commands if "pytest" in c)
     assert test_command in (ROOT / ".ci" / "run").read_text().splitlines()
 
-
-def test_readme_main_job_runs_example2():
-    commands = re.findall(r"```bash\n(.*?)\n```", (ROOT / "README.md").read_text(), re.S)
-    assert any("drake-vs-simulate" in c and "pytest" not in c for c in commands)

@@ -2,13 +2,10 @@
 
 import argparse
 import dataclasses
+import signal
 import sys
+import threading
 from pathlib import Path
-
-from drake_vs.diagram import simulate
-from drake_vs.results import format_summary, summarize, write_results
-from drake_vs.scenario import ScenarioError, assumption_1_warning, check_scenario, load_scenario
-from drake_vs.switching import LAWS
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 DEFAULT_SCENARIO = DIAGRAMS / "example2.yaml"
@@ -27,17 +24,45 @@ def _positive(text: str) -> float:
     return value
 
 
-def parse_args(argv):
+def parse_args(argv, laws):
     parser = _Parser(prog=PROG, description="Simulate the switching visual servo on a scenario file.")
     parser.add_argument("scenario", nargs="?", default=str(DEFAULT_SCENARIO), help="scenario YAML (default: Example 2)")
     parser.add_argument("--out", default="results", help="output folder (default: results)")
-    parser.add_argument("--law", choices=LAWS, help="override controller.law")
+    parser.add_argument("--law", choices=laws, help="override controller.law")
     parser.add_argument("--duration", type=_positive, help="override simulation.duration [s]")
     return parser.parse_args(argv)
 
 
+class Interrupted(Exception):
+    """Ctrl-C: the run stops at the next simulation step, and nothing is written."""
+
+
 def main(argv=None) -> int:
-    args = parse_args(argv)
+    # Ctrl-C sets a flag instead of raising inside compiled or C++ code; the run checks
+    # it between phases, the simulator's monitor at every step. The handler is in place
+    # before the heavy imports, which _run therefore makes.
+    interrupted = threading.Event()
+    previous_handler = signal.signal(signal.SIGINT, lambda *_: interrupted.set())
+    try:
+        return _run(argv, interrupted)
+    except Interrupted:
+        print(f"{PROG}: interrupted; no results written", file=sys.stderr)
+        return 130
+    finally:
+        signal.signal(signal.SIGINT, previous_handler)
+
+
+def _run(argv, interrupted: threading.Event) -> int:
+    from drake_vs.diagram import simulate
+    from drake_vs.results import format_summary, summarize, write_results
+    from drake_vs.scenario import ScenarioError, assumption_1_warning, check_scenario, load_scenario
+    from drake_vs.switching import LAWS
+
+    def check_interrupt():
+        if interrupted.is_set():
+            raise Interrupted
+
+    args = parse_args(argv, LAWS)
     try:
         scenario = load_scenario(args.scenario)
         if args.law:
@@ -48,18 +73,17 @@ def main(argv=None) -> int:
         warning = assumption_1_warning(scenario)
         if warning:
             print(f"{PROG}: warning: {warning}", file=sys.stderr)
-        trajectory = simulate(scenario)
+        check_interrupt()
+        trajectory = simulate(scenario, should_stop=interrupted.is_set)
+        check_interrupt()
         summary = summarize(trajectory, scenario)
-        write_results(args.out, trajectory, summary, scenario)
+        write_results(args.out, trajectory, summary, scenario, before_commit=check_interrupt)
     except ScenarioError as e:
         print(f"{PROG}: error: {e}", file=sys.stderr)
         return 2
     except OSError as e:
         print(f"{PROG}: error: cannot write results to {args.out}: {e.strerror or e}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted; no results written", file=sys.stderr)
-        return 130
     print(f"{Path(args.scenario).name} -> {args.out}/")
     print(format_summary(summary))
     if not summary["assumption_1_held"]:

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
 from pydrake.systems.primitives import LogVectorOutput
 
 from drake_vs.camera import project
@@ -87,10 +87,17 @@ class Trajectory:
     wall_time: float  # [s] spent simulating
 
 
-def simulate(scenario: Scenario) -> Trajectory:
-    """Runs the free-flying diagram for the scenario's duration."""
+def simulate(scenario: Scenario, should_stop=None) -> Trajectory:
+    """Runs the free-flying diagram for the scenario's duration, or until should_stop()
+    returns True (checked at every simulator step)."""
     servo = build_free_flying(scenario)
     simulator = Simulator(servo.diagram)
+    if should_stop is not None:
+        simulator.set_monitor(
+            lambda _: (
+                EventStatus.ReachedTermination(None, "stop requested") if should_stop() else EventStatus.DidNothing()
+            )
+        )
     start = time.perf_counter()
     simulator.AdvanceTo(scenario.simulation.duration)
     wall_time = time.perf_counter() - start

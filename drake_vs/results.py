@@ -91,11 +91,12 @@ def trajectory_arrays(trajectory: Trajectory) -> dict:
     }
 
 
-def write_results(out_dir, trajectory: Trajectory, summary: dict, scenario: Scenario) -> list:
+def write_results(out_dir, trajectory: Trajectory, summary: dict, scenario: Scenario, before_commit=None) -> list:
     """Writes trajectory.npz, summary.json and figures/*.png under out_dir.
 
     Everything is first written to a staging folder beside them and then moved into
-    place, so an error or an interrupt leaves no half-written file. Returns the paths.
+    place, so an error or an interrupt leaves no half-written file. before_commit(), if
+    given, is called just before the move and may raise to cancel it. Returns the paths.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -106,6 +107,8 @@ def write_results(out_dir, trajectory: Trajectory, summary: dict, scenario: Scen
         (staging / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         (staging / "figures").mkdir()
         save_figures(trajectory, scenario, staging / "figures")
+        if before_commit is not None:
+            before_commit()
         written = []
         for path in sorted(staging.rglob("*")):
             if path.is_file():

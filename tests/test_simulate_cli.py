@@ -200,7 +200,8 @@ def test_gains_that_break_assumption_1_warn(tmp_path):
     assert "warning: gains may break assumption 1" in result.stderr
 
 
-def test_interrupt_writes_nothing(tmp_path):
+@pytest.mark.parametrize("after", [0.5, 4.0])  # while importing or compiling; while simulating
+def test_interrupt_writes_nothing(tmp_path, after):
     out = tmp_path / "out"
     process = subprocess.Popen(
         [sys.executable, str(SCRIPT), "--duration", "1000000", "--out", str(out)],
@@ -209,7 +210,7 @@ def test_interrupt_writes_nothing(tmp_path):
         text=True,
         cwd=ROOT,
     )
-    time.sleep(4.0)
+    time.sleep(after)
     process.send_signal(signal.SIGINT)
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == 130, stderr

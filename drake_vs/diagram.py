@@ -1,7 +1,7 @@
-"""Builds the free-flying-camera servo Diagram from a scenario and simulates it."""
+"""Builds the servo Diagram from a scenario (free-flying camera or arm) and simulates it."""
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
@@ -9,6 +9,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
 from pydrake.systems.primitives import LogVectorOutput
 
+from drake_vs.arm_diagram import add_arm
 from drake_vs.camera import project
 from drake_vs.scenario import Scenario
 from drake_vs.systems import CameraProjection, FreeFlyingCamera, PoseEstimator, PoseToVector, ServoController
@@ -40,36 +41,52 @@ def add_servo(builder: DiagramBuilder, scenario: Scenario):
 
 @dataclass
 class ServoDiagram:
-    """The built Diagram and the loggers that record one row per control tick."""
+    """The built Diagram, its loggers (one row per control tick) by name, and the arm's
+    systems when there is one."""
 
     diagram: Diagram
-    pose_log: object
-    twist_log: object
-    mode_log: object
+    logs: dict
+    diff_ik: object = None
+    plant: object = None
+    scene_graph: object = None
 
 
-def build_free_flying(scenario: Scenario) -> ServoDiagram:
-    """The paper's simulated setting: a free-flying camera driven by the servo's twist."""
+def build_diagram(scenario: Scenario) -> ServoDiagram:
+    """The servo around a free-flying camera (the paper's simulations), or around the
+    camera on the arm's flange when the scenario has a robot section."""
     builder = DiagramBuilder()
     period = scenario.controller.period
-    camera = builder.AddNamedSystem("camera", FreeFlyingCamera(scenario.X_WC_initial(), period))
     projection, _, controller = add_servo(builder, scenario)
+    logged = {"twist": controller.GetOutputPort("twist"), "mode": controller.GetOutputPort("mode")}
+    arm = {}
+    if scenario.robot is None:
+        camera = builder.AddNamedSystem("camera", FreeFlyingCamera(scenario.X_WC_initial(), period))
+        builder.Connect(controller.GetOutputPort("twist"), camera.GetInputPort("twist"))
+        name = "drake_vs_free_flying"
+    else:
+        plant, scene_graph, model, camera, diff_ik = add_arm(builder, scenario)
+        builder.Connect(controller.GetOutputPort("twist"), diff_ik.GetInputPort("twist"))
+        logged.update(
+            state=plant.get_state_output_port(model),
+            achieved_twist=camera.GetOutputPort("twist"),
+            robot_status=diff_ik.GetOutputPort("status"),
+        )
+        arm = dict(diff_ik=diff_ik, plant=plant, scene_graph=scene_graph)
+        name = "drake_vs_arm"
     builder.Connect(camera.GetOutputPort("X_WC"), projection.GetInputPort("X_WC"))
-    builder.Connect(controller.GetOutputPort("twist"), camera.GetInputPort("twist"))
     pose = builder.AddNamedSystem("camera_pose", PoseToVector())
     builder.Connect(camera.GetOutputPort("X_WC"), pose.get_input_port())
-    logs = [
-        LogVectorOutput(port, builder, period)
-        for port in (pose.get_output_port(), controller.GetOutputPort("twist"), controller.GetOutputPort("mode"))
-    ]
-    for log, name in zip(logs, ("pose_log", "twist_log", "mode_log"), strict=True):
-        log.set_name(name)
+    logged["pose"] = pose.get_output_port()
+    logs = {}
+    for key, port in logged.items():
+        logs[key] = LogVectorOutput(port, builder, period)
+        logs[key].set_name(f"{key}_log")
     builder.ExportOutput(camera.GetOutputPort("X_WC"), "X_WC")
     builder.ExportOutput(controller.GetOutputPort("twist"), "twist")
     builder.ExportOutput(controller.GetOutputPort("mode"), "mode")
     diagram = builder.Build()
-    diagram.set_name("drake_vs_free_flying")
-    return ServoDiagram(diagram, *logs)
+    diagram.set_name(name)
+    return ServoDiagram(diagram, logs, **arm)
 
 
 @dataclass
@@ -85,42 +102,66 @@ class Trajectory:
     omega: np.ndarray  # (N, 3) commanded [rad/s], frame C
     v: np.ndarray  # (N, 3) commanded [m/s], frame C
     wall_time: float  # [s] spent simulating
+    arm: dict = field(default_factory=dict)  # arm runs only: q, achieved twist, robot status, base pose
 
 
 def simulate(scenario: Scenario, should_stop=None) -> Trajectory:
-    """Runs the free-flying diagram for the scenario's duration, or until should_stop()
-    returns True (checked at every simulator step)."""
-    servo = build_free_flying(scenario)
+    """Runs the scenario's diagram for its duration, or until should_stop() returns True
+    or the arm stops (both checked at every simulator step)."""
+    servo = build_diagram(scenario)
     simulator = Simulator(servo.diagram)
-    if should_stop is not None:
-        simulator.set_monitor(
-            lambda _: (
-                EventStatus.ReachedTermination(None, "stop requested") if should_stop() else EventStatus.DidNothing()
-            )
-        )
+    stop = should_stop or (lambda: False)
+    if servo.diff_ik is not None:
+        status_port = servo.diff_ik.GetOutputPort("status")
+        diff_ik_context = servo.diff_ik.GetMyContextFromRoot(simulator.get_context())
+
+        def stop(should_stop=stop):
+            return should_stop() or status_port.Eval(diff_ik_context)[0] != 0
+
+    simulator.set_monitor(
+        lambda _: EventStatus.ReachedTermination(None, "stopped") if stop() else EventStatus.DidNothing()
+    )
     start = time.perf_counter()
     simulator.AdvanceTo(scenario.simulation.duration)
     wall_time = time.perf_counter() - start
     context = simulator.get_context()
     # The loggers publish at each tick before that tick's discrete update: row k holds
-    # the pose at t_k and the twist and mode commanded at t_(k-1). Re-align so that
-    # row k pairs the pose at t_k with the command computed from it.
-    pose, twist, mode = (log.FindLog(context).data().T for log in (servo.pose_log, servo.twist_log, servo.mode_log))
-    times = servo.pose_log.FindLog(context).sample_times()[:-1]
-    pose, twist, mode = pose[:-1], twist[1:], mode[1:]
+    # the measurements at t_k and the twist and mode commanded at t_(k-1). Re-align so
+    # that row k pairs the measurements at t_k with the command computed from them.
+    data = {key: log.FindLog(context).data().T for key, log in servo.logs.items()}
+    times = servo.logs["pose"].FindLog(context).sample_times()[:-1]
+    for key in ("twist", "mode", "robot_status"):
+        if key in data:
+            data[key] = data[key][1:]
+    for key in ("pose", "state", "achieved_twist"):
+        if key in data:
+            data[key] = data[key][:-1]
+    pose = data["pose"]
     rotations = pose[:, 3:].reshape(-1, 3, 3)
     p_WP, K = scenario.points(), scenario.K()
     views = [
         project(p_WP, RigidTransform(RotationMatrix(R), p), K) for R, p in zip(rotations, pose[:, :3], strict=True)
     ]
+    arm = {}
+    if scenario.robot is not None:
+        X_WB = scenario.X_WB()
+        arm = {
+            "q": data["state"][:, :6].copy(),
+            "omega_achieved": data["achieved_twist"][:, :3].copy(),
+            "v_achieved": data["achieved_twist"][:, 3:].copy(),
+            "robot_status": data["robot_status"][:, 0].astype(int),
+            "base_position": X_WB.translation().copy(),
+            "base_rotation": X_WB.rotation().matrix().copy(),
+        }
     return Trajectory(
         time=times,
         camera_position=pose[:, :3].copy(),
         camera_rotation=rotations,
         image_points=np.array([pixels for pixels, _ in views]),
         depth=np.array([depths for _, depths in views]),
-        state=mode[:, 0].astype(int),
-        omega=twist[:, :3].copy(),
-        v=twist[:, 3:].copy(),
+        state=data["mode"][:, 0].astype(int),
+        omega=data["twist"][:, :3].copy(),
+        v=data["twist"][:, 3:].copy(),
         wall_time=wall_time,
+        arm=arm,
     )

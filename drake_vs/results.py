@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.math import RotationMatrix
 
+from drake_vs.arm_systems import RobotStatus
 from drake_vs.camera import border_distance
 from drake_vs.diagram import Trajectory
 from drake_vs.figures import save_figures
@@ -35,7 +36,7 @@ def summarize(trajectory: Trajectory, scenario: Scenario) -> dict:
     centroid = s.points().mean(axis=0)
     final_R = RotationMatrix(tr.camera_rotation[-1])
     max_shift = float(shifts.max()) if shifts.size else 0.0
-    duration = s.simulation.duration
+    duration = float(tr.time[-1] + s.controller.period) if len(tr.time) else 0.0
     return {
         "law": s.controller.law,
         "converged": since is not None,
@@ -52,6 +53,7 @@ def summarize(trajectory: Trajectory, scenario: Scenario) -> dict:
         "final_position_error": float(np.linalg.norm(tr.camera_position[-1])),
         "final_rotation_error": float(final_R.ToAngleAxis().angle()),
         "simulated_time": duration,
+        "robot_status": RobotStatus(int(tr.arm["robot_status"][-1])).name.lower() if tr.arm else None,
         "wall_time": tr.wall_time,
         "realtime_factor": duration / tr.wall_time if tr.wall_time > 0 else None,
     }
@@ -73,6 +75,7 @@ def format_summary(summary: dict) -> str:
             f"largest image shift per tick {s['max_tick_shift_px']:.2f} px",
             f"simulated {s['simulated_time']:.1f} s in {s['wall_time']:.2f} s ({s['realtime_factor']:.0f}x real time)",
         )
+        + ((f"robot status: {s['robot_status']}",) if s["robot_status"] else ())
     )
 
 
@@ -88,6 +91,7 @@ def trajectory_arrays(trajectory: Trajectory) -> dict:
         "state": tr.state,
         "omega": tr.omega,
         "v": tr.v,
+        **tr.arm,
     }
 
 

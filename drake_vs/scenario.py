@@ -74,12 +74,25 @@ class SimulationConfig:
 
 
 @dataclass
+class RobotConfig:
+    """The eye-in-hand arm (PA10-like) carrying the camera; absent: a free-flying camera."""
+
+    base_position: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # p_WB [m], W = desired camera frame
+    base_rotation: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # exp. coords of R_WB [rad]
+    initial_joints: list[float] | None = None  # q [rad], S1 S2 E1 E2 W1 W2; default: IK on initial_camera
+    time_step: float = 0.025  # plant time step [s]; the control period should be a multiple of it
+    joint_stiffness: float = 4000.0  # PD position gain of every joint [N m/rad]
+    joint_damping: float = 400.0  # PD velocity gain of every joint [N m s/rad]
+
+
+@dataclass
 class Scenario:
     camera: CameraConfig = field(default_factory=CameraConfig)
     target: TargetConfig = field(default_factory=TargetConfig)
     initial_camera: InitialCameraConfig = field(default_factory=InitialCameraConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
+    robot: RobotConfig | None = None
 
     # Derived quantities, in the types the systems use.
     def points(self) -> np.ndarray:
@@ -94,6 +107,10 @@ class Scenario:
 
     def X_WC_initial(self) -> RigidTransform:
         return RigidTransform(rotation_from_exponential(self.initial_camera.rotation), self.initial_camera.position)
+
+    def X_WB(self) -> RigidTransform:
+        """The arm's base pose in the desired camera frame."""
+        return RigidTransform(rotation_from_exponential(self.robot.base_rotation), self.robot.base_position)
 
     def bands(self) -> ImageBands:
         c = self.controller
@@ -235,7 +252,19 @@ def check_scenario(s: Scenario) -> None:
         raise ScenarioError("simulation.duration must be positive")
     if s.simulation.seed < 0:
         raise ScenarioError("simulation.seed must be non-negative")
+    if s.robot is not None:
+        _check_robot(s.robot)
     _check_points(s)
+
+
+def _check_robot(robot: RobotConfig) -> None:
+    if len(robot.base_position) != 3 or len(robot.base_rotation) != 3:
+        raise ScenarioError("robot.base_position and robot.base_rotation must have 3 entries")
+    if robot.initial_joints is not None and len(robot.initial_joints) != 6:
+        raise ScenarioError("robot.initial_joints must have 6 entries (S1 S2 E1 E2 W1 W2)")
+    for name in ("time_step", "joint_stiffness", "joint_damping"):
+        if getattr(robot, name) <= 0:
+            raise ScenarioError(f"robot.{name} must be positive, got {getattr(robot, name)}")
 
 
 def _check_points(s: Scenario) -> None:

@@ -16,7 +16,7 @@ from drake_vs.motion import integrate_body_twist
 from drake_vs.switching import ControlLaw, Mode, control
 
 
-def _declare_cache(system: LeafSystem, description: str, calc, prerequisites) -> object:
+def declare_cache(system: LeafSystem, description: str, calc, prerequisites) -> object:
     """A cache entry holding the Python object calc(context) returns."""
 
     def update(context, value):
@@ -45,7 +45,7 @@ class CameraProjection(LeafSystem):
         self._seed = int(seed)
         n = len(self._p_WP)
         X_WC = self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
-        self._measurement = _declare_cache(self, "measurement", self._measure, {X_WC.ticket(), self.time_ticket()})
+        self._measurement = declare_cache(self, "measurement", self._measure, {X_WC.ticket(), self.time_ticket()})
         prerequisites = {self._measurement.ticket()}
         for name, size, index in (("image_points", 2 * n, 0), ("visible", n, 1), ("depths", n, 2)):
             self.DeclareVectorOutputPort(name, size, self._output(index), prerequisites_of_calc=prerequisites)
@@ -84,7 +84,7 @@ class PoseEstimator(LeafSystem):
         self._squared = squared_error
         pixels = self.DeclareVectorInputPort("image_points", 2 * n)
         visible = self.DeclareVectorInputPort("visible", n)
-        self._estimate = _declare_cache(self, "estimate", self._estimate_pose, {pixels.ticket(), visible.ticket()})
+        self._estimate = declare_cache(self, "estimate", self._estimate_pose, {pixels.ticket(), visible.ticket()})
         prerequisites = {self._estimate.ticket()}
         for name, size, calc in (
             ("r", 3, lambda e: e[0].r),

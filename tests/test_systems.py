@@ -5,7 +5,7 @@ from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
 
 from drake_vs.camera import normalize, project
-from drake_vs.diagram import build_free_flying, simulate
+from drake_vs.diagram import build_diagram, simulate
 from drake_vs.estimation import EstimateStatus, estimate_relative_pose, image_error
 from drake_vs.motion import integrate_body_twist
 from drake_vs.scenario import load_scenario
@@ -19,7 +19,7 @@ def example2():
 
 
 def test_the_diagram_is_named_and_exports_its_ports(example2):
-    diagram = build_free_flying(example2).diagram
+    diagram = build_diagram(example2).diagram
     assert diagram.get_name() == "drake_vs_free_flying"
     names = {s.get_name() for s in diagram.GetSystems()}
     assert {"camera", "projection", "pose_estimator", "controller"} <= names

@@ -1,0 +1,144 @@
+"""LeafSystems that put the servo's camera on the arm's flange.
+
+In the arm diagram the plant's world frame W is the desired camera frame (the servo's
+world frame), so the camera pose read from the plant is directly the servo's X_WC.
+"""
+
+import enum
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.multibody.inverse_kinematics import (
+    DifferentialInverseKinematicsParameters,
+    DifferentialInverseKinematicsStatus,
+    DoDifferentialInverseKinematics,
+)
+from pydrake.multibody.math import SpatialVelocity
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from drake_vs.systems import declare_cache
+
+
+class RobotStatus(enum.IntEnum):
+    """Whether the arm follows the commanded camera twist."""
+
+    OK = 0
+    STUCK = 1  # differential IK could only follow a negligible fraction of the twist
+    NO_SOLUTION = 2  # differential IK found no feasible joint velocity
+
+
+_STATUS = {
+    DifferentialInverseKinematicsStatus.kSolutionFound: RobotStatus.OK,
+    DifferentialInverseKinematicsStatus.kStuck: RobotStatus.STUCK,
+    DifferentialInverseKinematicsStatus.kNoSolutionFound: RobotStatus.NO_SOLUTION,
+}
+
+
+class ArmCamera(LeafSystem):
+    """The camera frame C on the arm, measured from the plant's state.
+
+    Inputs ``body_poses`` and ``body_spatial_velocities`` (the plant's outputs).
+    Outputs ``X_WC`` (RigidTransform) and ``twist`` (6): the achieved [omega; v] of
+    frame C, expressed in C [rad/s; m/s].
+    """
+
+    def __init__(self, plant, camera_frame):
+        super().__init__()
+        self._body_index = int(camera_frame.body().index())
+        self._X_BC = camera_frame.GetFixedPoseInBodyFrame()
+        poses = self.DeclareAbstractInputPort("body_poses", plant.get_body_poses_output_port().Allocate())
+        velocities = self.DeclareAbstractInputPort(
+            "body_spatial_velocities", plant.get_body_spatial_velocities_output_port().Allocate()
+        )
+        self.DeclareAbstractOutputPort(
+            "X_WC",
+            lambda: AbstractValue.Make(RigidTransform()),
+            self._calc_pose,
+            prerequisites_of_calc={poses.ticket()},
+        )
+        self.DeclareVectorOutputPort(
+            "twist", 6, self._calc_twist, prerequisites_of_calc={poses.ticket(), velocities.ticket()}
+        )
+
+    def _pose(self, context) -> RigidTransform:
+        X_WB = self.get_input_port(0).Eval(context)[self._body_index]
+        return X_WB @ self._X_BC
+
+    def _calc_pose(self, context, output):
+        output.set_value(self._pose(context))
+
+    def _calc_twist(self, context, output):
+        X_WB = self.get_input_port(0).Eval(context)[self._body_index]
+        V_WB = self.get_input_port(1).Eval(context)[self._body_index]
+        V_WC = V_WB.Shift(X_WB.rotation() @ self._X_BC.translation())
+        R_CW = (X_WB.rotation() @ self._X_BC.rotation()).inverse()
+        output.SetFromVector(np.concatenate((R_CW @ V_WC.rotational(), R_CW @ V_WC.translational())))
+
+
+def diff_ik_parameters(plant, period: float) -> DifferentialInverseKinematicsParameters:
+    """Drake's differential IK parameters with the arm's joint position and velocity limits."""
+    params = DifferentialInverseKinematicsParameters(plant.num_positions(), plant.num_velocities())
+    params.set_time_step(period)
+    params.set_joint_position_limits((plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()))
+    params.set_joint_velocity_limits((plant.GetVelocityLowerLimits(), plant.GetVelocityUpperLimits()))
+    params.set_joint_centering_gain(np.zeros((plant.num_positions(), plant.num_positions())))
+    return params
+
+
+class CameraTwistToJoints(LeafSystem):
+    """Differential IK from the commanded camera twist to commanded joint positions.
+
+    Input ``twist`` (6): [omega; v] of the camera frame C, expressed in C, held between
+    control ticks. Discrete state, updated every `period`: the commanded positions q_k
+    at the last tick and the RobotStatus. Outputs ``desired_state`` (2 nq): [q; qdot]
+    with q = q_k + (t - t_k) qdot, and ``status`` (1). qdot comes from
+    DoDifferentialInverseKinematics at q_k, with the joint position and velocity limits;
+    once it cannot follow (a singularity, a joint limit) qdot stays zero: the arm stops.
+
+    `plant` is a plant holding only the arm (a control plant).
+    """
+
+    def __init__(self, plant, camera_frame, q_initial: np.ndarray, period: float):
+        super().__init__()
+        self._plant = plant
+        self._plant_context = plant.CreateDefaultContext()
+        self._frame = camera_frame
+        self._params = diff_ik_parameters(plant, period)
+        nq = plant.num_positions()
+        twist = self.DeclareVectorInputPort("twist", 6)
+        # [t_k, q_k]: the time of the last tick and the commanded positions then.
+        tick = self.DeclareDiscreteState(np.concatenate(([0.0], np.asarray(q_initial, dtype=float))))
+        status = self.DeclareDiscreteState(BasicVector([float(RobotStatus.OK)]))
+        self._tick, self._status = tick, status
+        self._joint_velocity = declare_cache(self, "joint velocity", self._solve, {twist.ticket(), self.xd_ticket()})
+        self.DeclareVectorOutputPort("desired_state", 2 * nq, self._calc_desired_state)
+        self.DeclareStateOutputPort("status", status)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+
+    def _solve(self, context):
+        """(qdot, status) for the held twist at q_k; zero once the arm has stopped."""
+        status = RobotStatus(int(context.get_discrete_state(self._status).GetAtIndex(0)))
+        if status != RobotStatus.OK:
+            return np.zeros(self._plant.num_velocities()), status
+        self._plant.SetPositions(self._plant_context, context.get_discrete_state(self._tick).value()[1:])
+        R_WC = self._frame.CalcRotationMatrixInWorld(self._plant_context)
+        twist_C = self.get_input_port().Eval(context)
+        V_WC = SpatialVelocity(R_WC @ twist_C[:3], R_WC @ twist_C[3:]).get_coeffs()
+        result = DoDifferentialInverseKinematics(self._plant, self._plant_context, V_WC, self._frame, self._params)
+        status = _STATUS[result.status]
+        if status != RobotStatus.OK:
+            return np.zeros(self._plant.num_velocities()), status
+        return np.asarray(result.joint_velocities, dtype=float).ravel(), status
+
+    def _calc_desired_state(self, context, output):
+        t_k, *q_k = context.get_discrete_state(self._tick).value()
+        qdot, _ = self._joint_velocity.Eval(context)
+        output.SetFromVector(np.concatenate((np.asarray(q_k) + (context.get_time() - t_k) * qdot, qdot)))
+
+    def _update(self, context, state):
+        t_k, *q_k = context.get_discrete_state(self._tick).value()
+        qdot, status = self._joint_velocity.Eval(context)
+        t = context.get_time()
+        state.get_mutable_vector(self._tick).SetFromVector(np.concatenate(([t], np.asarray(q_k) + (t - t_k) * qdot)))
+        state.get_mutable_vector(self._status).SetAtIndex(0, float(status))

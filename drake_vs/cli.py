@@ -2,6 +2,7 @@
 
 import argparse
 import dataclasses
+import os
 import signal
 import sys
 import threading
@@ -30,7 +31,38 @@ def parse_args(argv, laws):
     parser.add_argument("--out", default="results", help="output folder (default: results)")
     parser.add_argument("--law", choices=laws, help="override controller.law")
     parser.add_argument("--duration", type=_positive, help="override simulation.duration [s]")
-    return parser.parse_args(argv)
+    parser.add_argument("--meshcat", action="store_true", help="serve a live Meshcat view while simulating")
+    parser.add_argument(
+        "--rate", type=_positive, default=1.0, help="with --meshcat: pace, in multiples of real time (default 1)"
+    )
+    parser.add_argument("--record", metavar="FILE.html", help="save the run as a self-contained Meshcat replay")
+    args = parser.parse_args(argv)
+    if args.record and not Path(args.record).resolve().parent.is_dir():
+        parser.error(f"--record: folder {Path(args.record).parent} does not exist")
+    return args
+
+
+def _start_meshcat(args):
+    """A Meshcat for --meshcat (its URL printed) or --record (recording), else None."""
+    if not (args.meshcat or args.record):
+        return None
+    from pydrake.geometry import Meshcat
+
+    meshcat = Meshcat()
+    if args.meshcat:
+        print(f"Meshcat: {meshcat.web_url()}", flush=True)
+    if args.record:
+        meshcat.StartRecording()
+    return meshcat
+
+
+def _save_recording(meshcat, path: Path) -> None:
+    """Writes the recorded run as one self-contained HTML file, atomically."""
+    meshcat.StopRecording()
+    meshcat.PublishRecording()
+    staging = path.with_name(f".{path.name}.partial")
+    staging.write_text(meshcat.StaticHtml())
+    os.replace(staging, path)
 
 
 class Interrupted(Exception):
@@ -74,10 +106,14 @@ def _run(argv, interrupted: threading.Event) -> int:
         if warning:
             print(f"{PROG}: warning: {warning}", file=sys.stderr)
         check_interrupt()
-        trajectory = simulate(scenario, should_stop=interrupted.is_set)
+        meshcat = _start_meshcat(args)
+        rate = args.rate if args.meshcat else 0.0
+        trajectory = simulate(scenario, should_stop=interrupted.is_set, meshcat=meshcat, realtime_rate=rate)
         check_interrupt()
         summary = summarize(trajectory, scenario)
         write_results(args.out, trajectory, summary, scenario, before_commit=check_interrupt)
+        if args.record:
+            _save_recording(meshcat, Path(args.record))
     except ScenarioError as e:
         print(f"{PROG}: error: {e}", file=sys.stderr)
         return 2

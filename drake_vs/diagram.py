@@ -4,6 +4,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from pydrake.geometry import Meshcat, MeshcatVisualizer
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
@@ -11,6 +12,7 @@ from pydrake.systems.primitives import LogVectorOutput
 
 from drake_vs.arm_diagram import add_arm
 from drake_vs.camera import project
+from drake_vs.meshcat_view import UPRIGHT, ServoView
 from drake_vs.scenario import Scenario
 from drake_vs.systems import CameraProjection, FreeFlyingCamera, PoseEstimator, PoseToVector, ServoController
 
@@ -51,9 +53,10 @@ class ServoDiagram:
     scene_graph: object = None
 
 
-def build_diagram(scenario: Scenario) -> ServoDiagram:
+def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> ServoDiagram:
     """The servo around a free-flying camera (the paper's simulations), or around the
-    camera on the arm's flange when the scenario has a robot section."""
+    camera on the arm's flange when the scenario has a robot section; drawn in meshcat
+    when one is given."""
     builder = DiagramBuilder()
     period = scenario.controller.period
     projection, _, controller = add_servo(builder, scenario)
@@ -69,7 +72,6 @@ def build_diagram(scenario: Scenario) -> ServoDiagram:
         logged.update(
             state=plant.get_state_output_port(model),
             achieved_twist=camera.GetOutputPort("twist"),
-            robot_status=diff_ik.GetOutputPort("status"),
         )
         arm = dict(diff_ik=diff_ik, plant=plant, scene_graph=scene_graph)
         name = "drake_vs_arm"
@@ -77,6 +79,8 @@ def build_diagram(scenario: Scenario) -> ServoDiagram:
     pose = builder.AddNamedSystem("camera_pose", PoseToVector())
     builder.Connect(camera.GetOutputPort("X_WC"), pose.get_input_port())
     logged["pose"] = pose.get_output_port()
+    if meshcat is not None:
+        _add_view(builder, scenario, meshcat, camera, projection, arm.get("scene_graph"))
     logs = {}
     for key, port in logged.items():
         logs[key] = LogVectorOutput(port, builder, period)
@@ -87,6 +91,28 @@ def build_diagram(scenario: Scenario) -> ServoDiagram:
     diagram = builder.Build()
     diagram.set_name(name)
     return ServoDiagram(diagram, logs, **arm)
+
+
+def _add_view(builder, scenario: Scenario, meshcat: Meshcat, camera, projection, scene_graph) -> None:
+    """Meshcat: the arm and target (when there is a scene graph), the camera's frustum and
+    image, and its trail, shown upright (the arm's base frame, or the desired camera's
+    image-up as +z)."""
+    if scene_graph is not None:
+        MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat)
+        X_UW = scenario.X_WB().inverse()
+    else:
+        X_UW = RigidTransform(UPRIGHT)
+    meshcat.SetTransform("/drake", X_UW)
+    # Look at the target and both camera poses from the side, a few scene sizes away.
+    p_W = np.vstack((scenario.points(), scenario.X_WC_initial().translation(), np.zeros(3)))
+    center = p_W.mean(axis=0)
+    size = np.linalg.norm(p_W - center, axis=1).max()
+    meshcat.SetCameraPose(X_UW @ (center + size * np.array([-2.0, -1.0, -1.0])), X_UW @ center)
+    image_depth = 0.5 * float(scenario.points()[:, 2].min())
+    view = builder.AddNamedSystem("servo_view", ServoView(meshcat, scenario, image_depth, scene_graph is None))
+    builder.Connect(camera.GetOutputPort("X_WC"), view.GetInputPort("X_WC"))
+    for name in ("image_points", "visible"):
+        builder.Connect(projection.GetOutputPort(name), view.GetInputPort(name))
 
 
 @dataclass
@@ -105,11 +131,13 @@ class Trajectory:
     arm: dict = field(default_factory=dict)  # arm runs only: q, achieved twist, robot status, base pose
 
 
-def simulate(scenario: Scenario, should_stop=None) -> Trajectory:
+def simulate(scenario: Scenario, should_stop=None, meshcat: Meshcat | None = None, realtime_rate=0.0) -> Trajectory:
     """Runs the scenario's diagram for its duration, or until should_stop() returns True
-    or the arm stops (both checked at every simulator step)."""
-    servo = build_diagram(scenario)
+    or the arm stops (both checked at every simulator step). With a meshcat, the run is
+    drawn there, paced at realtime_rate times real time (0: as fast as possible)."""
+    servo = build_diagram(scenario, meshcat)
     simulator = Simulator(servo.diagram)
+    simulator.set_target_realtime_rate(realtime_rate)
     stop = should_stop or (lambda: False)
     if servo.diff_ik is not None:
         status_port = servo.diff_ik.GetOutputPort("status")
@@ -130,7 +158,7 @@ def simulate(scenario: Scenario, should_stop=None) -> Trajectory:
     # that row k pairs the measurements at t_k with the command computed from them.
     data = {key: log.FindLog(context).data().T for key, log in servo.logs.items()}
     times = servo.logs["pose"].FindLog(context).sample_times()[:-1]
-    for key in ("twist", "mode", "robot_status"):
+    for key in ("twist", "mode"):
         if key in data:
             data[key] = data[key][1:]
     for key in ("pose", "state", "achieved_twist"):
@@ -149,7 +177,7 @@ def simulate(scenario: Scenario, should_stop=None) -> Trajectory:
             "q": data["state"][:, :6].copy(),
             "omega_achieved": data["achieved_twist"][:, :3].copy(),
             "v_achieved": data["achieved_twist"][:, 3:].copy(),
-            "robot_status": data["robot_status"][:, 0].astype(int),
+            "robot_status": int(status_port.Eval(diff_ik_context)[0]),  # at the end of the run
             "base_position": X_WB.translation().copy(),
             "base_rotation": X_WB.rotation().matrix().copy(),
         }

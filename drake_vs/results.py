@@ -53,7 +53,7 @@ def summarize(trajectory: Trajectory, scenario: Scenario) -> dict:
         "final_position_error": float(np.linalg.norm(tr.camera_position[-1])),
         "final_rotation_error": float(final_R.ToAngleAxis().angle()),
         "simulated_time": duration,
-        "robot_status": RobotStatus(int(tr.arm["robot_status"][-1])).name.lower() if tr.arm else None,
+        "robot_status": RobotStatus(tr.arm["robot_status"]).name.lower() if tr.arm else None,
         "wall_time": tr.wall_time,
         "realtime_factor": duration / tr.wall_time if tr.wall_time > 0 else None,
     }

@@ -59,3 +59,6 @@ def random_two_views(rng, n=8, max_angle=2.5) -> TwoViews:
 @pytest.fixture
 def rng():
     return np.random.default_rng(20040601)
+
+
+from browser import chromium_fixture  # noqa: E402, F401  (the `chromium` fixture, for every test module)

@@ -10,7 +10,7 @@ import gc
 import socket
 
 import numpy as np
-from browser import SCENE_MIN_COLOURS, chromium_fixture, rendered_colours, screenshot  # noqa: F401 (fixture)
+from browser import SCENE_MIN_COLOURS, rendered_colours, screenshot
 from pydrake.geometry import Box, Meshcat, MeshcatParams, Rgba
 
 BOX_PATH = "/test/box"

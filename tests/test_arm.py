@@ -1,0 +1,149 @@
+"""The eye-in-hand arm: differential IK, the arm examples, the safe stop, and Meshcat."""
+
+import dataclasses
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from browser import SCENE_MIN_COLOURS, rendered_colours, screenshot
+from conftest import DIAGRAMS, ROOT
+from pydrake.geometry import Meshcat
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from drake_vs.arm_diagram import add_arm, initial_joints, make_arm_plant
+from drake_vs.arm_systems import RobotStatus
+from drake_vs.diagram import simulate
+from drake_vs.motion import integrate_body_twist
+from drake_vs.results import summarize
+from drake_vs.scenario import load_scenario
+
+
+def _arm_with_constant_twist(scenario, twist):
+    builder = DiagramBuilder()
+    plant, _, model, camera, diff_ik = add_arm(builder, scenario)
+    source = builder.AddSystem(ConstantVectorSource(np.asarray(twist, float)))
+    builder.Connect(source.get_output_port(), diff_ik.GetInputPort("twist"))
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    return simulator, plant, model, camera, diff_ik
+
+
+def test_diff_ik_follows_a_commanded_camera_twist():
+    scenario = load_scenario(DIAGRAMS / "arm_example2.yaml")
+    twist = np.array([0.02, -0.05, 0.03, 0.01, -0.005, 0.008])  # rad/s, m/s in the camera frame
+    simulator, plant, model, camera, diff_ik = _arm_with_constant_twist(scenario, twist)
+    context = simulator.get_context()
+    camera_context = camera.GetMyContextFromRoot(context)
+    X_start = camera.GetOutputPort("X_WC").Eval(camera_context)
+    simulator.AdvanceTo(2.0)
+    achieved = camera.GetOutputPort("twist").Eval(camera_context)
+    np.testing.assert_allclose(achieved, twist, atol=2e-4)
+    expected = integrate_body_twist(X_start, twist, 2.0)
+    X_end = camera.GetOutputPort("X_WC").Eval(camera_context)
+    # 26 mm travelled; the differential IK integrates joint velocities once per tick.
+    np.testing.assert_allclose(X_end.translation(), expected.translation(), atol=1e-3)
+    assert diff_ik.GetOutputPort("status").Eval(diff_ik.GetMyContextFromRoot(context))[0] == RobotStatus.OK
+
+
+def test_a_joint_limit_stops_the_arm_safely():
+    scenario = load_scenario(DIAGRAMS / "arm_example2.yaml")
+    # Spinning about the optical axis turns the last joint (W2) until it reaches its limit.
+    simulator, plant, model, camera, diff_ik = _arm_with_constant_twist(scenario, [0, 0, 1.0, 0, 0, 0])
+    context = simulator.get_context()
+    simulator.AdvanceTo(15.0)
+    assert diff_ik.GetOutputPort("status").Eval(diff_ik.GetMyContextFromRoot(context))[0] == RobotStatus.STUCK
+    plant_context = plant.GetMyContextFromRoot(context)
+    q, v = plant.GetPositions(plant_context, model), plant.GetVelocities(plant_context, model)
+    assert np.all(np.isfinite(q)) and np.all(np.isfinite(v))
+    assert np.all(q <= plant.GetPositionUpperLimits() + 1e-3) and np.all(q >= plant.GetPositionLowerLimits() - 1e-3)
+    assert np.abs(v).max() < 1e-3  # stopped
+    np.testing.assert_array_equal(camera.GetOutputPort("twist").Eval(camera.GetMyContextFromRoot(context)).shape, [6])
+
+
+@pytest.mark.parametrize("name", ["arm_example1.yaml", "arm_example2.yaml", "arm_experiment.yaml"])
+def test_arm_examples_keep_every_point_and_converge(name):
+    scenario = load_scenario(DIAGRAMS / name)
+    trajectory = simulate(scenario)
+    summary = summarize(trajectory, scenario)
+    assert summary["robot_status"] == "ok"
+    assert summary["fov_kept"]
+    assert summary["converged"]
+    assert summary["assumption_1_held"]
+    assert summary["final_position_error"] < 2e-3
+    assert set(trajectory.arm) >= {"q", "omega_achieved", "v_achieved", "base_position", "base_rotation"}
+    assert trajectory.arm["q"].shape == (len(trajectory.time), 6)
+    # The arm follows the servo: after each tick the achieved twist is the one commanded.
+    commanded = np.hstack((trajectory.omega, trajectory.v))[:-1]
+    achieved = np.hstack((trajectory.arm["omega_achieved"], trajectory.arm["v_achieved"]))[1:]
+    assert np.median(np.linalg.norm(achieved - commanded, axis=1)) < 1e-3
+    if name != "arm_example1.yaml":
+        assert summary["ticks"]["S3"] > 0
+
+
+def test_the_arm_images_equal_the_free_flying_ones():
+    # Scaling the scene uniformly (and the translation gains alike) leaves the images unchanged.
+    arm = simulate(dataclasses.replace(load_scenario(DIAGRAMS / "arm_example1.yaml"), simulation=_seconds(20)))
+    free = load_scenario(DIAGRAMS / "example1.yaml")
+    free = simulate(dataclasses.replace(free, simulation=_seconds(20)))
+    assert np.abs(arm.image_points - free.image_points).max() < 1.0  # px, despite the arm's tracking lag
+
+
+def _seconds(duration):
+    from drake_vs.scenario import SimulationConfig
+
+    return SimulationConfig(duration=duration)
+
+
+def test_a_run_driven_into_a_joint_limit_ends_with_the_safe_status():
+    scenario = load_scenario(DIAGRAMS / "arm_example2.yaml")
+    control_plant, _, _ = make_arm_plant(scenario)
+    q0 = initial_joints(scenario, control_plant)
+    # The same start, with the last joint turned a full turn back: the servo's rotation then
+    # drives it into its lower limit.
+    q0[5] -= 2 * np.pi
+    scenario.robot.initial_joints = q0.tolist()
+    trajectory = simulate(scenario)
+    summary = summarize(trajectory, scenario)
+    assert summary["robot_status"] == "stuck"
+    assert trajectory.time[-1] < scenario.simulation.duration - 1.0  # the run ended early
+    assert np.all(np.isfinite(trajectory.arm["q"]))
+    assert np.all(np.isfinite(trajectory.camera_position))
+    assert trajectory.arm["q"][:, 5].min() >= control_plant.GetPositionLowerLimits()[5] - 1e-2
+
+
+def _blue_pixels(image):
+    return int(np.count_nonzero((image[..., 2] > 0.6) & (image[..., 0] < 0.35) & (image[..., 1] < 0.5)))
+
+
+def test_live_meshcat_shows_the_arm_and_the_camera(chromium, tmp_path):
+    scenario = load_scenario(DIAGRAMS / "arm_example2.yaml")
+    scenario.simulation.duration = 1.0
+    meshcat = Meshcat()
+    simulate(scenario, meshcat=meshcat)
+    scene = screenshot(meshcat.web_url(), tmp_path / "live.png", binary=chromium)
+    assert rendered_colours(scene) >= SCENE_MIN_COLOURS
+    assert _blue_pixels(scene) > 200  # the frustum and the arm's base
+    blank = screenshot(meshcat.web_url(), tmp_path / "blank.png", webgl=False, binary=chromium)
+    assert rendered_colours(blank) < SCENE_MIN_COLOURS
+
+
+def test_recorded_replay_opens_without_a_server(chromium, tmp_path):
+    replay = tmp_path / "run.html"
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "diagrams" / "simulate.py"), str(DIAGRAMS / "arm_example1.yaml")]
+        + ["--duration", "2", "--out", str(tmp_path / "out"), "--record", str(replay)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr
+    assert json.loads((tmp_path / "out" / "summary.json").read_text())["robot_status"] == "ok"
+    html = replay.read_text()
+    assert "<script" in html and 'src="http' not in html  # self-contained
+    image = screenshot(replay.as_uri(), tmp_path / "replay.png", binary=chromium)  # the process has exited
+    assert rendered_colours(image) >= SCENE_MIN_COLOURS
+    assert _blue_pixels(image) > 200

@@ -1,8 +1,9 @@
 """Benchmarks: python -m drake_vs.bench [--json] [--repeats N].
 
 Reports the median cost of one control tick's math (projection, pose estimation and
-the switching law) for several point counts, and the free-flying diagram's realtime
-factor on Example 2. Medians over repeats, because this is meant for noisy machines.
+the switching law) for several point counts, and the realtime factor of the
+free-flying diagram on Example 2 and of the arm diagram on the arm examples. Medians
+over repeats, because this is meant for noisy machines.
 """
 
 import argparse
@@ -22,7 +23,9 @@ from drake_vs.estimation import estimate_relative_pose, image_error
 from drake_vs.scenario import load_scenario, rotation_from_exponential
 from drake_vs.switching import ControlLaw, control
 
-EXAMPLE2 = Path(__file__).resolve().parent.parent / "diagrams" / "example2.yaml"
+DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
+EXAMPLE2 = DIAGRAMS / "example2.yaml"
+REALTIME_SCENARIOS = ("example2.yaml", "arm_example1.yaml", "arm_example2.yaml")
 POINT_COUNTS = (8, 32, 128, 512)
 
 
@@ -61,8 +64,9 @@ def tick_microseconds(n: int, repeats: int) -> float:
     return 1e6 * statistics.median(times) / number
 
 
-def realtime_factor(repeats: int) -> float:
-    scenario = load_scenario(EXAMPLE2)
+def realtime_factor(name: str, repeats: int) -> float:
+    """Median simulated time over wall time for a shipped scenario."""
+    scenario = load_scenario(DIAGRAMS / name)
     factors = []
     for _ in range(repeats):
         trajectory = simulate(scenario)
@@ -77,7 +81,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     results = {
         "tick_us": {str(n): tick_microseconds(n, args.repeats) for n in POINT_COUNTS},
-        "example2_realtime_factor": realtime_factor(max(3, args.repeats // 2)),
+        "realtime_factor": {name: realtime_factor(name, max(3, args.repeats // 2)) for name in REALTIME_SCENARIOS},
     }
     if args.json:
         print(json.dumps(results, indent=2))
@@ -85,7 +89,9 @@ def main(argv=None) -> int:
     print("control tick (projection + estimation + switching law), median µs:")
     for n, us in results["tick_us"].items():
         print(f"  n = {n:>3}: {us:8.1f} µs")
-    print(f"free-flying diagram, Example 2: {results['example2_realtime_factor']:.0f}x faster than real time")
+    print("diagram simulated faster than real time, median:")
+    for name, factor in results["realtime_factor"].items():
+        print(f"  {name}: {factor:.0f}x")
     return 0
 
 

@@ -82,9 +82,11 @@ class PoseEstimator(LeafSystem):
         self._K_hat_inv = np.linalg.inv(K_hat)
         self._m_desired = normalize(np.asarray(desired_pixels, dtype=float), self._K_hat_inv)
         self._squared = squared_error
-        pixels = self.DeclareVectorInputPort("image_points", 2 * n)
-        visible = self.DeclareVectorInputPort("visible", n)
-        self._estimate = declare_cache(self, "estimate", self._estimate_pose, {pixels.ticket(), visible.ticket()})
+        self._pixels = self.DeclareVectorInputPort("image_points", 2 * n)
+        self._visible = self.DeclareVectorInputPort("visible", n)
+        self._estimate = declare_cache(
+            self, "estimate", self._estimate_pose, {self._pixels.ticket(), self._visible.ticket()}
+        )
         prerequisites = {self._estimate.ticket()}
         for name, size, calc in (
             ("r", 3, lambda e: e[0].r),
@@ -95,8 +97,8 @@ class PoseEstimator(LeafSystem):
             self.DeclareVectorOutputPort(name, size, self._output(calc), prerequisites_of_calc=prerequisites)
 
     def _estimate_pose(self, context):
-        visible = self.get_input_port(1).Eval(context) > 0.5
-        m = normalize(self.get_input_port(0).Eval(context).reshape(-1, 2)[visible], self._K_hat_inv)
+        visible = self._visible.Eval(context) > 0.5
+        m = normalize(self._pixels.Eval(context).reshape(-1, 2)[visible], self._K_hat_inv)
         m_desired = self._m_desired[visible]
         error = image_error(m, m_desired, self._squared) if visible.any() else np.inf
         return estimate_relative_pose(m, m_desired), error
@@ -121,10 +123,8 @@ class ServoController(LeafSystem):
         n = len(law.m_desired)
         self._law = law
         self._K_hat_inv = np.linalg.inv(law.K_hat)
-        for name, size in (("image_points", 2 * n), ("visible", n), ("r", 3), ("t_dir", 3)):
-            self.DeclareVectorInputPort(name, size)
-        self.DeclareVectorInputPort("image_error", 1)
-        self.DeclareVectorInputPort("status", 1)
+        sizes = (("image_points", 2 * n), ("visible", n), ("r", 3), ("t_dir", 3), ("image_error", 1), ("status", 1))
+        self._inputs = [self.DeclareVectorInputPort(name, size) for name, size in sizes]
         twist = self.DeclareDiscreteState(6)
         mode = self.DeclareDiscreteState(BasicVector([float(Mode.S1)]))
         self.DeclareStateOutputPort("twist", twist)
@@ -132,8 +132,7 @@ class ServoController(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
 
     def _update(self, context, state):
-        inputs = [self.get_input_port(i).Eval(context) for i in range(6)]
-        pixels, visible, r, t_dir, error, status = inputs
+        pixels, visible, r, t_dir, error, status = (port.Eval(context) for port in self._inputs)
         pixels = pixels.reshape(-1, 2)
         pose = RelativePose(EstimateStatus(int(status[0])), r, t_dir)
         m = normalize(pixels, self._K_hat_inv)

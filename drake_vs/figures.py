@@ -2,14 +2,11 @@
 
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.patches import Patch, Rectangle
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.patches import Patch, Rectangle  # noqa: E402
-
-from drake_vs.switching import Mode  # noqa: E402
+from drake_vs.switching import Mode
 
 MODE_COLORS = {
     Mode.CONVERGED: "#d9f2d9",
@@ -34,15 +31,20 @@ def _shade_states(ax, time: np.ndarray, state: np.ndarray) -> None:
             ax.axvspan(time[a], time[b - 1] + period, color=MODE_COLORS[mode], lw=0)
 
 
+def _save(fig, path: Path) -> None:
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def _state_legend(ax) -> None:
     handles = [Patch(facecolor=c, edgecolor="0.6", label=m.name) for m, c in MODE_COLORS.items()]
     ax.legend(handles=handles, loc="upper right", fontsize="small", ncol=3)
 
 
-def plot_velocities(trajectory, path: Path) -> None:
-    """|v| and |omega| over time, with the state shaded (Figs. 2-3 (b), (c))."""
+def draw_velocities(axes, trajectory) -> None:
+    """|v| and |omega| over time on two axes, with the state shaded (Figs. 2-3 (b), (c))."""
     tr = trajectory
-    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(8, 5))
     for ax, values, label in (
         (axes[0], np.linalg.norm(tr.v, axis=1), "|v| [m/s]"),
         (axes[1], np.linalg.norm(tr.omega, axis=1), "|ω| [rad/s]"),
@@ -53,15 +55,11 @@ def plot_velocities(trajectory, path: Path) -> None:
         ax.grid(alpha=0.3)
     _state_legend(axes[0])
     axes[1].set_xlabel("time [s]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
-def plot_camera_view(trajectory, scenario, path: Path) -> None:
+def draw_camera_view(ax, trajectory, scenario) -> None:
     """Each point's image trajectory, with the border and both bands (Figs. 2-3 (d))."""
     tr, cam, ctl = trajectory, scenario.camera, scenario.controller
-    fig, ax = plt.subplots(figsize=(8, 8 * cam.height / cam.width + 0.6))
     ax.add_patch(Rectangle((0, 0), cam.width, cam.height, fill=False, lw=1.5, color="k"))
     for inset, style, label in ((ctl.outer_band, ":", "A2 | A1"), (ctl.outer_band + ctl.inner_band, "--", "A1 | A0")):
         ax.add_patch(
@@ -86,16 +84,12 @@ def plot_camera_view(trajectory, scenario, path: Path) -> None:
     ax.set_xlabel("u [px]")
     ax.set_ylabel("v [px]")
     ax.legend(loc="lower right", fontsize="small")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
-def plot_path_3d(trajectory, scenario, path: Path) -> None:
-    """The camera-centre path with the target points and both camera frames (Figs. 2-3 (a), (e))."""
+def draw_path_3d(ax, trajectory, scenario) -> None:
+    """On 3-D axes: the camera-centre path with the target points and both camera frames
+    (Figs. 2-3 (a), (e))."""
     tr = trajectory
-    fig = plt.figure(figsize=(7, 6))
-    ax = fig.add_subplot(projection="3d")
     p = tr.camera_position
     ax.plot(p[:, 0], p[:, 1], p[:, 2], color="k", lw=1.2, label="camera centre")
     points = scenario.points()
@@ -111,29 +105,31 @@ def plot_path_3d(trajectory, scenario, path: Path) -> None:
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
     ax.legend(loc="upper left", fontsize="small")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
-def plot_state_timeline(trajectory, path: Path) -> None:
+def draw_state_timeline(ax, trajectory) -> None:
     """The controller's mode at every tick."""
     tr = trajectory
-    fig, ax = plt.subplots(figsize=(8, 2.6))
     _shade_states(ax, tr.time, tr.state)
     ax.step(tr.time, tr.state, where="post", color="k", lw=1)
     ax.set_yticks([int(m) for m in Mode], [m.name for m in Mode])
     ax.set_xlabel("time [s]")
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def save_figures(trajectory, scenario, folder: Path) -> None:
     """Writes velocities.png, camera_view.png, path_3d.png and states.png into folder."""
     folder = Path(folder)
-    plot_velocities(trajectory, folder / "velocities.png")
-    plot_camera_view(trajectory, scenario, folder / "camera_view.png")
-    plot_path_3d(trajectory, scenario, folder / "path_3d.png")
-    plot_state_timeline(trajectory, folder / "states.png")
+    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(8, 5))
+    draw_velocities(axes, trajectory)
+    _save(fig, folder / "velocities.png")
+    cam = scenario.camera
+    fig, ax = plt.subplots(figsize=(8, 8 * cam.height / cam.width + 0.6))
+    draw_camera_view(ax, trajectory, scenario)
+    _save(fig, folder / "camera_view.png")
+    fig = plt.figure(figsize=(7, 6))
+    draw_path_3d(fig.add_subplot(projection="3d"), trajectory, scenario)
+    _save(fig, folder / "path_3d.png")
+    fig, ax = plt.subplots(figsize=(8, 2.6))
+    draw_state_timeline(ax, trajectory)
+    _save(fig, folder / "states.png")

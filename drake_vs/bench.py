@@ -2,8 +2,9 @@
 
 Reports the median cost of one control tick's math (projection, pose estimation and
 the switching law) for several point counts, and the realtime factor of the
-free-flying diagram on Example 2 and of the arm diagram on the arm examples. Medians
-over repeats, because this is meant for noisy machines.
+free-flying diagram on Example 2 and of the arm diagram on the arm examples, and the
+sweep throughput in trials per minute. Medians over repeats, because this is meant
+for noisy machines.
 """
 
 import argparse
@@ -74,6 +75,22 @@ def realtime_factor(name: str, repeats: int) -> float:
     return statistics.median(factors)
 
 
+def sweep_trials_per_minute(trials: int, workers: int = 2) -> float:
+    """Trials of diagrams/sweep_global.yaml (switching law) finished per minute by a pool
+    of worker processes, once the workers have started."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from drake_vs.sweep import Trial, load_sweep, run_trial
+
+    sweep, base = load_sweep(DIAGRAMS / "sweep_global.yaml")
+    with ProcessPoolExecutor(workers) as executor:
+        list(executor.map(run_trial, [base] * workers, [sweep] * workers, [Trial(0, "switching", 0, 0, 0)] * workers))
+        start = timeit.default_timer()
+        batch = [Trial(k, "switching", 0.0, 0.0, 0) for k in range(trials)]
+        list(executor.map(run_trial, [base] * trials, [sweep] * trials, batch))
+        return 60.0 * trials / (timeit.default_timer() - start)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m drake_vs.bench", description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -82,6 +99,7 @@ def main(argv=None) -> int:
     results = {
         "tick_us": {str(n): tick_microseconds(n, args.repeats) for n in POINT_COUNTS},
         "realtime_factor": {name: realtime_factor(name, max(3, args.repeats // 2)) for name in REALTIME_SCENARIOS},
+        "sweep_trials_per_minute": sweep_trials_per_minute(trials=8 * args.repeats),
     }
     if args.json:
         print(json.dumps(results, indent=2))
@@ -92,6 +110,7 @@ def main(argv=None) -> int:
     print("diagram simulated faster than real time, median:")
     for name, factor in results["realtime_factor"].items():
         print(f"  {name}: {factor:.0f}x")
+    print(f"sweep throughput (sweep_global.yaml, 2 workers): {results['sweep_trials_per_minute']:.0f} trials/minute")
     return 0
 
 

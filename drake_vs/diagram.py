@@ -14,6 +14,7 @@ from drake_vs.arm_diagram import add_arm
 from drake_vs.camera import project
 from drake_vs.meshcat_view import UPRIGHT, ServoView
 from drake_vs.scenario import Scenario
+from drake_vs.switching import Mode
 from drake_vs.systems import CameraProjection, FreeFlyingCamera, PoseEstimator, PoseToVector, ServoController
 
 
@@ -26,7 +27,15 @@ def add_servo(builder: DiagramBuilder, scenario: Scenario):
     s = scenario
     projection = builder.AddNamedSystem(
         "projection",
-        CameraProjection(s.points(), s.K(), s.camera.width, s.camera.height, s.camera.pixel_noise, s.simulation.seed),
+        CameraProjection(
+            s.points(),
+            s.K(),
+            s.camera.width,
+            s.camera.height,
+            s.camera.pixel_noise,
+            s.simulation.seed,
+            [(o.start, o.end, o.points) for o in s.camera.occlusions],
+        ),
     )
     estimator = builder.AddNamedSystem(
         "pose_estimator",
@@ -115,6 +124,23 @@ def _add_view(builder, scenario: Scenario, meshcat: Meshcat, camera, projection,
         builder.Connect(projection.GetOutputPort(name), view.GetInputPort(name))
 
 
+def _settled(diagram, scenario: Scenario, context, settle_time: float, should_stop):
+    """A stop condition: should_stop(), or the mode CONVERGED or HOLD for settle_time."""
+    mode_port = diagram.GetOutputPort("mode")
+    last_occlusion = max((o.end for o in scenario.camera.occlusions), default=0.0)
+    since = [None]
+
+    def stop():
+        t = context.get_time()
+        if mode_port.Eval(context)[0] in (Mode.CONVERGED, Mode.HOLD) and t >= last_occlusion:
+            since[0] = t if since[0] is None else since[0]
+        else:
+            since[0] = None
+        return should_stop() or (since[0] is not None and t - since[0] >= settle_time)
+
+    return stop
+
+
 @dataclass
 class Trajectory:
     """One row per control tick; see README for the units and frames."""
@@ -131,14 +157,20 @@ class Trajectory:
     arm: dict = field(default_factory=dict)  # arm runs only: q, achieved twist, robot status, base pose
 
 
-def simulate(scenario: Scenario, should_stop=None, meshcat: Meshcat | None = None, realtime_rate=0.0) -> Trajectory:
+def simulate(
+    scenario: Scenario, should_stop=None, meshcat: Meshcat | None = None, realtime_rate=0.0, settle_time=None
+) -> Trajectory:
     """Runs the scenario's diagram for its duration, or until should_stop() returns True
     or the arm stops (both checked at every simulator step). With a meshcat, the run is
-    drawn there, paced at realtime_rate times real time (0: as fast as possible)."""
+    drawn there, paced at realtime_rate times real time (0: as fast as possible). With a
+    settle_time [s], the run also ends once the servo has been converged, or holding with
+    no occlusion to come, for that long: nothing changes after that."""
     servo = build_diagram(scenario, meshcat)
     simulator = Simulator(servo.diagram)
     simulator.set_target_realtime_rate(realtime_rate)
     stop = should_stop or (lambda: False)
+    if settle_time is not None:
+        stop = _settled(servo.diagram, scenario, simulator.get_context(), settle_time, stop)
     if servo.diff_ik is not None:
         status_port = servo.diff_ik.GetOutputPort("status")
         diff_ik_context = servo.diff_ik.GetMyContextFromRoot(simulator.get_context())

@@ -28,12 +28,20 @@ class ScenarioError(ValueError):
 
 
 @dataclass
+class OcclusionConfig:
+    start: float = 0.0  # s
+    end: float = 0.0  # s
+    points: list[int] = field(default_factory=list)  # indices of the target points hidden over [start, end)
+
+
+@dataclass
 class CameraConfig:
     width: int = 320  # image width [px]
     height: int = 200  # image height [px]
     K: list[list[float]] = field(default_factory=lambda: [row[:] for row in PAPER_K])  # true intrinsics
     K_estimate: list[list[float]] | None = None  # what the controller believes; default K
     pixel_noise: float = 0.0  # standard deviation of Gaussian pixel noise [px]
+    occlusions: list[OcclusionConfig] = field(default_factory=list)  # points missing from the measurement
 
 
 @dataclass
@@ -234,6 +242,9 @@ def check_scenario(s: Scenario) -> None:
         _check_intrinsics("K_estimate", cam.K_estimate)
     if cam.pixel_noise < 0:
         raise ScenarioError("camera.pixel_noise must be non-negative")
+    for o in cam.occlusions:
+        if not 0 <= o.start < o.end or any(not 0 <= i < len(s.target.points) for i in o.points):
+            raise ScenarioError("camera.occlusions need 0 <= start < end and indices of target points")
     if len(s.initial_camera.rotation) != 3 or len(s.initial_camera.position) != 3:
         raise ScenarioError("initial_camera.rotation and initial_camera.position must have 3 entries")
     if ctl.law not in LAWS:

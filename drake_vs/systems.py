@@ -32,17 +32,22 @@ class CameraProjection(LeafSystem):
 
     Input ``X_WC`` (RigidTransform). Outputs ``image_points`` (2n) [px], the measured
     (u, v) of each point with optional Gaussian noise; ``visible`` (n), 1 for points
-    in front of the camera and inside the image, else 0; ``depths`` (n) [m]. The noise
-    is a deterministic function of (seed, time), so runs are reproducible.
+    in front of the camera, inside the image and not occluded, else 0; ``depths`` (n)
+    [m]. The noise is a deterministic function of (seed, time), so runs are
+    reproducible. `occlusions` are (start [s], end [s], point indices) hiding those
+    points over [start, end).
     """
 
-    def __init__(self, p_WP: np.ndarray, K: np.ndarray, width: float, height: float, pixel_noise=0.0, seed=0):
+    def __init__(
+        self, p_WP: np.ndarray, K: np.ndarray, width: float, height: float, pixel_noise=0.0, seed=0, occlusions=()
+    ):
         super().__init__()
         self._p_WP = np.asarray(p_WP, dtype=float)
         self._K = np.asarray(K, dtype=float)
         self._size = (float(width), float(height))
         self._noise = float(pixel_noise)
         self._seed = int(seed)
+        self._occlusions = [(float(start), float(end), list(points)) for start, end, points in occlusions]
         n = len(self._p_WP)
         X_WC = self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
         self._measurement = declare_cache(self, "measurement", self._measure, {X_WC.ticket(), self.time_ticket()})
@@ -55,6 +60,9 @@ class CameraProjection(LeafSystem):
         width, height = self._size
         u, v = pixels[:, 0], pixels[:, 1]
         visible = (depths > 0) & (u >= 0) & (u <= width) & (v >= 0) & (v <= height)
+        for start, end, points in self._occlusions:
+            if start <= context.get_time() < end:
+                visible[points] = False
         if self._noise > 0:
             rng = np.random.default_rng((self._seed, round(context.get_time() * 1e6)))
             pixels = pixels + rng.normal(scale=self._noise, size=pixels.shape)

@@ -1,0 +1,147 @@
+"""Monte Carlo sweeps: the sampler, the perturbations, resuming, and Dask against processes."""
+
+import subprocess
+import sys
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+import pytest
+from conftest import DIAGRAMS, ROOT
+
+from drake_vs.camera import project
+from drake_vs.diagram import simulate
+from drake_vs.sweep import (
+    COLUMNS,
+    Trial,
+    load_sweep,
+    read_table,
+    run_sweep,
+    run_trial,
+    sample_start,
+    trial_scenario,
+)
+from drake_vs.switching import Mode
+
+SMALL_SWEEP = f"""
+base: {DIAGRAMS / "example2.yaml"}
+trials: 10
+seed: 3
+laws: [switching, pbvs]
+duration: 15
+"""
+
+
+@pytest.fixture
+def small_sweep(tmp_path):
+    path = tmp_path / "sweep.yaml"
+    path.write_text(SMALL_SWEEP)
+    return path
+
+
+def _without_wall_time(rows):
+    return [{k: v for k, v in row.items() if k != "wall_time"} for row in rows]
+
+
+def test_sampled_starts_are_feasible_and_reproducible():
+    sweep, base = load_sweep(DIAGRAMS / "sweep_global.yaml")
+    bands = base.bands()
+    angles = []
+    for index in range(60):
+        X_WC = sample_start(base, sweep, index)
+        pixels, depths = project(base.points(), X_WC, base.K())
+        assert np.all(depths > 0)
+        assert np.all(bands.distances(pixels) >= 0)
+        angles.append(X_WC.rotation().ToAngleAxis().angle())
+    np.testing.assert_array_equal(
+        sample_start(base, sweep, 7).GetAsMatrix4(), sample_start(base, sweep, 7).GetAsMatrix4()
+    )
+    assert max(angles) > np.radians(150)  # the starts reach large rotations
+
+
+def test_intrinsics_errors_stay_within_the_bound():
+    sweep, base = load_sweep(DIAGRAMS / "sweep_calibration.yaml")
+    K = base.K()
+    for index in range(20):
+        K_hat = trial_scenario(base, sweep, Trial(index, "switching", 0.1, 0.0, 0)).K_hat()
+        ratios = K_hat[[0, 1, 0, 1], [0, 1, 2, 2]] / K[[0, 1, 0, 1], [0, 1, 2, 2]]
+        assert np.all(np.abs(ratios - 1) <= 0.1) and np.any(ratios != 1)
+
+
+def test_a_trial_that_loses_too_many_points_holds_a_zero_twist(small_sweep):
+    sweep, base = load_sweep(small_sweep)
+    trial = Trial(0, "switching", 0.0, 0.0, 1)  # 8 points, one hidden for 3 s from t = 5 s
+    scenario = trial_scenario(base, sweep, trial)
+    trajectory = simulate(scenario)
+    hidden = (trajectory.time >= 5.0) & (trajectory.time < 8.0)
+    assert np.all(trajectory.state[hidden] == Mode.HOLD)
+    np.testing.assert_array_equal(trajectory.omega[hidden], 0.0)
+    np.testing.assert_array_equal(trajectory.v[hidden], 0.0)
+    assert np.any(trajectory.state[trajectory.time >= 8.0] != Mode.HOLD)  # it resumes
+    assert run_trial(base, sweep, trial)["ticks_HOLD"] == int(hidden.sum())
+
+
+def test_an_interrupted_sweep_resumes_to_the_same_table(small_sweep, tmp_path):
+    with ProcessPoolExecutor(2) as executor:
+        reference = read_table(run_sweep(small_sweep, tmp_path / "whole", executor))
+    assert len(reference) == 20 and list(reference[0]) == COLUMNS
+
+    def interrupt_after_five(done, total):
+        if done >= 5:
+            raise KeyboardInterrupt
+
+    out = tmp_path / "interrupted"
+    with ProcessPoolExecutor(2) as executor, pytest.raises(KeyboardInterrupt):
+        run_sweep(small_sweep, out, executor, progress=interrupt_after_five)
+    partial = read_table(out / "results.csv")
+    assert 5 <= len(partial) < 20
+    with open(out / "results.csv", "a") as f:
+        f.write("19,pbvs,0.0,0.0,0,12.3")  # a row torn by the interrupt
+    with ProcessPoolExecutor(2) as executor:
+        resumed = read_table(run_sweep(small_sweep, out, executor))
+    assert _without_wall_time(resumed) == _without_wall_time(reference)
+
+
+def test_a_dask_cluster_gives_the_same_table_as_local_processes(small_sweep, tmp_path):
+    from distributed import Client, LocalCluster
+
+    with ProcessPoolExecutor(2) as executor:
+        local = read_table(run_sweep(small_sweep, tmp_path / "local", executor))
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        with Client(cluster) as client:
+            dask = read_table(run_sweep(small_sweep, tmp_path / "dask", client.get_executor()))
+    assert len(local) == 20
+    assert _without_wall_time(dask) == _without_wall_time(local)
+
+
+def test_the_sweep_command_writes_the_table_and_the_report(small_sweep, tmp_path):
+    out = tmp_path / "out"
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "diagrams" / "sweep.py"), str(small_sweep), "--out", str(out), "--trials", "3"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert result.returncode == 0, result.stderr
+    assert len(read_table(out / "results.csv")) == 6  # 3 starts x 2 laws
+    report = (out / "report.md").read_text()
+    assert "| switching |" in report and "| pbvs |" in report
+    assert (out / "figures" / "outcomes.png").exists()
+    assert "100%" in result.stderr  # the progress bar
+
+
+@pytest.mark.parametrize(
+    "text, expected",
+    [("trials: 0\n", "trials must be positive"), ("lawz: [pbvs]\n", "unknown"), ("base: nope.yaml\n", "cannot read")],
+)
+def test_bad_sweeps_are_one_line_and_exit_2(tmp_path, text, expected):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "diagrams" / "sweep.py"), str(path), "--out", str(tmp_path / "out")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 2
+    assert len(result.stderr.strip().splitlines()) == 1 and expected in result.stderr
+    assert not (tmp_path / "out").exists()

@@ -189,13 +189,8 @@ def simulate(
     # the measurements at t_k and the twist and mode commanded at t_(k-1). Re-align so
     # that row k pairs the measurements at t_k with the command computed from them.
     data = {key: log.FindLog(context).data().T for key, log in servo.logs.items()}
+    data = {key: rows[1:] if key in ("twist", "mode") else rows[:-1] for key, rows in data.items()}
     times = servo.logs["pose"].FindLog(context).sample_times()[:-1]
-    for key in ("twist", "mode"):
-        if key in data:
-            data[key] = data[key][1:]
-    for key in ("pose", "state", "achieved_twist"):
-        if key in data:
-            data[key] = data[key][:-1]
     pose = data["pose"]
     rotations = pose[:, 3:].reshape(-1, 3, 3)
     p_WP, K = scenario.points(), scenario.K()

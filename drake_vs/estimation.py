@@ -159,7 +159,7 @@ def rotation_from_homography(m: np.ndarray, m_desired: np.ndarray, tolerance: fl
 def estimate_relative_pose(
     m: np.ndarray,
     m_desired: np.ndarray,
-    rank_tolerance: float = 1e-8,
+    rank_tolerance: float = 1e-12,
     homography_tolerance: float = 1e-6,
 ) -> RelativePose:
     """Estimates r and t_dir from normalised current points m (n, 2) and desired

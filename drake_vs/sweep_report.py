@@ -34,6 +34,10 @@ def law_statistics(rows: list[dict]) -> dict:
     }
 
 
+def _number(value: float, spec: str) -> str:
+    return "–" if np.isnan(value) else format(value, spec)
+
+
 def markdown_table(rows: list[dict]) -> str:
     """One line per law and combination of swept values."""
     header = "| law | " + " | ".join(DIMENSIONS) + " | trials | success | FOV kept | t50 (s) | t90 (s) |"
@@ -46,8 +50,8 @@ def markdown_table(rows: list[dict]) -> str:
         s = law_statistics(group)
         lines.append(
             f"| {law} | " + " | ".join(values) + f" | {s['trials']} | {100 * s['success']:.1f} % | "
-            f"{100 * s['fov_kept']:.1f} % | {s['t50']:.1f} | {s['t90']:.1f} | {s['path_ratio']:.2f} | "
-            f"{s['switches']:.0f} | {100 * s['backed_off']:.0f} % |"
+            f"{100 * s['fov_kept']:.1f} % | {_number(s['t50'], '.1f')} | {_number(s['t90'], '.1f')} | "
+            f"{_number(s['path_ratio'], '.2f')} | {s['switches']:.0f} | {100 * s['backed_off']:.0f} % |"
         )
     return "\n".join(lines)
 

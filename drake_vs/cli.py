@@ -13,27 +13,35 @@ DEFAULT_SCENARIO = DIAGRAMS / "example2.yaml"
 PROG = "drake-vs-simulate"
 
 
-class _Parser(argparse.ArgumentParser):
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line on stderr and exit status 2."""
+
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def _positive(text: str) -> float:
-    value = float(text)
-    if not value > 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
-    return value
+def positive(kind=float):
+    """An argparse type: a finite, positive number of `kind`."""
+
+    def parse(text: str):
+        value = kind(text)
+        if not 0 < value < float("inf"):
+            raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+        return value
+
+    parse.__name__ = kind.__name__  # argparse names the type in its messages
+    return parse
 
 
 def parse_args(argv, laws):
-    parser = _Parser(prog=PROG, description="Simulate the switching visual servo on a scenario file.")
+    parser = OneLineParser(prog=PROG, description="Simulate the switching visual servo on a scenario file.")
     parser.add_argument("scenario", nargs="?", default=str(DEFAULT_SCENARIO), help="scenario YAML (default: Example 2)")
     parser.add_argument("--out", default="results", help="output folder (default: results)")
     parser.add_argument("--law", choices=laws, help="override controller.law")
-    parser.add_argument("--duration", type=_positive, help="override simulation.duration [s]")
+    parser.add_argument("--duration", type=positive(), help="override simulation.duration [s]")
     parser.add_argument("--meshcat", action="store_true", help="serve a live Meshcat view while simulating")
     parser.add_argument(
-        "--rate", type=_positive, default=1.0, help="with --meshcat: pace, in multiples of real time (default 1)"
+        "--rate", type=positive(), default=1.0, help="with --meshcat: pace, in multiples of real time (default 1)"
     )
     parser.add_argument("--record", metavar="FILE.html", help="save the run as a self-contained Meshcat replay")
     args = parser.parse_args(argv)

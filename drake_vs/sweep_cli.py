@@ -1,31 +1,20 @@
 """The sweep command: python diagrams/sweep.py SWEEP.yaml --out DIR [--trials N] [--workers N] [--scheduler ADDRESS]."""
 
-import argparse
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from drake_vs.cli import OneLineParser, positive
+
 PROG = "drake-vs-sweep"
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        self.exit(2, f"{self.prog}: error: {message}\n")
-
-
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
-    return value
-
-
 def parse_args(argv):
-    parser = _Parser(prog=PROG, description="Run a Monte Carlo sweep of the servo laws over random starts.")
+    parser = OneLineParser(prog=PROG, description="Run a Monte Carlo sweep of the servo laws over random starts.")
     parser.add_argument("sweep", help="sweep YAML")
     parser.add_argument("--out", required=True, help="output folder: results.csv, report.md, figures/")
-    parser.add_argument("--trials", type=_positive_int, help="run only the first N starts (a quick look)")
-    parser.add_argument("--workers", type=_positive_int, default=2, help="local worker processes (default 2)")
+    parser.add_argument("--trials", type=positive(int), help="run only the first N starts (a quick look)")
+    parser.add_argument("--workers", type=positive(int), default=2, help="local worker processes (default 2)")
     parser.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask cluster (e.g. tcp://host:8786)")
     return parser.parse_args(argv)
 

@@ -57,18 +57,24 @@ def make_arm_plant(scenario: Scenario, builder: DiagramBuilder = None):
 
 
 def initial_joints(scenario: Scenario, plant: MultibodyPlant) -> np.ndarray:
-    """The arm's initial configuration q [rad]: robot.initial_joints, or the joint-limited
-    IK solution placing the camera at initial_camera (seeded random restarts)."""
-    if scenario.robot.initial_joints is not None:
-        q = np.asarray(scenario.robot.initial_joints, dtype=float)
-        lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
-        if np.any(q < lower) or np.any(q > upper):
-            raise ScenarioError("robot.initial_joints are outside the arm's joint limits")
-        return q
+    """The arm's initial configuration q [rad]: robot.initial_joints (which must place the
+    camera at initial_camera, within 1 mm and 1 mrad), or the joint-limited IK solution
+    placing it there (seeded random restarts)."""
     X_WC = scenario.X_WC_initial()
     camera = plant.GetFrameByName(CAMERA_FRAME)
-    rng = np.random.default_rng(scenario.simulation.seed)
     lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    if scenario.robot.initial_joints is not None:
+        q = np.asarray(scenario.robot.initial_joints, dtype=float)
+        if np.any(q < lower) or np.any(q > upper):
+            raise ScenarioError("robot.initial_joints are outside the arm's joint limits")
+        # initial_camera stays the one description of the start (the checks read it).
+        context = plant.CreateDefaultContext()
+        plant.SetPositions(context, q)
+        X_error = X_WC.InvertAndCompose(camera.CalcPoseInWorld(context))
+        if np.linalg.norm(X_error.translation()) > 1e-3 or X_error.rotation().ToAngleAxis().angle() > 1e-3:
+            raise ScenarioError("robot.initial_joints do not place the camera at initial_camera")
+        return q
+    rng = np.random.default_rng(scenario.simulation.seed)
     for _ in range(IK_ATTEMPTS):
         ik = InverseKinematics(plant)
         ik.AddPositionConstraint(camera, np.zeros(3), plant.world_frame(), X_WC.translation(), X_WC.translation())

@@ -87,7 +87,7 @@ class RobotConfig:
 
     base_position: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # p_WB [m], W = desired camera frame
     base_rotation: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # exp. coords of R_WB [rad]
-    initial_joints: list[float] | None = None  # q [rad], S1 S2 E1 E2 W1 W2; default: IK on initial_camera
+    initial_joints: list[float] | None = None  # q [rad], S1..W2, placing the camera at initial_camera; default: IK
     time_step: float = 0.025  # plant time step [s]; the control period should be a multiple of it
     joint_stiffness: float = 4000.0  # PD position gain of every joint [N m/rad]
     joint_damping: float = 400.0  # PD velocity gain of every joint [N m s/rad]

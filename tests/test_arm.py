@@ -19,7 +19,7 @@ from drake_vs.arm_systems import RobotStatus
 from drake_vs.diagram import simulate
 from drake_vs.motion import integrate_body_twist
 from drake_vs.results import summarize
-from drake_vs.scenario import load_scenario
+from drake_vs.scenario import ScenarioError, load_scenario
 
 
 def _arm_with_constant_twist(scenario, twist):
@@ -113,6 +113,16 @@ def test_a_run_driven_into_a_joint_limit_ends_with_the_safe_status():
     assert np.all(np.isfinite(trajectory.arm["q"]))
     assert np.all(np.isfinite(trajectory.camera_position))
     assert trajectory.arm["q"][:, 5].min() >= control_plant.GetPositionLowerLimits()[5] - 1e-2
+
+
+def test_initial_joints_that_miss_initial_camera_are_rejected():
+    scenario = load_scenario(DIAGRAMS / "arm_example2.yaml")
+    control_plant, _, _ = make_arm_plant(scenario)
+    q0 = initial_joints(scenario, control_plant)
+    q0[0] += 0.1  # another camera pose than initial_camera
+    scenario.robot.initial_joints = q0.tolist()
+    with pytest.raises(ScenarioError, match="initial_camera"):
+        initial_joints(scenario, control_plant)
 
 
 def _blue_pixels(image):

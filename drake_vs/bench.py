@@ -9,6 +9,7 @@ for noisy machines.
 
 import argparse
 import dataclasses
+import itertools
 import json
 import statistics
 import sys
@@ -20,9 +21,8 @@ from pydrake.math import RigidTransform
 
 from drake_vs.camera import normalize, project
 from drake_vs.diagram import simulate
-from drake_vs.estimation import estimate_relative_pose, image_error
 from drake_vs.scenario import load_scenario, rotation_from_exponential
-from drake_vs.switching import ControlLaw, control
+from drake_vs.servo import ServoCore
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 EXAMPLE2 = DIAGRAMS / "example2.yaml"
@@ -31,37 +31,36 @@ POINT_COUNTS = (8, 32, 128, 512)
 
 
 def tick_case(n: int, seed: int = 0):
-    """A tick's inputs for n points: a law, the points, the true K and a camera pose
-    from which every point is inside the image."""
+    """A tick's inputs for n points: the servo spec, the points, the true K, a camera pose
+    from which every point is inside the image, and 256 draws of 0.25 px pixel noise (so
+    that the refinement works from the previous tick's estimate, as in a run)."""
     scenario = load_scenario(EXAMPLE2)
     K = scenario.K()
     rng = np.random.default_rng(seed)
     X_WC = RigidTransform(rotation_from_exponential([0.1, -0.25, 0.05]), [0.08, -0.04, -0.1])
     p_WP = rng.uniform([-0.2, -0.15, 0.65], [0.2, 0.15, 0.95], (n, 3))
     desired = project(p_WP, RigidTransform(), K)[0]
-    law = dataclasses.replace(
-        scenario.control_law(),
+    spec = dataclasses.replace(
+        scenario.servo_spec(),
         m_desired=normalize(desired, np.linalg.inv(scenario.K_hat())),
         depths_desired=p_WP[:, 2].copy(),
+        pixel_noise=0.25,
     )
-    return law, p_WP, K, X_WC
+    return spec, p_WP, K, X_WC, rng.normal(scale=0.25, size=(256, n, 2))
 
 
-def control_tick(law: ControlLaw, p_WP: np.ndarray, K: np.ndarray, K_hat_inv: np.ndarray, X_WC: RigidTransform):
-    """The math of one tick, as the diagram runs it."""
+def control_tick(core: ServoCore, p_WP: np.ndarray, K: np.ndarray, X_WC: RigidTransform, noise: np.ndarray):
+    """The math of one tick, as the diagram runs it: projection, then the servo core."""
     pixels, depths = project(p_WP, X_WC, K)
-    visible = depths > 0
-    m = normalize(pixels, K_hat_inv)
-    pose = estimate_relative_pose(m, law.m_desired)
-    error = image_error(m, law.m_desired)
-    return control(law, pixels, m, visible, pose, error)
+    return core.step(pixels + noise, depths > 0)
 
 
 def tick_microseconds(n: int, repeats: int) -> float:
-    law, p_WP, K, X_WC = tick_case(n)
-    K_hat_inv = np.linalg.inv(law.K_hat)
+    spec, p_WP, K, X_WC, noise = tick_case(n)
+    core = ServoCore(spec)
+    draws = itertools.cycle(noise)
     number = max(20, 4000 // n)
-    times = timeit.repeat(lambda: control_tick(law, p_WP, K, K_hat_inv, X_WC), number=number, repeat=repeats)
+    times = timeit.repeat(lambda: control_tick(core, p_WP, K, X_WC, next(draws)), number=number, repeat=repeats)
     return 1e6 * statistics.median(times) / number
 
 

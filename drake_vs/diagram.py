@@ -25,6 +25,7 @@ def add_servo(builder: DiagramBuilder, scenario: Scenario):
     controller's ``twist`` output to whatever moves the camera.
     """
     s = scenario
+    spec = s.servo_spec()
     projection = builder.AddNamedSystem(
         "projection",
         CameraProjection(
@@ -37,16 +38,13 @@ def add_servo(builder: DiagramBuilder, scenario: Scenario):
             [(o.start, o.end, o.points) for o in s.camera.occlusions],
         ),
     )
-    estimator = builder.AddNamedSystem(
-        "pose_estimator",
-        PoseEstimator(s.desired_pixels(), s.K_hat(), squared_error=s.controller.image_error == "mean_squared_norm"),
-    )
-    controller = builder.AddNamedSystem("controller", ServoController(s.control_law(), s.controller.period))
+    estimator = builder.AddNamedSystem("pose_estimator", PoseEstimator(spec))
+    controller = builder.AddNamedSystem("controller", ServoController(spec))
     for name in ("image_points", "visible"):
         builder.Connect(projection.GetOutputPort(name), estimator.GetInputPort(name))
         builder.Connect(projection.GetOutputPort(name), controller.GetInputPort(name))
-    for name in ("r", "t_dir", "image_error", "status"):
-        builder.Connect(estimator.GetOutputPort(name), controller.GetInputPort(name))
+    builder.Connect(estimator.GetOutputPort("estimate"), controller.GetInputPort("estimate"))
+    builder.Connect(controller.GetOutputPort("twist"), estimator.GetInputPort("twist"))
     return projection, estimator, controller
 
 
@@ -69,7 +67,7 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> ServoDi
     builder = DiagramBuilder()
     period = scenario.controller.period
     projection, _, controller = add_servo(builder, scenario)
-    logged = {"twist": controller.GetOutputPort("twist"), "mode": controller.GetOutputPort("mode")}
+    logged = {name: controller.GetOutputPort(name) for name in ("twist", "mode", "estimate")}
     arm = {}
     if scenario.robot is None:
         camera = builder.AddNamedSystem("camera", FreeFlyingCamera(scenario.X_WC_initial(), period))
@@ -124,10 +122,13 @@ def _add_view(builder, scenario: Scenario, meshcat: Meshcat, camera, projection,
         builder.Connect(projection.GetOutputPort(name), view.GetInputPort(name))
 
 
-def _settled(diagram, scenario: Scenario, context, settle_time: float, should_stop):
-    """A stop condition: should_stop(), or the mode CONVERGED or HOLD for settle_time."""
+def _settled(diagram, scenario: Scenario, context, should_stop):
+    """A stop condition: should_stop(), or the mode CONVERGED, or HOLD with no occlusion
+    to come, for the scenario's settle time (and two ticks more, so that the logged
+    ticks cover it)."""
     mode_port = diagram.GetOutputPort("mode")
     last_occlusion = max((o.end for o in scenario.camera.occlusions), default=0.0)
+    window = scenario.controller.settle_time + 2.0 * scenario.controller.period
     since = [None]
 
     def stop():
@@ -136,7 +137,7 @@ def _settled(diagram, scenario: Scenario, context, settle_time: float, should_st
             since[0] = t if since[0] is None else since[0]
         else:
             since[0] = None
-        return should_stop() or (since[0] is not None and t - since[0] >= settle_time)
+        return should_stop() or (since[0] is not None and t - since[0] >= window)
 
     return stop
 
@@ -153,24 +154,30 @@ class Trajectory:
     state: np.ndarray  # (N,) Mode
     omega: np.ndarray  # (N, 3) commanded [rad/s], frame C
     v: np.ndarray  # (N, 3) commanded [m/s], frame C
+    image_error: np.ndarray  # (N,) measured, eq. (2) [normalised units]
+    estimate_status: np.ndarray  # (N,) EstimateStatus
+    estimate_residual: np.ndarray  # (N,) RMS residual of the chosen model [px]
+    r_estimate: np.ndarray  # (N, 3) estimated axis-angle of R_CW [rad]
+    t_dir_estimate: np.ndarray  # (N, 3) estimated direction of p_CW, frame C (zero without translation)
+    parallax: np.ndarray  # (N,) estimated mean parallax [rad]
     wall_time: float  # [s] spent simulating
     arm: dict = field(default_factory=dict)  # arm runs only: q, achieved twist, robot status, base pose
 
 
 def simulate(
-    scenario: Scenario, should_stop=None, meshcat: Meshcat | None = None, realtime_rate=0.0, settle_time=None
+    scenario: Scenario, should_stop=None, meshcat: Meshcat | None = None, realtime_rate=0.0, until_settled=False
 ) -> Trajectory:
     """Runs the scenario's diagram for its duration, or until should_stop() returns True
     or the arm stops (both checked at every simulator step). With a meshcat, the run is
-    drawn there, paced at realtime_rate times real time (0: as fast as possible). With a
-    settle_time [s], the run also ends once the servo has been converged, or holding with
-    no occlusion to come, for that long: nothing changes after that."""
+    drawn there, paced at realtime_rate times real time (0: as fast as possible).
+    until_settled: the run also ends once the servo has been converged, or holding with
+    no occlusion to come, for the scenario's controller.settle_time."""
     servo = build_diagram(scenario, meshcat)
     simulator = Simulator(servo.diagram)
     simulator.set_target_realtime_rate(realtime_rate)
     stop = should_stop or (lambda: False)
-    if settle_time is not None:
-        stop = _settled(servo.diagram, scenario, simulator.get_context(), settle_time, stop)
+    if until_settled:
+        stop = _settled(servo.diagram, scenario, simulator.get_context(), stop)
     if servo.diff_ik is not None:
         status_port = servo.diff_ik.GetOutputPort("status")
         diff_ik_context = servo.diff_ik.GetMyContextFromRoot(simulator.get_context())
@@ -189,7 +196,7 @@ def simulate(
     # the measurements at t_k and the twist and mode commanded at t_(k-1). Re-align so
     # that row k pairs the measurements at t_k with the command computed from them.
     data = {key: log.FindLog(context).data().T for key, log in servo.logs.items()}
-    data = {key: rows[1:] if key in ("twist", "mode") else rows[:-1] for key, rows in data.items()}
+    data = {key: rows[1:] if key in ("twist", "mode", "estimate") else rows[:-1] for key, rows in data.items()}
     times = servo.logs["pose"].FindLog(context).sample_times()[:-1]
     pose = data["pose"]
     rotations = pose[:, 3:].reshape(-1, 3, 3)
@@ -217,6 +224,12 @@ def simulate(
         state=data["mode"][:, 0].astype(int),
         omega=data["twist"][:, :3].copy(),
         v=data["twist"][:, 3:].copy(),
+        image_error=data["estimate"][:, 9].copy(),
+        estimate_status=data["estimate"][:, 0].astype(int),
+        estimate_residual=data["estimate"][:, 8].copy(),
+        r_estimate=data["estimate"][:, 1:4].copy(),
+        t_dir_estimate=data["estimate"][:, 4:7].copy(),
+        parallax=data["estimate"][:, 7].copy(),
         wall_time=wall_time,
         arm=arm,
     )

@@ -1,28 +1,61 @@
-"""Relative pose from point correspondences: the normalised 8-point algorithm.
+"""Relative pose from point correspondences, well conditioned from far to near.
 
 The current camera C sees point P at p_CP = R_CW p_WP + t, where W is the desired
 camera frame and t = p_CW (the desired camera centre in current camera coordinates).
 With m and m* the normalised image points of P in C and W, the epipolar constraint is
 m^T E m* = 0 with E = [t]x R_CW. Only the direction of t is observable.
+
+Each estimate fits two models to the visible points and keeps the one the data
+support, given the pixel noise the controller assumes:
+
+- rotation and translation: the normalised 8-point algorithm (least squares over all
+  points), then a Gauss-Newton refinement of (R_CW, t/|t|) on the essential manifold (5
+  degrees of freedom) that minimises the Sampson error in pixels, started both from
+  the 8-point solution and from the previous estimate moved by the commanded twist;
+- rotation only: R_CW fitted to the bearing vectors (Kabsch), refined on the
+  reprojection error in pixels.
+
+The translation is reported only when it explains the data significantly better than
+a rotation alone (a likelihood-ratio test at the assumed noise): near the goal the
+parallax falls below the noise, the essential matrix carries no information and the
+rotation-only fit is the accurate one.
 """
 
 import enum
+import functools
+import math
 from dataclasses import dataclass
 
 import numba
 import numpy as np
-from pydrake.math import RotationMatrix
+from scipy.stats import chi2
+
+from drake_vs.rotation import rotation_exp, rotation_log
 
 MIN_POINTS = 8
+RANK_TOLERANCE = 1e-12  # 8-point system rank-deficient below this relative singular value
+NOISE_FLOOR_PX = 1e-3  # assumed noise never below this: exact data still carries rounding
+SIGNIFICANCE = 0.01  # false-alarm probability of the chi-squared tests on the residuals
+REFINE_ITERATIONS = 12
 
 
 class EstimateStatus(enum.IntEnum):
     """What the estimator could tell from the correspondences."""
 
-    OK = 0  # r and t_dir are estimated
-    NO_TRANSLATION = 1  # the views differ by a rotation only (t ~ 0): t_dir is zero
+    OK = 0  # rotation and translation direction: the parallax exceeds the noise
+    NO_TRANSLATION = 1  # rotation only: the parallax is within the noise (t ~ 0), t_dir is zero
     DEGENERATE = 2  # the points do not determine the pose (coplanar, symmetric, ...)
     TOO_FEW_POINTS = 3  # fewer than MIN_POINTS correspondences
+
+
+@dataclass(frozen=True)
+class EssentialFit:
+    """A refined essential-matrix fit: R_CW (3, 3), t_dir (3,) unit, and its cost, the sum
+    of squared Sampson residuals [px^2]. The estimator's memory from tick to tick."""
+
+    R_CW: np.ndarray
+    t_dir: np.ndarray
+    cost: float
 
 
 @dataclass(frozen=True)
@@ -30,29 +63,27 @@ class RelativePose:
     """Estimated displacement of the current camera C from the desired one W.
 
     r: axis-angle [rad] of R_CW (the rotation from current to desired); t_dir: unit
-    vector along t = p_CW in frame C. Both are zero unless `status` says otherwise.
+    vector along t = p_CW in frame C, zero unless `status` is OK. parallax [rad]: the
+    mean angle between each point's current ray and its desired ray turned by R_CW, the
+    part of the image error due to translation (zero without translation).
+    residual_px: the RMS residual of the chosen model [px]. essential: the refined
+    essential-matrix fit, whichever model was chosen (None if there was none).
     """
 
     status: EstimateStatus
     r: np.ndarray
     t_dir: np.ndarray
+    parallax: float = 0.0
+    residual_px: float = 0.0
+    essential: EssentialFit | None = None
 
 
 _ZERO = np.zeros(3)
 
 
-def _axis_angle(R: RotationMatrix) -> np.ndarray:
-    angle_axis = R.ToAngleAxis()
-    return angle_axis.angle() * angle_axis.axis()
-
-
-def _homogeneous(m: np.ndarray) -> np.ndarray:
-    return np.column_stack((m, np.ones(len(m))))
-
-
-# The next three functions run at every control tick. They are compiled with numba:
-# with numpy, whose per-call overhead dominates on 3x3 and 9x9 matrices, they cost
-# about 80 us per tick here; compiled, about 15 us (python -m drake_vs.bench).
+# The kernels below run at every control tick and are compiled with numba: with numpy,
+# whose per-call overhead dominates on 3x3 and 9x9 matrices, they would cost several
+# times more (python -m drake_vs.bench).
 
 
 @numba.njit(cache=True)
@@ -98,30 +129,36 @@ def essential_matrix(m: np.ndarray, m_desired: np.ndarray, rank_tolerance: float
 
 
 @numba.njit(cache=True)
-def decompose_essential(U: np.ndarray, Vt: np.ndarray, m: np.ndarray, m_desired: np.ndarray):
-    """Picks, among the four (R_CW, t_dir) factors of E = U diag(1, 1, 0) Vt, the one
-    that puts the most points in front of both cameras (cheirality)."""
-    t = np.ascontiguousarray(U[:, 2])
-    W = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
-    best_count, best_R, best_sign = -1, np.eye(3), 1.0
-    for R in (U @ W @ Vt, U @ np.ascontiguousarray(W.T) @ Vt):
-        in_front, behind = 0, 0
-        for i in range(m.shape[0]):
-            x0, x1 = m[i, 0], m[i, 1]
-            # y = R m*, and Z m = Z* y + t. With m = (x0, x1, 1), the first two rows of
-            # m x (Z* y + t) = 0 read a Z* = b, and Z = Z* y_z + t_z. Both depths are
-            # computed times |a|^2 > 0, which keeps their signs.
-            y0 = R[0, 0] * m_desired[i, 0] + R[0, 1] * m_desired[i, 1] + R[0, 2]
-            y1 = R[1, 0] * m_desired[i, 0] + R[1, 1] * m_desired[i, 1] + R[1, 2]
-            y2 = R[2, 0] * m_desired[i, 0] + R[2, 1] * m_desired[i, 1] + R[2, 2]
-            a0 = y2 * x0 - y0
-            a1 = y2 * x1 - y1
-            depth_desired = a0 * (t[0] - t[2] * x0) + a1 * (t[1] - t[2] * x1)
-            depth = depth_desired * y2 + t[2] * (a0 * a0 + a1 * a1)
-            if depth_desired > 0 and depth > 0:
-                in_front += 1
-            elif depth_desired < 0 and depth < 0:
-                behind += 1  # in front of both cameras for -t
+def _cheirality(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.ndarray):
+    """(in_front, behind): how many points lie in front of both cameras for (R_CW, t), and
+    for (R_CW, -t)."""
+    in_front, behind = 0, 0
+    for i in range(m.shape[0]):
+        x0, x1 = m[i, 0], m[i, 1]
+        # y = R m*, and Z m = Z* y + t. With m = (x0, x1, 1), the first two rows of
+        # m x (Z* y + t) = 0 read a Z* = b, and Z = Z* y_z + t_z. Both depths are
+        # computed times |a|^2 > 0, which keeps their signs.
+        y0 = R[0, 0] * m_desired[i, 0] + R[0, 1] * m_desired[i, 1] + R[0, 2]
+        y1 = R[1, 0] * m_desired[i, 0] + R[1, 1] * m_desired[i, 1] + R[1, 2]
+        y2 = R[2, 0] * m_desired[i, 0] + R[2, 1] * m_desired[i, 1] + R[2, 2]
+        a0 = y2 * x0 - y0
+        a1 = y2 * x1 - y1
+        depth_desired = a0 * (t[0] - t[2] * x0) + a1 * (t[1] - t[2] * x1)
+        depth = depth_desired * y2 + t[2] * (a0 * a0 + a1 * a1)
+        if depth_desired > 0 and depth > 0:
+            in_front += 1
+        elif depth_desired < 0 and depth < 0:
+            behind += 1  # in front of both cameras for -t
+    return in_front, behind
+
+
+@numba.njit(cache=True)
+def _most_in_front(rotations, t: np.ndarray, m: np.ndarray, m_desired: np.ndarray):
+    """Among (R, +-t) for R in rotations, the pair that puts the most points in front of
+    both cameras (cheirality)."""
+    best_count, best_R, best_sign = -1, rotations[0], 1.0
+    for R in rotations:
+        in_front, behind = _cheirality(R, t, m, m_desired)
         if in_front > best_count:
             best_count, best_R, best_sign = in_front, R, 1.0
         if behind > best_count:
@@ -129,58 +166,307 @@ def decompose_essential(U: np.ndarray, Vt: np.ndarray, m: np.ndarray, m_desired:
     return best_R, best_sign * t
 
 
-def rotation_from_homography(m: np.ndarray, m_desired: np.ndarray, tolerance: float):
-    """R_CW when the views are related by a rotation, m ~ R_CW m*, else None.
+@numba.njit(cache=True)
+def decompose_essential(U: np.ndarray, Vt: np.ndarray, m: np.ndarray, m_desired: np.ndarray):
+    """Picks, among the four (R_CW, t_dir) factors of E = U diag(1, 1, 0) Vt, the one
+    that puts the most points in front of both cameras (cheirality)."""
+    W = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    rotations = (U @ W @ Vt, U @ np.ascontiguousarray(W.T) @ Vt)
+    return _most_in_front(rotations, np.ascontiguousarray(U[:, 2]), m, m_desired)
 
-    Fits the homography m ~ H m* (DLT) and accepts it when its largest transfer error
-    (normalised image units) and the distance of H / det(H)^(1/3) from a rotation
-    (its singular values from 1) are both below tolerance. A plane seen from two
-    centres is related by a homography too, but not by a rotation.
-    """
-    x_desired = _homogeneous(m_desired)
-    n = len(m)
-    A = np.zeros((2 * n, 9))
-    A[0::2, 0:3] = x_desired
-    A[0::2, 6:9] = -m[:, 0:1] * x_desired
-    A[1::2, 3:6] = x_desired
-    A[1::2, 6:9] = -m[:, 1:2] * x_desired
-    H = np.linalg.svd(A)[2][8].reshape(3, 3)
-    transferred = x_desired @ H.T
-    if np.any(np.abs(transferred[:, 2]) < 1e-12):
-        return None
-    if np.max(np.abs(transferred[:, :2] / transferred[:, 2:3] - m)) > tolerance:
-        return None
-    H = H / np.cbrt(np.linalg.det(H))
-    if np.max(np.abs(np.linalg.svd(H, compute_uv=False) - 1.0)) > tolerance:
-        return None
-    return RotationMatrix.ProjectToRotationMatrix(H)
+
+@numba.njit(cache=True)
+def resolve_cheirality(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.ndarray):
+    """The factor of E = [t]x R_CW, among (R, +-t) and its twisted pair (R turned by pi
+    about t, +-t), that puts the most points in front of both cameras. All four have the
+    same Sampson error: a refinement may end on any of them."""
+    return _most_in_front((R, rotation_exp(np.pi * t) @ R), t, m, m_desired)
+
+
+@numba.njit(cache=True)
+def _cross(a0, a1, a2, b0, b1, b2):
+    """a x b for vectors given by their components: a tuple, no allocation."""
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
+
+@numba.njit(cache=True)
+def _tangent_basis(t: np.ndarray) -> np.ndarray:
+    """Two unit vectors (2, 3) orthogonal to the unit vector t and to each other."""
+    B = np.empty((2, 3))
+    h = (1.0, 0.0, 0.0) if abs(t[0]) < 0.9 else (0.0, 1.0, 0.0)
+    c = _cross(t[0], t[1], t[2], h[0], h[1], h[2])
+    norm = math.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
+    B[0] = c[0] / norm, c[1] / norm, c[2] / norm
+    B[1] = _cross(t[0], t[1], t[2], B[0, 0], B[0, 1], B[0, 2])
+    return B
+
+
+@numba.njit(cache=True)
+def _sampson(R: np.ndarray, t: np.ndarray, B: np.ndarray, m: np.ndarray, m_desired: np.ndarray, A: np.ndarray, e, J):
+    """Fills e (n) with the Sampson residuals [px] of the current points for E = [t]x R and
+    J (n, 5) with their derivatives in (dtheta (3), beta (2)): R -> exp(dtheta) R and
+    t -> t + B^T beta. The desired view is taken as exact; the pixel noise of the current
+    view enters through A, the pixel-to-normalised block of K_hat^-1. Returns e.e."""
+    M00 = A[0, 0] * A[0, 0] + A[0, 1] * A[0, 1]  # A A^T
+    M01 = A[0, 0] * A[1, 0] + A[0, 1] * A[1, 1]
+    M11 = A[1, 0] * A[1, 0] + A[1, 1] * A[1, 1]
+    cost = 0.0
+    for i in range(m.shape[0]):
+        x, y = m[i, 0], m[i, 1]
+        xd, yd = m_desired[i, 0], m_desired[i, 1]
+        q0 = R[0, 0] * xd + R[0, 1] * yd + R[0, 2]
+        q1 = R[1, 0] * xd + R[1, 1] * yd + R[1, 2]
+        q2 = R[2, 0] * xd + R[2, 1] * yd + R[2, 2]
+        g0, g1, g2 = _cross(t[0], t[1], t[2], q0, q1, q2)  # E m*
+        f = x * g0 + y * g1 + g2
+        # d = |A^T g_xy|: the standard deviation of f per pixel of noise.
+        h0, h1 = M00 * g0 + M01 * g1, M01 * g0 + M11 * g1
+        d = math.sqrt(g0 * h0 + g1 * h1)
+        ei = f / d
+        e[i] = ei
+        cost += ei * ei
+        # The rotation: df = dtheta . (q x (m x t)); dg = t x (dtheta x q).
+        mt = _cross(x, y, 1.0, t[0], t[1], t[2])
+        df = _cross(q0, q1, q2, mt[0], mt[1], mt[2])
+        for k in range(3):
+            w = (0.0, -q2, q1) if k == 0 else ((q2, 0.0, -q0) if k == 1 else (-q1, q0, 0.0))
+            dg = _cross(t[0], t[1], t[2], w[0], w[1], w[2])
+            J[i, k] = (df[k] - ei * (h0 * dg[0] + h1 * dg[1]) / d) / d
+        # The translation: df = beta . B (q x m); dg = (B^T beta) x q.
+        qm = _cross(q0, q1, q2, x, y, 1.0)
+        for k in range(2):
+            dg = _cross(B[k, 0], B[k, 1], B[k, 2], q0, q1, q2)
+            dfk = B[k, 0] * qm[0] + B[k, 1] * qm[1] + B[k, 2] * qm[2]
+            J[i, 3 + k] = (dfk - ei * (h0 * dg[0] + h1 * dg[1]) / d) / d
+    return cost
+
+
+@numba.njit(cache=True)
+def refine_essential(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.ndarray, A: np.ndarray, iterations):
+    """Levenberg-Marquardt on the Sampson error over (R_CW, t_dir), from a start (R, t).
+
+    Returns (R_CW, t_dir, cost [px^2])."""
+    n = m.shape[0]
+    e, J = np.empty(n), np.empty((n, 5))
+    e_new, J_new = np.empty(n), np.empty((n, 5))
+    B = _tangent_basis(t)
+    cost = _sampson(R, t, B, m, m_desired, A, e, J)
+    damping = 1e-3
+    for _ in range(iterations):
+        H = J.T @ J
+        gradient = J.T @ e
+        if gradient @ gradient <= 1e-24 * (1.0 + cost):
+            break  # at a minimum
+        accepted = False
+        for _ in range(6):
+            step = -np.linalg.solve(H + damping * np.diag(np.diag(H) + 1e-12), gradient)
+            R_new = rotation_exp(step[:3]) @ R
+            t_new = t + step[3] * B[0] + step[4] * B[1]
+            t_new /= math.sqrt(t_new @ t_new)
+            B_new = _tangent_basis(t_new)
+            cost_new = _sampson(R_new, t_new, B_new, m, m_desired, A, e_new, J_new)
+            if cost_new < cost:
+                done = cost - cost_new <= 1e-9 * cost
+                R, t, B, cost = R_new, t_new, B_new, cost_new
+                e, e_new, J, J_new = e_new, e, J_new, J
+                damping = max(0.1 * damping, 1e-9)
+                accepted = True
+                break
+            damping *= 10.0
+        if not accepted or done:
+            break
+    return R, t, cost
+
+
+@numba.njit(cache=True)
+def fit_rotation(m: np.ndarray, m_desired: np.ndarray, K2: np.ndarray, iterations):
+    """The rotation-only model m ~ R_CW m*: Kabsch on the bearing vectors, then Gauss-Newton
+    on the reprojection error in pixels (K2: the focal block of K_hat).
+
+    Returns (R_CW, cost [px^2]); the cost is infinite when a desired ray turned by R_CW
+    points behind the camera (no rotation explains the view)."""
+    n = m.shape[0]
+    H = np.zeros((3, 3))
+    for i in range(n):
+        b = (m[i, 0], m[i, 1], 1.0)
+        bd = (m_desired[i, 0], m_desired[i, 1], 1.0)
+        scale = 1.0 / math.sqrt((b[0] * b[0] + b[1] * b[1] + 1.0) * (bd[0] * bd[0] + bd[1] * bd[1] + 1.0))
+        for j in range(3):
+            for k in range(3):
+                H[j, k] += scale * b[j] * bd[k]
+    U, _, Vt = np.linalg.svd(H)
+    if np.linalg.det(U) * np.linalg.det(Vt) < 0.0:
+        U[:, 2] = -U[:, 2]
+    R = U @ Vt
+    r, J = np.empty(2 * n), np.empty((2 * n, 3))
+    cost = _reprojection(R, m, m_desired, K2, r, J)
+    for _ in range(iterations):
+        if not cost < np.inf:
+            break
+        step = -np.linalg.solve(J.T @ J + 1e-12 * np.eye(3), J.T @ r)
+        R_new = rotation_exp(step) @ R
+        r_new, J_new = np.empty(2 * n), np.empty((2 * n, 3))
+        cost_new = _reprojection(R_new, m, m_desired, K2, r_new, J_new)
+        if not cost_new < cost:
+            break
+        R, r, J, cost = R_new, r_new, J_new, cost_new
+    return R, cost
+
+
+@numba.njit(cache=True)
+def _reprojection(R: np.ndarray, m: np.ndarray, m_desired: np.ndarray, K2: np.ndarray, r, J) -> float:
+    """Fills r (2n) with the residuals [px] of m against the desired points turned by R,
+    and J (2n, 3) with their derivatives for R -> exp(dtheta) R. Returns r.r, infinite
+    when a turned ray points behind the camera."""
+    cost = 0.0
+    for i in range(m.shape[0]):
+        xd, yd = m_desired[i, 0], m_desired[i, 1]
+        q0 = R[0, 0] * xd + R[0, 1] * yd + R[0, 2]
+        q1 = R[1, 0] * xd + R[1, 1] * yd + R[1, 2]
+        q2 = R[2, 0] * xd + R[2, 1] * yd + R[2, 2]
+        if q2 <= 1e-9:
+            return np.inf
+        x, y = q0 / q2, q1 / q2
+        dx, dy = m[i, 0] - x, m[i, 1] - y
+        r[2 * i] = K2[0, 0] * dx + K2[0, 1] * dy
+        r[2 * i + 1] = K2[1, 0] * dx + K2[1, 1] * dy
+        cost += r[2 * i] ** 2 + r[2 * i + 1] ** 2
+        # The residual m - pi(q) moves by -dpi/dq dq, with dq = dtheta x q = -[q]x dtheta:
+        # dpi/dq [q]x = [[x y, -(1 + x^2), y], [1 + y^2, -x y, -x]], the rotational part of
+        # the interaction matrix.
+        a0, a1, a2 = x * y, -(1.0 + x * x), y
+        c0, c1, c2 = 1.0 + y * y, -x * y, -x
+        J[2 * i, 0] = K2[0, 0] * a0 + K2[0, 1] * c0
+        J[2 * i, 1] = K2[0, 0] * a1 + K2[0, 1] * c1
+        J[2 * i, 2] = K2[0, 0] * a2 + K2[0, 1] * c2
+        J[2 * i + 1, 0] = K2[1, 0] * a0 + K2[1, 1] * c0
+        J[2 * i + 1, 1] = K2[1, 0] * a1 + K2[1, 1] * c1
+        J[2 * i + 1, 2] = K2[1, 0] * a2 + K2[1, 1] * c2
+    return cost
+
+
+@numba.njit(cache=True)
+def signed_parallax(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.ndarray) -> float:
+    """The mean angle [rad] between each point's current ray m and its desired ray turned
+    into frame C, R_CW m*, weighted by |t x m| (a point at the epipole shows no parallax)
+    and signed positive when the current ray lies between the turned desired ray and t,
+    as it does for a point in front of both cameras.
+
+    With exact data and the true (R_CW, t_dir), every angle is positive: the sign is the
+    cheirality of the translation, and the mean vanishes with t."""
+    total, weights = 0.0, 0.0
+    for i in range(m.shape[0]):
+        x, y = m[i, 0], m[i, 1]
+        xd, yd = m_desired[i, 0], m_desired[i, 1]
+        q0 = R[0, 0] * xd + R[0, 1] * yd + R[0, 2]
+        q1 = R[1, 0] * xd + R[1, 1] * yd + R[1, 2]
+        q2 = R[2, 0] * xd + R[2, 1] * yd + R[2, 2]
+        normal = _cross(t[0], t[1], t[2], x, y, 1.0)  # t x m
+        w = math.sqrt(normal[0] ** 2 + normal[1] ** 2 + normal[2] ** 2)
+        if w < 1e-12:
+            continue
+        mq = _cross(x, y, 1.0, q0, q1, q2)  # m x q, |m x q| = |m| |q| sin(angle)
+        sine = (mq[0] * normal[0] + mq[1] * normal[1] + mq[2] * normal[2]) / w
+        cosine = x * q0 + y * q1 + q2
+        total += w / math.sqrt(x * x + y * y + 1.0) * math.atan2(sine, cosine)
+        weights += w / math.sqrt(x * x + y * y + 1.0)
+    return total / weights if weights > 0.0 else 0.0
+
+
+@functools.cache
+def _chi2(dof: int) -> float:
+    """The (1 - SIGNIFICANCE) quantile of chi-squared with dof degrees of freedom."""
+    return float(chi2.ppf(1.0 - SIGNIFICANCE, dof))
+
+
+def _focal_blocks(K_hat: np.ndarray):
+    """(K2, A): the focal block K_hat[:2, :2] [px] and its inverse, pixel to normalised."""
+    fx, s, fy = float(K_hat[0, 0]), float(K_hat[0, 1]), float(K_hat[1, 1])
+    return np.array(((fx, s), (0.0, fy))), np.array(((1.0 / fx, -s / (fx * fy)), (0.0, 1.0 / fy)))
+
+
+# Starting directions of t for a restart: with few points the Sampson error has local
+# minima, and the 8-point solution alone is often in the wrong basin.
+_START_DIRECTIONS = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1], [1, -1, 1], [-1, 1, 1], [1, 1, -1]], float)
+_START_DIRECTIONS /= np.linalg.norm(_START_DIRECTIONS, axis=1, keepdims=True)
+
+
+def _restarts(m: np.ndarray, m_desired: np.ndarray, R_rotation: np.ndarray | None) -> list:
+    """Starts (R_CW, t_dir) for a refinement from scratch: the 8-point solution, then its
+    rotation and the rotation-only fit's, each with every starting direction (the sign
+    of t does not change the Sampson error). None when the 8-point system is
+    rank-deficient: the views are then a rotation, or no essential matrix is determined."""
+    full_rank, U, Vt = essential_matrix(m, m_desired, RANK_TOLERANCE)
+    if not full_rank:
+        return []
+    R, t = decompose_essential(U, Vt, m, m_desired)
+    rotations = [R] if R_rotation is None else [R, R_rotation]
+    return [(R, t)] + [(R_start, t_start) for R_start in rotations for t_start in _START_DIRECTIONS]
 
 
 def estimate_relative_pose(
     m: np.ndarray,
     m_desired: np.ndarray,
-    rank_tolerance: float = 1e-12,
-    homography_tolerance: float = 1e-6,
+    K_hat: np.ndarray,
+    pixel_noise: float = 0.0,
+    prior: EssentialFit | None = None,
 ) -> RelativePose:
-    """Estimates r and t_dir from normalised current points m (n, 2) and desired
-    points m_desired (n, 2) in correspondence (n >= 8).
+    """Estimates r and t_dir from normalised current points m (n, 2) and desired points
+    m_desired (n, 2) in correspondence (n >= 8), normalised with the intrinsics K_hat.
 
-    The 8-point algorithm with Hartley normalisation, projected onto the essential
-    manifold and disambiguated by cheirality. A rank-deficient system is either a pure
-    rotation (the views are related by a rotation homography: NO_TRANSLATION, r still
-    estimated) or a degenerate configuration (DEGENERATE, nothing estimated). With
-    intrinsics errors a pure rotation is not recognised and reports DEGENERATE.
+    pixel_noise [px] is the standard deviation of the measurement noise the estimate
+    assumes (at least NOISE_FLOOR_PX). prior: the previous tick's essential fit moved by
+    the commanded twist. The refinement starts from it; unless its fit already explains
+    the data within the noise, it also restarts from the 8-point solution and from
+    spread directions (_restarts) and keeps the lowest cost. So the estimate follows the
+    last one wherever the data cannot tell better, and recovers from a wrong basin.
+
+    The translation is reported (OK) only when the essential model lowers the cost by
+    more than chance would with a pure rotation: the SIGNIFICANCE quantile of
+    chi-squared with n + 2 degrees of freedom, the extra parameters of a translation
+    direction and a depth per point. Otherwise the rotation-only fit is reported
+    (NO_TRANSLATION). A rank-deficient 8-point system with no prior and no rotation that
+    fits within the noise is DEGENERATE (coplanar or symmetric points).
     """
-    if len(m) < MIN_POINTS:
+    n = len(m)
+    if n < MIN_POINTS:
         return RelativePose(EstimateStatus.TOO_FEW_POINTS, _ZERO, _ZERO)
-    full_rank, U, Vt = essential_matrix(m, m_desired, rank_tolerance)
-    if not full_rank:
-        R_CW = rotation_from_homography(m, m_desired, homography_tolerance)
-        if R_CW is None:
-            return RelativePose(EstimateStatus.DEGENERATE, _ZERO, _ZERO)
-        return RelativePose(EstimateStatus.NO_TRANSLATION, _axis_angle(R_CW), _ZERO)
-    R_CW, t_dir = decompose_essential(U, Vt, m, m_desired)
-    return RelativePose(EstimateStatus.OK, _axis_angle(RotationMatrix(R_CW)), t_dir)
+    K2, A = _focal_blocks(K_hat)
+    variance = max(pixel_noise, NOISE_FLOOR_PX) ** 2
+    essential = None
+    if prior is not None:
+        start = np.ascontiguousarray(prior.R_CW), np.ascontiguousarray(prior.t_dir)
+        essential = EssentialFit(*refine_essential(*start, m, m_desired, A, REFINE_ITERATIONS))
+    R_rotation, rotation_cost = fit_rotation(m, m_desired, K2, 3)
+    if essential is None or essential.cost > variance * _chi2(n - 5):
+        for R, t in _restarts(m, m_desired, R_rotation if rotation_cost < np.inf else None):
+            fit = EssentialFit(*refine_essential(R, t, m, m_desired, A, REFINE_ITERATIONS))
+            if essential is None or fit.cost < essential.cost:
+                essential = fit
+    if essential is not None and rotation_cost - essential.cost > variance * _chi2(n + 2):
+        R, t = resolve_cheirality(essential.R_CW, essential.t_dir, m, m_desired)
+        parallax = signed_parallax(R, t, m, m_desired)
+        if parallax < 0.0:  # near the goal, where the depths are noise, the parallax is the better vote
+            t, parallax = -t, -parallax
+        essential = EssentialFit(R, t, essential.cost)
+        return RelativePose(
+            EstimateStatus.OK,
+            rotation_log(essential.R_CW),
+            essential.t_dir,
+            parallax,
+            math.sqrt(essential.cost / n),
+            essential,
+        )
+    if essential is None and not rotation_cost <= variance * _chi2(2 * n - 3):
+        return RelativePose(EstimateStatus.DEGENERATE, _ZERO, _ZERO)
+    return RelativePose(
+        EstimateStatus.NO_TRANSLATION,
+        rotation_log(R_rotation),
+        _ZERO,
+        0.0,
+        math.sqrt(rotation_cost / (2 * n)),
+        essential,
+    )
 
 
 def image_error(m: np.ndarray, m_desired: np.ndarray, squared: bool = False) -> float:

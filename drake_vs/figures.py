@@ -15,6 +15,7 @@ MODE_COLORS = {
     Mode.S2T: "#fff3c4",
     Mode.S3: "#f8c9c4",
     Mode.HOLD: "#d0d0d0",
+    Mode.TERMINAL: "#e3d4f5",
 }
 
 

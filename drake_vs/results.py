@@ -12,46 +12,68 @@ from pydrake.math import RotationMatrix
 from drake_vs.arm_systems import RobotStatus
 from drake_vs.camera import border_distance
 from drake_vs.diagram import Trajectory
+from drake_vs.estimation import EstimateStatus
 from drake_vs.figures import save_figures
 from drake_vs.scenario import Scenario
 from drake_vs.switching import Mode
 
 
-def _converged_since(state: np.ndarray):
-    """Index of the first tick of the converged run that ends the trajectory, or None."""
+def _converged_since(state: np.ndarray, time: np.ndarray, settle_time: float):
+    """Index of the first tick of the converged stretch that ends the trajectory, if it
+    lasts at least settle_time [s], else None."""
     if len(state) == 0 or state[-1] != Mode.CONVERGED:
         return None
     not_converged = np.nonzero(state != Mode.CONVERGED)[0]
-    return 0 if len(not_converged) == 0 else int(not_converged[-1]) + 1
+    since = 0 if len(not_converged) == 0 else int(not_converged[-1]) + 1
+    return since if time[-1] - time[since] >= settle_time - 1e-9 else None
+
+
+def count_switches(state: np.ndarray) -> int:
+    """Changes of the commanded law along a mode sequence. CONVERGED only marks that the
+    law regulating at the goal has its error below the stop threshold: entering or
+    leaving it changes no law and is not counted."""
+    law = state.copy()
+    for k in range(1, len(law)):  # CONVERGED carries the law of the tick before it
+        if law[k] == Mode.CONVERGED:
+            law[k] = law[k - 1]
+    return int(np.count_nonzero(np.diff(law)))
 
 
 def summarize(trajectory: Trajectory, scenario: Scenario) -> dict:
-    """The figures of summary.json (see README): convergence, field of view, path."""
+    """The figures of summary.json (see README): convergence, field of view, path, all
+    from the true poses and projections, beside what the controller measured."""
     tr, s = trajectory, scenario
     margins = border_distance(tr.image_points.reshape(-1, 2), s.camera.width, s.camera.height)
     margins = np.where(tr.depth.ravel() > 0, margins, -np.inf).reshape(tr.depth.shape)
     steps = np.linalg.norm(np.diff(tr.camera_position, axis=0), axis=1)
     shifts = np.linalg.norm(np.diff(tr.image_points, axis=0), axis=2)
-    since = _converged_since(tr.state)
+    since = _converged_since(tr.state, tr.time, s.controller.settle_time)
     centroid = s.points().mean(axis=0)
     final_R = RotationMatrix(tr.camera_rotation[-1])
     max_shift = float(shifts.max()) if shifts.size else 0.0
     duration = float(tr.time[-1] + s.controller.period) if len(tr.time) else 0.0
+    last_second = tr.time >= duration - 1.0
+    pixel_error = np.linalg.norm(tr.image_points - s.desired_pixels(), axis=2).mean(axis=1)
+    switches = count_switches(tr.state)
     return {
         "law": s.controller.law,
         "converged": since is not None,
         "time_to_converge": float(tr.time[since]) if since is not None else None,
+        "stop_threshold": s.servo_spec().stop_threshold,
         "fov_kept": bool(np.all(margins >= 0)),
         "min_margin_px": float(margins.min()),
         "max_tick_shift_px": max_shift,
         "assumption_1_held": max_shift <= s.controller.outer_band,
         "ticks": {mode.name: int(np.count_nonzero(tr.state == mode)) for mode in Mode},
-        "switches": int(np.count_nonzero(np.diff(tr.state))),
+        "switches": switches,
+        "switches_per_second": switches / duration if duration > 0 else 0.0,
+        "estimates": {status.name: int(np.count_nonzero(tr.estimate_status == status)) for status in EstimateStatus},
         "path_length": float(steps.sum()),
         "straight_line_length": float(np.linalg.norm(tr.camera_position[0])),
         "max_distance_to_target": float(np.linalg.norm(tr.camera_position - centroid, axis=1).max()),
         "final_position_error": float(np.linalg.norm(tr.camera_position[-1])),
         "final_rotation_error": float(final_R.ToAngleAxis().angle()),
+        "settled_image_error_px": float(pixel_error[last_second].mean()),
         "simulated_time": duration,
         "robot_status": RobotStatus(tr.arm["robot_status"]).name.lower() if tr.arm else None,
         "wall_time": tr.wall_time,
@@ -91,6 +113,12 @@ def trajectory_arrays(trajectory: Trajectory) -> dict:
         "state": tr.state,
         "omega": tr.omega,
         "v": tr.v,
+        "image_error": tr.image_error,
+        "estimate_status": tr.estimate_status,
+        "estimate_residual": tr.estimate_residual,
+        "r_estimate": tr.r_estimate,
+        "t_dir_estimate": tr.t_dir_estimate,
+        "parallax": tr.parallax,
         **tr.arm,
     }
 

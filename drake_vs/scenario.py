@@ -15,9 +15,10 @@ from pydrake.common.yaml import yaml_dump, yaml_load, yaml_load_typed
 from pydrake.math import RigidTransform, RotationMatrix
 
 from drake_vs.camera import normalize, project
-from drake_vs.estimation import EstimateStatus, estimate_relative_pose, image_error
+from drake_vs.estimation import EstimateStatus, estimate_relative_pose
 from drake_vs.motion import integrate_body_twist
-from drake_vs.switching import LAWS, ControlLaw, Gains, ImageBands, Mode, control, pose_twist
+from drake_vs.servo import ServoCore, ServoSpec, noise_image_error
+from drake_vs.switching import LAWS, Gains, ImageBands, Mode, ibvs_twist, pose_twist
 
 IMAGE_ERRORS = ("mean_norm", "mean_squared_norm")
 PAPER_K = [[320.0, 0.0, 160.0], [0.0, 200.0, 100.0], [0.0, 0.0, 1.0]]
@@ -72,7 +73,15 @@ class ControllerConfig:
     rotation_threshold: float = 0.1  # |r| below which S1 is used with points in A1 [rad]
     gains: GainsConfig = field(default_factory=GainsConfig)
     image_error: str = "mean_norm"  # mean_norm | mean_squared_norm (the literal eq. 2)
-    stop_error: float = 1e-3  # image error at which the servo has converged [normalised units]
+    # Image error below which the servo is at the goal [normalised units]; raised to twice
+    # the error that the assumed pixel noise alone gives, which it could never go below.
+    stop_error: float = 1e-3
+    settle_time: float = 1.0  # converged: at the goal for this long at the end of the run [s]
+    pixel_noise: float | None = None  # measurement noise the estimator assumes [px]; default camera.pixel_noise
+    hysteresis: float = 2.0  # a state of Table I is left only once the points are this far past a band edge [px]
+    dwell: float = 0.5  # shortest time in a state of Table I before a switch that restricts no more [s]
+    max_retreat: float = 5.0  # longest backward motion waiting for a point that left the image [s]
+    terminal_error: float = 0.0  # below this image error, with every point in A0, finish with IBVS; 0: never
 
 
 @dataclass
@@ -128,19 +137,33 @@ class Scenario:
         """The desired view (n, 2) [px], taken by the true camera at X_WC = identity."""
         return project(self.points(), RigidTransform(), self.K())[0]
 
-    def control_law(self) -> ControlLaw:
+    def assumed_pixel_noise(self) -> float:
+        """The measurement noise [px] the estimator assumes."""
+        c = self.controller
+        return self.camera.pixel_noise if c.pixel_noise is None else c.pixel_noise
+
+    def servo_spec(self) -> ServoSpec:
         c = self.controller
         g = c.gains
         K_hat = self.K_hat()
-        return ControlLaw(
+        squared = c.image_error == "mean_squared_norm"
+        noise = self.assumed_pixel_noise()
+        return ServoSpec(
             law=c.law,
+            period=c.period,
             bands=self.bands(),
             K_hat=K_hat,
-            gains=Gains(g.rotation, g.translation, g.backward, g.image),
-            rotation_threshold=c.rotation_threshold,
-            stop_error=c.stop_error,
             m_desired=normalize(self.desired_pixels(), np.linalg.inv(K_hat)),
             depths_desired=self.points()[:, 2].copy(),
+            gains=Gains(g.rotation, g.translation, g.backward, g.image),
+            rotation_threshold=c.rotation_threshold,
+            stop_threshold=max(c.stop_error, 2.0 * noise_image_error(K_hat, noise, squared)),
+            squared_error=squared,
+            pixel_noise=noise,
+            hysteresis=c.hysteresis,
+            dwell=c.dwell,
+            max_retreat=c.max_retreat,
+            terminal_error=c.terminal_error,
         )
 
 
@@ -251,9 +274,12 @@ def check_scenario(s: Scenario) -> None:
         raise ScenarioError(f"controller.law must be one of {', '.join(LAWS)}, got {ctl.law!r}")
     if ctl.image_error not in IMAGE_ERRORS:
         raise ScenarioError(f"controller.image_error must be one of {', '.join(IMAGE_ERRORS)}")
-    for name in ("period", "inner_band", "outer_band", "rotation_threshold", "stop_error"):
+    for name in ("period", "inner_band", "outer_band", "rotation_threshold", "stop_error", "settle_time"):
         if getattr(ctl, name) <= 0:
             raise ScenarioError(f"controller.{name} must be positive, got {getattr(ctl, name)}")
+    for name in ("pixel_noise", "hysteresis", "dwell", "max_retreat", "terminal_error"):
+        if (getattr(ctl, name) or 0.0) < 0:
+            raise ScenarioError(f"controller.{name} must be non-negative, got {getattr(ctl, name)}")
     for f in dataclasses.fields(GainsConfig):
         if getattr(ctl.gains, f.name) <= 0:
             raise ScenarioError(f"controller.gains.{f.name} must be positive")
@@ -299,7 +325,7 @@ def _check_points(s: Scenario) -> None:
     if np.any(bands.distances(initial) < 0):
         raise ScenarioError(f"target point {int(np.argmin(bands.distances(initial)))} is outside the initial image")
     K_inv = np.linalg.inv(s.K())
-    pose = estimate_relative_pose(normalize(initial, K_inv), normalize(desired, K_inv))
+    pose = estimate_relative_pose(normalize(initial, K_inv), normalize(desired, K_inv), s.K())
     if pose.status == EstimateStatus.DEGENERATE:
         raise ScenarioError(
             "target.points are degenerate for the 8-point algorithm (rank-deficient system, "
@@ -310,19 +336,21 @@ def _check_points(s: Scenario) -> None:
 def first_tick_shift(s: Scenario) -> float:
     """Largest image shift [px] of any point over the first control period, for the
     twist of each law the controller could pick at the start (true depths)."""
-    law = s.control_law()
-    K, K_inv_hat = s.K(), np.linalg.inv(law.K_hat)
+    spec = s.servo_spec()
     p_WP, X_WC = s.points(), s.X_WC_initial()
-    pixels, _ = project(p_WP, X_WC, K)
-    m = normalize(pixels, K_inv_hat)
-    pose = estimate_relative_pose(m, law.m_desired)
-    error = image_error(m, law.m_desired, squared=s.controller.image_error == "mean_squared_norm")
-    if s.controller.law == "ibvs":
-        twists = [control(law, pixels, m, np.ones(len(m), bool), pose, error)[1]]
-    else:
-        twists = [pose_twist(mode, pose, error, law.gains) for mode in (Mode.S1, Mode.S2R, Mode.S2T, Mode.S3)]
+    pixels, _ = project(p_WP, X_WC, s.K())
+    visible = np.ones(len(p_WP), bool)
+    _, twist, est = ServoCore(spec).step(pixels, visible)
+    twists = [twist]
+    if spec.law != "ibvs":
+        twists += [
+            pose_twist(mode, est.pose, est.image_error, spec.gains) for mode in (Mode.S1, Mode.S2R, Mode.S2T, Mode.S3)
+        ]
+    if spec.terminal_error > 0:
+        m = normalize(pixels, spec.K_hat_inv)
+        twists.append(ibvs_twist(m, spec.m_desired, spec.depths_desired, spec.gains.image))
     shifts = [
-        np.max(np.linalg.norm(project(p_WP, integrate_body_twist(X_WC, w, s.controller.period), K)[0] - pixels, axis=1))
+        np.max(np.linalg.norm(project(p_WP, integrate_body_twist(X_WC, w, spec.period), s.K())[0] - pixels, axis=1))
         for w in twists
     ]
     return float(max(shifts))

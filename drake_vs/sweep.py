@@ -50,7 +50,7 @@ class SweepConfig:
     laws: list[str] = field(default_factory=lambda: list(LAWS))
     duration: float | None = None  # override the base scenario's [s]
     stop_error: float | None = None  # override the base scenario's
-    settle_time: float = 2.0  # a trial ends once converged, or holding for good, this long [s]
+    settle_time: float = 2.0  # overrides controller.settle_time: a trial ends once converged this long [s]
     start: StartConfig = field(default_factory=StartConfig)
     # Sweep dimensions: every combination of these values is run for every start and law.
     intrinsics_error: list[float] = field(default_factory=lambda: [0.0])  # K_hat off by up to +-X (fraction)
@@ -149,6 +149,7 @@ def trial_scenario(base: Scenario, sweep: SweepConfig, trial: Trial) -> Scenario
         base.controller,
         law=trial.law,
         stop_error=sweep.stop_error if sweep.stop_error is not None else base.controller.stop_error,
+        settle_time=sweep.settle_time,
     )
     simulation = dataclasses.replace(
         base.simulation,
@@ -173,7 +174,7 @@ def trial_scenario(base: Scenario, sweep: SweepConfig, trial: Trial) -> Scenario
 COLUMNS = (
     ["trial", "law", "intrinsics_error", "pixel_noise", "lost_points", "start_angle_deg", "start_distance"]
     + ["fov_kept", "converged", "time_to_converge", "min_margin_px", "path_ratio", "max_distance_to_target"]
-    + ["switches"]
+    + ["final_position_error", "final_rotation_error", "settled_image_error_px", "switches"]
     + [f"ticks_{mode.name}" for mode in Mode]
     + ["wall_time"]
 )
@@ -182,7 +183,7 @@ COLUMNS = (
 def run_trial(base: Scenario, sweep: SweepConfig, trial: Trial) -> dict:
     """Simulates one trial and returns its row (see COLUMNS)."""
     scenario = trial_scenario(base, sweep, trial)
-    summary = summarize(simulate(scenario, settle_time=sweep.settle_time), scenario)
+    summary = summarize(simulate(scenario, until_settled=True), scenario)
     centroid = scenario.points().mean(axis=0)
     return {
         "trial": trial.index,
@@ -198,6 +199,9 @@ def run_trial(base: Scenario, sweep: SweepConfig, trial: Trial) -> dict:
         "min_margin_px": summary["min_margin_px"],
         "path_ratio": summary["path_length"] / summary["straight_line_length"],
         "max_distance_to_target": summary["max_distance_to_target"],
+        "final_position_error": summary["final_position_error"],
+        "final_rotation_error": summary["final_rotation_error"],
+        "settled_image_error_px": summary["settled_image_error_px"],
         "switches": summary["switches"],
         **{f"ticks_{name}": count for name, count in summary["ticks"].items()},
         "wall_time": summary["wall_time"],

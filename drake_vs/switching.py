@@ -15,20 +15,31 @@ from drake_vs.camera import (
     point_velocity_rotation,
     point_velocity_translation,
 )
-from drake_vs.estimation import EstimateStatus, RelativePose
+from drake_vs.estimation import RelativePose
 
 LAWS = ("switching", "pbvs", "ibvs")
 
 
 class Mode(enum.IntEnum):
-    """The controller's mode: Table I's states, plus converged and hold."""
+    """The controller's mode: Table I's states, plus converged, hold and the terminal phase."""
 
-    CONVERGED = 0  # image error below the stop threshold: zero twist
+    CONVERGED = 0  # image error below the stop threshold, at the goal: the law keeps regulating
     S1 = 1  # PBVS, law (1); the baselines report S1 while servoing
     S2R = 2  # rotation only, law (3)
     S2T = 3  # translation only, law (4)
     S3 = 4  # backward along the optical axis, law (5)
-    HOLD = 5  # no usable pose estimate: zero twist
+    HOLD = 5  # no usable pose estimate and no point to bring back: zero twist
+    TERMINAL = 6  # image-based terminal phase (IBVS), every point inside A0 (optional)
+
+
+# How much each state of Table I restricts the motion; a dwell delays only switches that
+# do not restrict it more.
+_RESTRICTION = {Mode.S2R: 1, Mode.S2T: 1, Mode.S3: 2}
+
+
+def restriction(mode: Mode) -> int:
+    """0 for S1 (and the modes beside Table I), 1 for S2R and S2T, 2 for S3."""
+    return _RESTRICTION.get(mode, 0)
 
 
 @dataclass(frozen=True)
@@ -52,15 +63,19 @@ class ImageBands:
     inner: float
     outer: float
 
+    @property
+    def a0_edge(self) -> float:
+        """Distance [px] from the border at which A0 begins."""
+        return self.inner + self.outer
+
     def distances(self, pixels: np.ndarray) -> np.ndarray:
         """Each point's distance [px] to the image border (negative outside)."""
         return border_distance(pixels, self.width, self.height)
 
 
-def moves_inward(pixels: np.ndarray, pixel_velocity: np.ndarray, bands: ImageBands) -> bool:
-    """True when every point outside A0 moves, for each image side it is near (closer
-    than inner + outer), away from that side."""
-    margin = bands.inner + bands.outer
+def moves_inward(pixels: np.ndarray, pixel_velocity: np.ndarray, bands: ImageBands, margin: float) -> bool:
+    """True when every point moves, for each image side it is closer than `margin` [px]
+    to, away from that side."""
     u, v = pixels[:, 0], pixels[:, 1]
     du, dv = pixel_velocity[:, 0], pixel_velocity[:, 1]
     wrong = (
@@ -72,38 +87,60 @@ def moves_inward(pixels: np.ndarray, pixel_velocity: np.ndarray, bands: ImageBan
     return not wrong.any()
 
 
+def point_zones(margins: np.ndarray, previous: np.ndarray, bands: ImageBands, hysteresis: float) -> np.ndarray:
+    """Where each point lies, with hysteresis: 0 in A0, 1 in A1, 2 in A2 (or beyond).
+
+    margins (n,) [px]: distances to the border; previous (n,): the zones of the last
+    tick. A point enters a band at the paper's edge, and leaves it for the zone inside
+    only once `hysteresis` [px] past that edge, so that a point moving back and forth
+    across an edge does not switch the state at every tick. Entering is never delayed:
+    a point in A2 is always in zone 2.
+    """
+    in_a2 = (margins < bands.outer) | ((previous == 2) & (margins < bands.outer + hysteresis))
+    in_a1 = (margins < bands.a0_edge) | ((previous >= 1) & (margins < bands.a0_edge + hysteresis))
+    return np.where(in_a2, 2, np.where(in_a1, 1, 0))
+
+
 def switching_mode(
     pixels: np.ndarray,
     m: np.ndarray,
+    zones: np.ndarray,
     pose: RelativePose,
     bands: ImageBands,
     K_hat: np.ndarray,
     rotation_threshold: float,
+    hysteresis: float = 0.0,
 ) -> Mode:
-    """Table I: the state S1, S2R, S2T or S3 for the measured pixels (n, 2), their
-    normalised coordinates m (n, 2) and the pose estimate. Points missing from the
-    measurement count as outside A0 and A1."""
-    d = bands.distances(pixels)
-    in_a0 = d >= bands.inner + bands.outer
-    if in_a0.all():
+    """Table I: the state S1, S2R, S2T or S3 for the measured pixels (n, 2) of the points
+    that count, their normalised coordinates m (n, 2), their zones (point_zones) and the
+    pose estimate. CR and CT ask the points outside A0 to move away from every side they
+    are within the A0 edge (plus the hysteresis) of."""
+    if (zones == 0).all():
         return Mode.S1
-    if (d < bands.outer).any():
+    if (zones == 2).any():
         return Mode.S3
     if pose.r @ pose.r <= rotation_threshold**2:
         return Mode.S1
     J = K_hat[:2, :2]  # pixel velocity = J @ normalised velocity
-    near = ~in_a0
-    if moves_inward(pixels[near], point_velocity_rotation(m[near], pose.r) @ J.T, bands):
+    near = zones > 0
+    margin = bands.a0_edge + hysteresis
+    if moves_inward(pixels[near], point_velocity_rotation(m[near], pose.r) @ J.T, bands, margin):
         return Mode.S2R
-    if moves_inward(pixels[near], point_velocity_translation(m[near], pose.t_dir) @ J.T, bands):
+    if moves_inward(pixels[near], point_velocity_translation(m[near], pose.t_dir) @ J.T, bands, margin):
         return Mode.S2T
     return Mode.S3
 
 
 def pose_twist(mode: Mode, pose: RelativePose, error: float, gains: Gains) -> np.ndarray:
-    """The twist [omega; v] of laws (1), (3), (4), (5) for a mode of Table I."""
+    """The twist [omega; v] of laws (1), (3), (4), (5) for a mode of Table I.
+
+    The translational speed is the paper's lambda_t epsilon, but never more than
+    lambda_t times the parallax, the part of the image error due to translation: it
+    vanishes as t -> 0 even while rotation remains, so the camera centre stops at the goal
+    instead of overshooting it while the rotation finishes.
+    """
     omega = gains.rotation * pose.r
-    v = gains.translation * error * pose.t_dir
+    v = gains.translation * min(error, pose.parallax) * pose.t_dir
     zero = np.zeros(3)
     if mode == Mode.S1:
         return np.concatenate((omega, v))
@@ -121,46 +158,3 @@ def ibvs_twist(m: np.ndarray, m_desired: np.ndarray, depths_desired: np.ndarray,
     current points and the desired depths [m] (the depths are not measured)."""
     L = interaction_matrix(m, depths_desired)
     return -gain * np.linalg.lstsq(L, (m - m_desired).ravel(), rcond=None)[0]
-
-
-@dataclass(frozen=True)
-class ControlLaw:
-    """Everything the controller needs besides the measurements."""
-
-    law: str  # one of LAWS
-    bands: ImageBands
-    K_hat: np.ndarray  # (3, 3) the controller's intrinsics estimate
-    gains: Gains
-    rotation_threshold: float  # rad
-    stop_error: float  # image error at which the servo has converged
-    m_desired: np.ndarray  # (n, 2) desired normalised points (through K_hat)
-    depths_desired: np.ndarray  # (n,) [m] desired depths, for IBVS only
-
-
-def control(
-    law: ControlLaw,
-    pixels: np.ndarray,
-    m: np.ndarray,
-    visible: np.ndarray,
-    pose: RelativePose,
-    error: float,
-):
-    """One control tick: (mode, twist [omega; v]) from the measured pixels (n, 2), their
-    normalised coordinates m (n, 2), the visibility mask (n,), the pose estimate and the
-    image error. Missing points (visible False) are ignored by the estimate and IBVS and
-    count as outside the image for the switching law."""
-    if pose.status == EstimateStatus.TOO_FEW_POINTS:
-        return Mode.HOLD, np.zeros(6)
-    if error < law.stop_error:
-        return Mode.CONVERGED, np.zeros(6)
-    if law.law == "ibvs":
-        twist = ibvs_twist(m[visible], law.m_desired[visible], law.depths_desired[visible], law.gains.image)
-        return Mode.S1, twist
-    if pose.status == EstimateStatus.DEGENERATE:
-        return Mode.HOLD, np.zeros(6)
-    if law.law == "pbvs":
-        mode = Mode.S1
-    else:
-        pixels = np.where(visible[:, None], pixels, -1.0)  # missing: outside the image
-        mode = switching_mode(pixels, m, pose, law.bands, law.K_hat, law.rotation_threshold)
-    return mode, pose_twist(mode, pose, error, law.gains)

@@ -1,8 +1,9 @@
 """Thin LeafSystems around the math in camera, estimation, switching and motion.
 
 The loop, once per control period: camera pose X_WC -> CameraProjection -> pixels ->
-PoseEstimator -> r, t_dir, image error -> ServoController (discrete state: twist
-[omega; v] and mode) -> FreeFlyingCamera (or an arm) -> X_WC.
+PoseEstimator -> estimate -> ServoController (discrete state: twist [omega; v], mode
+and memory) -> FreeFlyingCamera (or an arm) -> X_WC. The estimator and the controller
+each call one half of the servo core's tick (drake_vs.servo).
 """
 
 import numpy as np
@@ -10,10 +11,11 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
-from drake_vs.camera import normalize, project
-from drake_vs.estimation import EstimateStatus, RelativePose, estimate_relative_pose, image_error
+from drake_vs.camera import project
+from drake_vs.estimation import EssentialFit
 from drake_vs.motion import integrate_body_twist
-from drake_vs.switching import ControlLaw, Mode, control
+from drake_vs.servo import Estimate, Memory, ServoSpec, control, estimate, next_prior, predict
+from drake_vs.switching import Mode
 
 
 def declare_cache(system: LeafSystem, description: str, calc, prerequisites) -> object:
@@ -76,77 +78,84 @@ class CameraProjection(LeafSystem):
 
 
 class PoseEstimator(LeafSystem):
-    """Relative pose from the measured and the desired image points.
+    """Relative pose from the measured and the desired image points (servo.estimate).
 
-    Inputs ``image_points`` (2n) [px] and ``visible`` (n). Outputs ``r`` (3) [rad],
-    the axis-angle of R_CW; ``t_dir`` (3), the unit direction of p_CW in frame C;
-    ``image_error`` (1), eq. (2) over the visible points; ``status`` (1), an
-    EstimateStatus. Points are normalised with the estimated intrinsics K_hat.
+    Inputs ``image_points`` (2n) [px], ``visible`` (n) and ``twist`` (6), the command held
+    since the last tick. Output ``estimate`` (a servo.Estimate). Discrete state, updated
+    every `period`: the essential fit of the last tick, [valid, R_CW (9, row-major),
+    t_dir (3)], which the held twist moves into the warm start of the next.
     """
 
-    def __init__(self, desired_pixels: np.ndarray, K_hat: np.ndarray, squared_error: bool = False):
+    def __init__(self, spec: ServoSpec):
         super().__init__()
-        n = len(desired_pixels)
-        self._K_hat_inv = np.linalg.inv(K_hat)
-        self._m_desired = normalize(np.asarray(desired_pixels, dtype=float), self._K_hat_inv)
-        self._squared = squared_error
-        self._pixels = self.DeclareVectorInputPort("image_points", 2 * n)
-        self._visible = self.DeclareVectorInputPort("visible", n)
+        n = len(spec.m_desired)
+        self._spec = spec
+        pixels = self.DeclareVectorInputPort("image_points", 2 * n)
+        visible = self.DeclareVectorInputPort("visible", n)
+        twist = self.DeclareVectorInputPort("twist", 6)
+        self._prior = self.DeclareDiscreteState(13)
         self._estimate = declare_cache(
-            self, "estimate", self._estimate_pose, {self._pixels.ticket(), self._visible.ticket()}
+            self, "estimate", self._calc, {pixels.ticket(), visible.ticket(), twist.ticket(), self.xd_ticket()}
         )
-        prerequisites = {self._estimate.ticket()}
-        for name, size, calc in (
-            ("r", 3, lambda e: e[0].r),
-            ("t_dir", 3, lambda e: e[0].t_dir),
-            ("image_error", 1, lambda e: [e[1]]),
-            ("status", 1, lambda e: [float(e[0].status)]),
-        ):
-            self.DeclareVectorOutputPort(name, size, self._output(calc), prerequisites_of_calc=prerequisites)
+        self.DeclareAbstractOutputPort(
+            "estimate",
+            lambda: AbstractValue.Make(object()),
+            lambda context, value: value.set_value(self._estimate.Eval(context)[0]),
+            prerequisites_of_calc={self._estimate.ticket()},
+        )
+        self.DeclarePeriodicDiscreteUpdateEvent(spec.period, 0.0, self._update)
 
-    def _estimate_pose(self, context):
-        visible = self._visible.Eval(context) > 0.5
-        m = normalize(self._pixels.Eval(context).reshape(-1, 2)[visible], self._K_hat_inv)
-        m_desired = self._m_desired[visible]
-        error = image_error(m, m_desired, self._squared) if visible.any() else np.inf
-        return estimate_relative_pose(m, m_desired), error
+    def _calc(self, context):
+        """(estimate, next prior) at this tick."""
+        x = context.get_discrete_state(self._prior).value()
+        stored = EssentialFit(x[1:10].reshape(3, 3), x[10:13], 0.0) if x[0] > 0.5 else None
+        prior = predict(stored, self.get_input_port(2).Eval(context), self._spec.period)
+        visible = self.get_input_port(1).Eval(context) > 0.5
+        est = estimate(self._spec, self.get_input_port(0).Eval(context).reshape(-1, 2), visible, prior)
+        return est, next_prior(est, prior)
 
-    def _output(self, calc):
-        def output(context, value):
-            value.SetFromVector(calc(self._estimate.Eval(context)))
-
-        return output
+    def _update(self, context, state):
+        fit = self._estimate.Eval(context)[1]
+        x = np.zeros(13) if fit is None else np.concatenate(([1.0], fit.R_CW.ravel(), fit.t_dir))
+        state.get_mutable_vector(self._prior).SetFromVector(x)
 
 
 class ServoController(LeafSystem):
-    """The switching visual servo (or a baseline), sampled every `period` seconds.
+    """The switching visual servo (or a baseline), sampled every `period` seconds (servo.control).
 
-    Inputs ``image_points`` (2n) [px], ``visible`` (n), ``r`` (3), ``t_dir`` (3),
-    ``image_error`` (1), ``status`` (1). State outputs ``twist`` (6), [omega; v] in
-    frame C [rad/s; m/s], held between updates, and ``mode`` (1), a Mode.
+    Inputs ``image_points`` (2n) [px], ``visible`` (n) and ``estimate``. State outputs
+    ``twist`` (6), [omega; v] in frame C [rad/s; m/s], held between updates; ``mode`` (1),
+    a Mode; ``estimate`` (10), the estimate the twist was computed from (as
+    servo.Estimate.as_vector). The memory of servo.control is discrete state too.
     """
 
-    def __init__(self, law: ControlLaw, period: float):
+    def __init__(self, spec: ServoSpec):
         super().__init__()
-        n = len(law.m_desired)
-        self._law = law
-        self._K_hat_inv = np.linalg.inv(law.K_hat)
-        sizes = (("image_points", 2 * n), ("visible", n), ("r", 3), ("t_dir", 3), ("image_error", 1), ("status", 1))
-        self._inputs = [self.DeclareVectorInputPort(name, size) for name, size in sizes]
-        twist = self.DeclareDiscreteState(6)
-        mode = self.DeclareDiscreteState(BasicVector([float(Mode.S1)]))
-        self.DeclareStateOutputPort("twist", twist)
-        self.DeclareStateOutputPort("mode", mode)
-        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        n = len(spec.m_desired)
+        self._spec = spec
+        self.DeclareVectorInputPort("image_points", 2 * n)
+        self.DeclareVectorInputPort("visible", n)
+        self.DeclareAbstractInputPort("estimate", AbstractValue.Make(object()))
+        initial = Memory.initial(n)
+        self._twist = self.DeclareDiscreteState(6)
+        self._mode = self.DeclareDiscreteState(BasicVector([float(Mode.S1)]))
+        self._used = self.DeclareDiscreteState(Estimate.VECTOR_SIZE)
+        self._memory = self.DeclareDiscreteState(initial.as_vector())
+        self.DeclareStateOutputPort("twist", self._twist)
+        self.DeclareStateOutputPort("mode", self._mode)
+        self.DeclareStateOutputPort("estimate", self._used)
+        self.DeclarePeriodicDiscreteUpdateEvent(spec.period, 0.0, self._update)
 
     def _update(self, context, state):
-        pixels, visible, r, t_dir, error, status = (port.Eval(context) for port in self._inputs)
-        pixels = pixels.reshape(-1, 2)
-        pose = RelativePose(EstimateStatus(int(status[0])), r, t_dir)
-        m = normalize(pixels, self._K_hat_inv)
-        mode, twist = control(self._law, pixels, m, visible > 0.5, pose, float(error[0]))
-        state.get_mutable_vector(0).SetFromVector(twist)
-        state.get_mutable_vector(1).SetAtIndex(0, float(mode))
+        pixels = self.get_input_port(0).Eval(context).reshape(-1, 2)
+        visible = self.get_input_port(1).Eval(context) > 0.5
+        est = self.get_input_port(2).Eval(context)
+        memory = Memory.from_vector(context.get_discrete_state(self._memory).value())
+        mode, twist, memory = control(self._spec, memory, pixels, visible, est)
+        state.get_mutable_vector(self._twist).SetFromVector(twist)
+        state.get_mutable_vector(self._mode).SetAtIndex(0, float(mode))
+        state.get_mutable_vector(self._used).SetFromVector(est.as_vector())
+        state.get_mutable_vector(self._memory).SetFromVector(memory.as_vector())
 
 
 class FreeFlyingCamera(LeafSystem):

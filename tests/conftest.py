@@ -61,4 +61,12 @@ def rng():
     return np.random.default_rng(20040601)
 
 
+@pytest.fixture
+def example2_points():
+    """The 8 target points of the shipped examples, p_WP (8, 3) [m]."""
+    from drake_vs.scenario import load_scenario
+
+    return load_scenario(DIAGRAMS / "example2.yaml").points()
+
+
 from browser import chromium_fixture  # noqa: E402, F401  (the `chromium` fixture, for every test module)

@@ -57,6 +57,12 @@ def test_default_run_is_example2_and_writes_every_output(tmp_path):
         "state": (n_ticks,),
         "omega": (n_ticks, 3),
         "v": (n_ticks, 3),
+        "image_error": (n_ticks,),
+        "estimate_status": (n_ticks,),
+        "estimate_residual": (n_ticks,),
+        "r_estimate": (n_ticks, 3),
+        "t_dir_estimate": (n_ticks, 3),
+        "parallax": (n_ticks,),
     }
     assert {k: data[k].shape for k in data.files} == shapes
     np.testing.assert_allclose(data["camera_position"][0], [-0.6, -0.1, 1.5])

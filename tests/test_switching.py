@@ -4,7 +4,16 @@ from conftest import K_PAPER
 
 from drake_vs.camera import normalize
 from drake_vs.estimation import EstimateStatus, RelativePose
-from drake_vs.switching import ControlLaw, Gains, ImageBands, Mode, control, ibvs_twist, moves_inward, switching_mode
+from drake_vs.switching import (
+    Gains,
+    ImageBands,
+    Mode,
+    ibvs_twist,
+    moves_inward,
+    point_zones,
+    pose_twist,
+    switching_mode,
+)
 
 BANDS = ImageBands(width=320, height=200, inner=5, outer=5)
 K_INV = np.linalg.inv(K_PAPER)
@@ -13,10 +22,14 @@ GAINS = Gains(rotation=0.5, translation=0.2, backward=0.3, image=0.4)
 INTERIOR = np.array([[100, 60], [220, 60], [160, 100], [100, 140], [220, 140], [130, 90], [190, 110]], float)
 
 
+def _pose(r, t_dir=(0.0, 0.0, 1.0), parallax=1.0):
+    return RelativePose(EstimateStatus.OK, np.asarray(r, float), np.asarray(t_dir, float), parallax)
+
+
 def _mode(extra_pixel, r, t_dir=(0.0, 0.0, 1.0)):
     pixels = np.vstack((INTERIOR, extra_pixel))
-    pose = RelativePose(EstimateStatus.OK, np.asarray(r, float), np.asarray(t_dir, float))
-    return switching_mode(pixels, normalize(pixels, K_INV), pose, BANDS, K_PAPER, rotation_threshold=0.1)
+    zones = point_zones(BANDS.distances(pixels), np.zeros(8, int), BANDS, hysteresis=0.0)
+    return switching_mode(pixels, normalize(pixels, K_INV), zones, _pose(r, t_dir), BANDS, K_PAPER, 0.1)
 
 
 def test_s1_when_every_point_is_in_a0():
@@ -48,22 +61,29 @@ def test_s3_when_a_point_is_in_the_outer_band():
 
 def test_a_corner_point_must_move_away_from_both_sides():
     corner = np.array([[7.0, 7.0]])
-    assert moves_inward(corner, np.array([[1.0, 1.0]]), BANDS)
-    assert not moves_inward(corner, np.array([[1.0, -1.0]]), BANDS)
-    assert not moves_inward(corner, np.array([[1.0, 0.0]]), BANDS)  # tangent is not inward
-    assert moves_inward(np.array([[313.0, 100.0]]), np.array([[-1.0, 5.0]]), BANDS)
+    assert moves_inward(corner, np.array([[1.0, 1.0]]), BANDS, 10.0)
+    assert not moves_inward(corner, np.array([[1.0, -1.0]]), BANDS, 10.0)
+    assert not moves_inward(corner, np.array([[1.0, 0.0]]), BANDS, 10.0)  # tangent is not inward
+    assert moves_inward(np.array([[313.0, 100.0]]), np.array([[-1.0, 5.0]]), BANDS, 10.0)
 
 
-def _law(name="switching"):
-    m_desired = normalize(np.vstack((INTERIOR, [[150.0, 80.0]])), K_INV)  # only IBVS reads it
-    return ControlLaw(name, BANDS, K_PAPER, GAINS, 0.1, 1e-3, m_desired, np.ones(8))
+@pytest.mark.parametrize("hysteresis", [0.0, 2.0])
+def test_points_enter_a_band_at_its_edge_and_leave_it_past_the_hysteresis(hysteresis):
+    edge_a0, edge_a2 = BANDS.inner + BANDS.outer, BANDS.outer
 
+    def zone(margin, previous):
+        return int(point_zones(np.array([margin]), np.array([previous]), BANDS, hysteresis)[0])
 
-def _control(law, extra_pixel, r, t_dir, error=0.2, status=EstimateStatus.OK, visible=None):
-    pixels = np.vstack((INTERIOR, extra_pixel))
-    pose = RelativePose(status, np.asarray(r, float), np.asarray(t_dir, float))
-    visible = np.ones(8, bool) if visible is None else visible
-    return control(law, pixels, normalize(pixels, K_INV), visible, pose, error)
+    # Entering is never delayed, whatever the previous zone.
+    assert zone(edge_a0 - 0.01, 0) == 1
+    assert zone(edge_a2 - 0.01, 0) == 2
+    assert zone(edge_a2 - 0.01, 1) == 2
+    # Leaving A2 for A1, and A1 for A0, needs the hysteresis past the edge.
+    assert zone(edge_a2 + 0.5 * hysteresis + 0.01, 2) == (2 if hysteresis else 1)
+    assert zone(edge_a2 + hysteresis + 0.01, 2) == 1
+    assert zone(edge_a0 + 0.5 * hysteresis + 0.01, 1) == (1 if hysteresis else 0)
+    assert zone(edge_a0 + hysteresis + 0.01, 1) == 0
+    assert zone(edge_a0 + hysteresis + 0.01, 2) == 0  # from A2 straight to A0, both edges cleared
 
 
 @pytest.mark.parametrize(
@@ -76,28 +96,21 @@ def _control(law, extra_pixel, r, t_dir, error=0.2, status=EstimateStatus.OK, vi
     ],
 )
 def test_each_state_commands_its_law(pixel, r, t_dir, mode, expected):
-    got_mode, twist = _control(_law(), pixel, r, t_dir, error=0.2)
-    assert got_mode == mode
-    np.testing.assert_allclose(twist, expected, atol=1e-12)
+    assert _mode(pixel, r, t_dir) == mode
+    np.testing.assert_allclose(pose_twist(mode, _pose(r, t_dir), 0.2, GAINS), expected, atol=1e-12)
 
 
-def test_pbvs_applies_law_1_even_near_the_border():
-    mode, twist = _control(_law("pbvs"), [3, 100], [0.0, 0.5, 0.0], [1.0, 0.0, 0.0], error=0.2)
-    assert mode == Mode.S1
-    np.testing.assert_allclose(twist, [0, 0.25, 0, 0.04, 0, 0])
-
-
-def test_converged_below_the_stop_error_and_hold_without_an_estimate():
-    assert _control(_law(), [160, 50], [0, 1.0, 0], [0, 0, 1.0], error=5e-4)[0] == Mode.CONVERGED
-    for status in (EstimateStatus.DEGENERATE, EstimateStatus.TOO_FEW_POINTS):
-        mode, twist = _control(_law(), [160, 50], [0, 1.0, 0], [0, 0, 1.0], status=status)
-        assert mode == Mode.HOLD
-        np.testing.assert_array_equal(twist, np.zeros(6))
-
-
-def test_a_missing_point_counts_as_outside_the_image():
-    visible = np.array([True] * 7 + [False])
-    assert _control(_law(), [160, 50], [0, 1.0, 0], [0, 0, 1.0], visible=visible)[0] == Mode.S3
+def test_the_translation_speed_vanishes_with_the_parallax_while_rotation_remains():
+    """v = lambda_t min(eps, parallax) t/|t|: the paper's speed far from the goal, and one
+    that goes to zero with t (the parallax) even when the image error, dominated by the
+    remaining rotation, does not."""
+    error = 0.3
+    far = pose_twist(Mode.S1, _pose([0.0, 0.8, 0.0], [1.0, 0.0, 0.0], parallax=0.9), error, GAINS)
+    np.testing.assert_allclose(far[3:], [GAINS.translation * error, 0, 0])
+    for parallax in (1e-2, 1e-4, 0.0):
+        twist = pose_twist(Mode.S1, _pose([0.0, 0.8, 0.0], [1.0, 0.0, 0.0], parallax), error, GAINS)
+        np.testing.assert_allclose(twist[3:], [GAINS.translation * parallax, 0, 0])
+        np.testing.assert_allclose(twist[:3], [0, 0.4, 0])  # the rotation goes on
 
 
 def test_ibvs_recovers_a_pure_translation_to_first_order():

@@ -1,15 +1,19 @@
+import dataclasses
+
 import numpy as np
 import pytest
 from conftest import DIAGRAMS, K_PAPER
 from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.analysis import Simulator
 
 from drake_vs.camera import normalize, project
 from drake_vs.diagram import build_diagram, simulate
-from drake_vs.estimation import EstimateStatus, estimate_relative_pose, image_error
+from drake_vs.estimation import EstimateStatus
 from drake_vs.motion import integrate_body_twist
 from drake_vs.scenario import load_scenario
-from drake_vs.switching import Mode, control
+from drake_vs.servo import ServoCore
+from drake_vs.switching import Mode
 from drake_vs.systems import CameraProjection, FreeFlyingCamera, PoseEstimator
 
 
@@ -31,20 +35,21 @@ def test_the_diagram_is_named_and_exports_its_ports(example2):
             assert not controller.HasDirectFeedthrough(i, j)  # the twist is state: no algebraic loop
 
 
-def test_each_logged_tick_is_the_law_applied_to_that_ticks_view(example2):
+def test_each_logged_tick_is_the_servo_core_stepped_on_that_ticks_view(example2):
+    """The Diagram runs the servo core's tick: replaying the core over the logged views
+    (exact pixels) gives every logged mode, twist and estimate."""
     example2.simulation.duration = 30.0
     tr = simulate(example2)
-    law = example2.control_law()
-    K_inv_hat = np.linalg.inv(law.K_hat)
     assert len(tr.time) == 600
     np.testing.assert_allclose(np.diff(tr.time), 0.05)
-    for k in (0, 1, 57, 301, 599):
-        pixels = tr.image_points[k]
-        m = normalize(pixels, K_inv_hat)
-        pose = estimate_relative_pose(m, law.m_desired)
-        mode, twist = control(law, pixels, m, np.ones(8, bool), pose, image_error(m, law.m_desired))
+    core = ServoCore(example2.servo_spec())
+    for k in range(len(tr.time)):
+        mode, twist, est = core.step(tr.image_points[k], np.ones(8, bool))
         assert tr.state[k] == mode
         np.testing.assert_allclose(np.concatenate((tr.omega[k], tr.v[k])), twist, atol=1e-12)
+        assert tr.estimate_status[k] == est.pose.status
+        np.testing.assert_allclose(tr.r_estimate[k], est.pose.r, atol=1e-12)
+        assert tr.image_error[k] == pytest.approx(est.image_error, abs=1e-15)
     # and the next pose is this one moved by the commanded twist for one period
     X_k = RigidTransform(RotationMatrix(tr.camera_rotation[57]), tr.camera_position[57])
     X_next = integrate_body_twist(X_k, np.concatenate((tr.omega[57], tr.v[57])), 0.05)
@@ -88,26 +93,45 @@ def test_projection_marks_points_behind_or_outside_as_not_visible():
     np.testing.assert_array_equal(system.GetOutputPort("depths").Eval(context), [1, -1, 1])
 
 
-def test_pose_estimator_uses_only_the_visible_points():
+def test_pose_estimator_uses_only_the_visible_points(example2):
     rng = np.random.default_rng(5)
     p_WP = rng.uniform([-0.3, -0.3, 0.8], [0.3, 0.3, 1.4], (10, 3))
     X_WC = RigidTransform(RotationMatrix(AngleAxis(0.2, [0.0, 1.0, 0.0])), [0.1, 0.0, 0.05])
     desired = project(p_WP, RigidTransform(), K_PAPER)[0]
     pixels = project(p_WP, X_WC, K_PAPER)[0]
-    estimator = PoseEstimator(desired, K_PAPER)
+    spec = dataclasses.replace(example2.servo_spec(), m_desired=normalize(desired, np.linalg.inv(K_PAPER)))
+    estimator = PoseEstimator(spec)
     context = estimator.CreateDefaultContext()
     corrupted = pixels.copy()
     corrupted[[3, 7]] = [[1e4, -1e4], [0.0, 0.0]]  # garbage on the two missing points
     estimator.GetInputPort("image_points").FixValue(context, corrupted.ravel())
+    estimator.GetInputPort("twist").FixValue(context, np.zeros(6))
     visible = np.ones(10)
     visible[[3, 7]] = 0
     estimator.GetInputPort("visible").FixValue(context, visible)
-    assert estimator.GetOutputPort("status").Eval(context)[0] == EstimateStatus.OK
-    r = estimator.GetOutputPort("r").Eval(context)
-    np.testing.assert_allclose(r, [0.0, -0.2, 0.0], atol=1e-9)
+    est = estimator.GetOutputPort("estimate").Eval(context)
+    assert est.pose.status == EstimateStatus.OK
+    np.testing.assert_allclose(est.pose.r, [0.0, -0.2, 0.0], atol=1e-9)
     visible[[0, 1]] = 0  # seven left
     estimator.GetInputPort("visible").FixValue(context, visible)
-    assert estimator.GetOutputPort("status").Eval(context)[0] == EstimateStatus.TOO_FEW_POINTS
+    assert estimator.GetOutputPort("estimate").Eval(context).pose.status == EstimateStatus.TOO_FEW_POINTS
+
+
+def test_pose_estimator_keeps_its_last_fit_as_the_next_warm_start(example2):
+    spec = example2.servo_spec()
+    estimator = PoseEstimator(spec)
+    context = estimator.CreateDefaultContext()
+    pixels = project(example2.points(), example2.X_WC_initial(), example2.K())[0]
+    estimator.GetInputPort("image_points").FixValue(context, pixels.ravel())
+    estimator.GetInputPort("visible").FixValue(context, np.ones(8))
+    estimator.GetInputPort("twist").FixValue(context, np.zeros(6))
+    assert context.get_discrete_state_vector().value()[0] == 0.0  # no fit yet
+    fit = estimator.GetOutputPort("estimate").Eval(context).pose.essential
+    Simulator(estimator, context).AdvanceTo(0.01)  # the update at t = 0
+    x = context.get_discrete_state_vector().value()
+    assert x[0] == 1.0
+    np.testing.assert_allclose(x[1:10].reshape(3, 3), fit.R_CW)
+    np.testing.assert_allclose(x[10:], fit.t_dir)
 
 
 def test_modes_are_logged_as_integers(example2):

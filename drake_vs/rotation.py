@@ -1,0 +1,41 @@
+"""Rotation matrices and their exponential coordinates, compiled for the per-tick math."""
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True)
+def rotation_exp(w: np.ndarray) -> np.ndarray:
+    """R = exp([w]x) (3, 3) for exponential coordinates w (3,) [rad] (Rodrigues)."""
+    angle = np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+    if angle < 1e-8:  # the series to second order; the closed form cancels badly here
+        a, b = 1.0 - angle * angle / 6.0, 0.5 - angle * angle / 24.0
+    else:
+        a, b = np.sin(angle) / angle, (1.0 - np.cos(angle)) / (angle * angle)
+    x, y, z = w[0], w[1], w[2]
+    return np.array(
+        [
+            [1.0 - b * (y * y + z * z), b * x * y - a * z, b * x * z + a * y],
+            [b * x * y + a * z, 1.0 - b * (x * x + z * z), b * y * z - a * x],
+            [b * x * z - a * y, b * y * z + a * x, 1.0 - b * (x * x + y * y)],
+        ]
+    )
+
+
+@numba.njit(cache=True)
+def rotation_log(R: np.ndarray) -> np.ndarray:
+    """Exponential coordinates w (3,) [rad], |w| <= pi, of a rotation matrix R (3, 3)."""
+    s = 0.5 * np.array((R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]))  # sin(angle) axis
+    sin_angle = np.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2])
+    cos_angle = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
+    angle = np.arctan2(sin_angle, cos_angle)
+    if cos_angle > -0.9:  # away from pi, the skew part gives the axis accurately
+        return s * (angle / sin_angle) if sin_angle > 1e-15 else s
+    # Near pi: the axis from the symmetric part, R + R^T = 2 cos I + 2 (1 - cos) a a^T,
+    # its sign from the skew part.
+    S = 0.5 * (R + R.T) - cos_angle * np.eye(3)
+    i = np.argmax(np.array((S[0, 0], S[1, 1], S[2, 2])))
+    axis = S[i] / np.sqrt(S[i, i] * (1.0 - cos_angle))
+    if axis @ s < 0.0:
+        axis = -axis
+    return angle * axis

@@ -1,0 +1,118 @@
+"""Closed-loop robustness on the Diagram, measured on the true poses and projections:
+pixel noise, translation finishing before rotation, occlusions, chattering."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from conftest import DIAGRAMS
+from pydrake.math import RotationMatrix
+
+from drake_vs.diagram import simulate
+from drake_vs.results import summarize
+from drake_vs.scenario import OcclusionConfig, check_scenario, load_scenario
+from drake_vs.switching import Mode
+
+
+def _true_errors(trajectory, last: float):
+    """Largest true position [m] and rotation [rad] errors over the last `last` seconds."""
+    window = trajectory.time >= trajectory.time[-1] - last
+    positions = np.linalg.norm(trajectory.camera_position[window], axis=1)
+    angles = [RotationMatrix(R).ToAngleAxis().angle() for R in trajectory.camera_rotation[window]]
+    return positions.max(), max(angles)
+
+
+def _with(scenario, **sections):
+    return dataclasses.replace(scenario, **sections)
+
+
+def _controller(scenario, **fields):
+    return _with(scenario, controller=dataclasses.replace(scenario.controller, **fields))
+
+
+def _start(scenario, rotation, position, duration):
+    start = dataclasses.replace(scenario.initial_camera, rotation=list(rotation), position=list(position))
+    simulation = dataclasses.replace(scenario.simulation, duration=duration)
+    scenario = _with(scenario, initial_camera=start, simulation=simulation)
+    check_scenario(scenario)
+    return scenario
+
+
+def test_noisy_example2_settles_on_the_goal_with_the_terminal_phase():
+    scenario = load_scenario(DIAGRAMS / "example2_noise.yaml")
+    scenario.simulation.duration = 160.0
+    tr = simulate(scenario)
+    summary = summarize(tr, scenario)
+    assert summary["fov_kept"] and summary["converged"]
+    position, rotation = _true_errors(tr, last=20.0)
+    assert position < 2e-3 and rotation < np.radians(0.2)
+    assert summary["ticks"]["TERMINAL"] > 0
+
+
+def test_without_the_terminal_phase_noise_no_longer_drives_the_camera_away():
+    """Without the terminal phase the servo keeps a few millimetres of error (the
+    essential matrix of 8 points at 0.25 px), but it no longer wanders off: it used to be
+    5 mm off at 160 s and 37 mm off at 260 s."""
+    scenario = _controller(load_scenario(DIAGRAMS / "example2_noise.yaml"), terminal_error=0.0)
+    tr = simulate(scenario)
+    assert summarize(tr, scenario)["fov_kept"]
+    assert _true_errors(tr, last=150.0)[0] < 8e-3
+
+
+def test_a_start_that_never_leaves_s1_goes_straight_to_the_goal():
+    """A roll of 92 deg with a small translation: law (1) moves the centre along a straight
+    line, and with the translational speed set by the parallax it stops at the goal
+    instead of hopping around it while the roll finishes (path 2x the line before)."""
+    scenario = _start(load_scenario(DIAGRAMS / "example2.yaml"), [0.0, 0.0, 1.6], [0.05, 0.03, -0.1], 120.0)
+    tr = simulate(scenario)
+    summary = summarize(tr, scenario)
+    assert set(np.unique(tr.state)) <= {Mode.S1, Mode.CONVERGED}
+    assert summary["path_length"] <= 1.05 * summary["straight_line_length"]
+    assert summary["converged"]
+
+
+def test_translation_done_before_rotation_is_no_deadlock():
+    """The translation at 1 um with 0.12 rad of rotation left: the estimate is the rotation
+    (it used to be DEGENERATE, and the servo held still for good)."""
+    scenario = _start(load_scenario(DIAGRAMS / "example2.yaml"), [0.072, -0.072, 0.072], [1e-6, 0.0, -1e-6], 120.0)
+    tr = simulate(scenario)
+    summary = summarize(tr, scenario)
+    assert summary["ticks"]["HOLD"] == 0
+    assert summary["converged"]
+    position, rotation = _true_errors(tr, last=1.0)
+    assert position < 1e-4 and rotation < 1e-3
+
+
+@pytest.fixture
+def twelve_points():
+    scenario = load_scenario(DIAGRAMS / "example2.yaml")
+    extra = [[0.1, 0.02, 0.75], [-0.05, -0.12, 0.7], [0.12, 0.1, 0.9], [-0.1, -0.05, 0.88]]
+    scenario.target.points = scenario.target.points + extra
+    scenario.simulation.duration = 180.0
+    check_scenario(scenario)
+    return scenario
+
+
+@pytest.mark.parametrize("hidden", [0, 4])
+def test_a_point_occluded_inside_a0_for_40_s_does_not_make_the_camera_retreat(twelve_points, hidden):
+    baseline = summarize(simulate(twelve_points), twelve_points)
+    twelve_points.camera.occlusions = [OcclusionConfig(20.0, 60.0, [hidden])]
+    tr = simulate(twelve_points)
+    summary = summarize(tr, twelve_points)
+    start_distance = np.linalg.norm(tr.camera_position[0] - twelve_points.points().mean(axis=0))
+    assert summary["max_distance_to_target"] <= start_distance
+    assert summary["converged"] and summary["ticks"]["HOLD"] == 0
+    occluded = (tr.time >= 20.0) & (tr.time < 60.0)
+    assert np.count_nonzero(tr.state[occluded] == Mode.S3) <= baseline["ticks"]["S3"]
+
+
+@pytest.mark.parametrize("name, before", [("example2.yaml", 672), ("example2_khat.yaml", 1213)])
+def test_the_mode_switches_five_times_less_with_the_same_field_of_view(name, before):
+    """The paper's law switched 672 and 1213 times on these runs, closest approach to the
+    border 6.2 and 5.0 px; with the band hysteresis and the dwell it switches at least five
+    times less, and every point stays in view."""
+    scenario = load_scenario(DIAGRAMS / name)
+    summary = summarize(simulate(scenario), scenario)
+    assert summary["switches"] <= before / 5
+    assert summary["fov_kept"] and summary["min_margin_px"] > 0
+    assert summary["assumption_1_held"]

@@ -1,0 +1,165 @@
+"""The servo core's decisions: dwell and hysteresis, occluded and escaping points, the
+stop threshold, and the memory the systems carry between ticks."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from conftest import DIAGRAMS, K_PAPER
+
+from drake_vs.camera import normalize
+from drake_vs.estimation import EstimateStatus, RelativePose
+from drake_vs.scenario import load_scenario
+from drake_vs.servo import Estimate, Memory, ServoCore, control, noise_image_error
+from drake_vs.switching import Mode
+
+K_INV = np.linalg.inv(K_PAPER)
+INTERIOR = np.array([[100, 60], [220, 60], [160, 100], [100, 140], [220, 140], [130, 90], [190, 110]], float)
+
+
+@pytest.fixture
+def spec():
+    return load_scenario(DIAGRAMS / "example2.yaml").servo_spec()
+
+
+def _estimate(pixels, visible, r=(0.0, -0.5, 0.0), t_dir=(-1.0, 0.0, 0.0), error=0.2, status=EstimateStatus.OK):
+    pose = RelativePose(status, np.asarray(r, float), np.asarray(t_dir, float), parallax=1.0)
+    return Estimate(pose, error, normalize(pixels[visible], K_INV))
+
+
+def _tick(spec, memory, extra_pixel, visible=None, **estimate):
+    pixels = np.vstack((INTERIOR, extra_pixel))
+    visible = np.ones(8, bool) if visible is None else np.asarray(visible)
+    return control(spec, memory, pixels, visible, _estimate(pixels, visible, **estimate))
+
+
+def _run(spec, memory, extra_pixels, **estimate):
+    """The modes of consecutive ticks with the eighth point at each of extra_pixels."""
+    modes = []
+    for pixel in extra_pixels:
+        mode, _, memory = _tick(spec, memory, pixel, **estimate)
+        modes.append(mode)
+    return modes, memory
+
+
+def test_the_dwell_holds_a_state_before_a_switch_that_relaxes_it(spec):
+    # The point enters A1 (S2R, at once), then goes back deep into A0: S1 only after the dwell.
+    ticks = round(spec.dwell / spec.period)
+    modes, _ = _run(spec, Memory.initial(8), [[7, 100]] + [[40, 100]] * (ticks + 2))
+    assert modes[0] == Mode.S2R
+    assert modes[1:ticks] == [Mode.S2R] * (ticks - 1)
+    assert modes[ticks + 1] == Mode.S1
+
+
+def test_the_dwell_never_delays_s3(spec):
+    # Just after entering S2R, the point reaches A2: S3 at the same tick.
+    modes, _ = _run(spec, Memory.initial(8), [[7, 100], [4, 100]])
+    assert modes == [Mode.S2R, Mode.S3]
+    # and S3 is left only after the dwell, and once the point is past the hysteresis
+    ticks = round(spec.dwell / spec.period)
+    modes, _ = _run(spec, Memory.initial(8), [[4, 100]] + [[5.0 + 0.5 * spec.hysteresis, 100]] * (ticks + 3))
+    assert set(modes) == {Mode.S3}
+
+
+def test_a_point_that_vanishes_inside_a0_is_occluded_and_left_out(spec):
+    memory = _tick(spec, Memory.initial(8), [160, 50])[2]
+    visible = [True] * 7 + [False]
+    mode, twist, memory = _tick(spec, memory, [160, 50], visible=visible, status=EstimateStatus.TOO_FEW_POINTS)
+    assert mode == Mode.HOLD  # 7 left: too few for the estimate, and nothing to bring back
+    np.testing.assert_array_equal(twist, np.zeros(6))
+
+
+def test_a_point_that_vanishes_from_the_bands_is_escaping_and_the_servo_backs_off(spec):
+    memory = _tick(spec, Memory.initial(8), [7, 100])[2]
+    visible = [True] * 7 + [False]
+    mode, twist, memory = _tick(spec, memory, [7, 100], visible=visible, status=EstimateStatus.TOO_FEW_POINTS)
+    assert mode == Mode.S3  # backing off needs no pose estimate
+    assert twist[5] < 0 and np.all(twist[:5] == 0)
+
+
+def test_a_retreat_for_a_missing_point_is_bounded(spec):
+    memory = _tick(spec, Memory.initial(8), [7, 100])[2]
+    visible = [True] * 7 + [False]
+    modes = []
+    for _ in range(round(spec.max_retreat / spec.period) + 3):
+        mode, _, memory = _tick(spec, memory, [7, 100], visible=visible, status=EstimateStatus.TOO_FEW_POINTS)
+        modes.append(mode)
+    ticks = round(spec.max_retreat / spec.period)
+    assert modes[:ticks] == [Mode.S3] * ticks
+    assert modes[-1] == Mode.HOLD  # given up: too few points left, reported as a hold
+    assert memory.given_up[7]
+    # When it comes back it counts again.
+    memory = _tick(spec, memory, [40, 100])[2]
+    assert not memory.given_up[7]
+
+
+def test_with_more_than_eight_points_an_occluded_one_does_not_stop_the_servo(spec):
+    spec = dataclasses.replace(spec, m_desired=np.vstack((spec.m_desired, spec.m_desired[:2])))
+    pixels = np.vstack((INTERIOR, [[160, 50], [150, 120], [170, 80]]))
+    memory = control(spec, Memory.initial(10), pixels, np.ones(10, bool), _estimate(pixels, np.ones(10, bool)))[2]
+    visible = np.array([True] * 9 + [False])
+    mode, twist, _ = control(spec, memory, pixels, visible, _estimate(pixels, visible))
+    assert mode == Mode.S1
+    assert np.linalg.norm(twist) > 0
+
+
+def test_the_baselines_ignore_missing_points(spec):
+    for law in ("pbvs", "ibvs"):
+        law_spec = dataclasses.replace(spec, law=law)
+        memory = _tick(law_spec, Memory.initial(8), [7, 100])[2]
+        mode, *_ = _tick(law_spec, memory, [7, 100], visible=[True] * 7 + [False])
+        assert mode == Mode.S1
+
+
+def test_converged_keeps_regulating_at_the_goal(spec):
+    below = 0.5 * spec.stop_threshold
+    mode, twist, _ = _tick(spec, Memory.initial(8), [160, 50], r=[0.0, 1e-4, 0.0], error=below)
+    assert mode == Mode.CONVERGED
+    np.testing.assert_allclose(twist[:3], [0.0, spec.gains.rotation * 1e-4, 0.0])
+
+
+def test_the_terminal_phase_runs_ibvs_inside_a0_only(spec):
+    spec = dataclasses.replace(spec, terminal_error=0.05)
+    mode, *_ = _tick(spec, Memory.initial(8), [160, 50], error=0.04)
+    assert mode == Mode.TERMINAL
+    mode, *_ = _tick(spec, Memory.initial(8), [160, 50], error=0.06)
+    assert mode == Mode.S1
+    mode, *_ = _tick(spec, Memory.initial(8), [7, 100], r=[0.0, 0.05, 0.0], error=0.04)
+    assert mode == Mode.S1  # a point in A1: not the terminal phase (S1 by the small rotation)
+
+
+def test_the_noise_floor_of_the_image_error_matches_a_monte_carlo():
+    rng = np.random.default_rng(0)
+    noise = rng.normal(scale=0.7, size=(200_000, 2))
+    sampled = np.linalg.norm(noise @ K_INV[:2, :2].T, axis=1)
+    assert noise_image_error(K_PAPER, 0.7) == pytest.approx(sampled.mean(), rel=0.01)
+    assert noise_image_error(K_PAPER, 0.7, squared=True) == pytest.approx((sampled**2).mean(), rel=0.01)
+
+
+def test_the_stop_threshold_is_raised_above_what_the_assumed_noise_gives():
+    scenario = load_scenario(DIAGRAMS / "example2.yaml")
+    assert scenario.servo_spec().stop_threshold == scenario.controller.stop_error
+    scenario.camera.pixel_noise = 1.0
+    assert scenario.servo_spec().stop_threshold == pytest.approx(2 * noise_image_error(scenario.K_hat(), 1.0))
+    scenario.controller.pixel_noise = 0.0  # the controller may assume otherwise
+    assert scenario.servo_spec().stop_threshold == scenario.controller.stop_error
+
+
+def test_the_memory_survives_its_vector():
+    memory = Memory(Mode.S2T, 7, np.array([3.0, np.inf, 12.5]), np.array([2, 0, 1]), np.array([True, False, False]), 30)
+    back = Memory.from_vector(memory.as_vector())
+    assert back.state == memory.state and back.held == memory.held and back.retreat == memory.retreat
+    np.testing.assert_array_equal(back.last_margin, memory.last_margin)
+    np.testing.assert_array_equal(back.zones, memory.zones)
+    np.testing.assert_array_equal(back.given_up, memory.given_up)
+
+
+def test_the_core_is_deterministic(spec):
+    rng = np.random.default_rng(3)
+    pixels = [np.vstack((INTERIOR, [[160, 50]])) + rng.normal(scale=0.3, size=(8, 2)) for _ in range(30)]
+
+    def run():
+        core = ServoCore(spec)
+        return np.array([core.step(p, np.ones(8, bool))[1] for p in pixels])
+
+    np.testing.assert_array_equal(run(), run())

@@ -4,7 +4,8 @@ base: example2.yaml
 trials: 100
 seed: 0
 laws: [switching, pbvs, ibvs]
-duration: 200
+duration: 300
+stop_error: 0.0002            # as in the global sweep
 settle_time: 2.0
 intrinsics_error: [0.05, 0.1, 0.2]
 start:

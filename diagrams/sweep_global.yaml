@@ -5,7 +5,11 @@ base: example2.yaml           # camera, target, controller (gains, bands) of Exa
 trials: 1000
 seed: 0
 laws: [switching, pbvs, ibvs]
-duration: 200                 # s per trial at most
+duration: 300                 # s per trial at most
+# A trial has converged once its image error stays below 2e-4 (about 0.06 px) for
+# settle_time: a rotation about the optical axis shows least in the image, and moves these
+# points (0.2 normalised units from the axis on average) by 2e-4 per mrad.
+stop_error: 0.0002
 settle_time: 2.0              # s: a trial ends once converged (or holding for good) this long
 start:
   max_angle_deg: 180

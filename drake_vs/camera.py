@@ -16,10 +16,9 @@ def project(p_WP: np.ndarray, X_WC: RigidTransform, K: np.ndarray):
     Returns (pixels (n, 2) [px], depths (n,) [m]); depth is z in the camera frame,
     and pixels of points with depth <= 0 are meaningless.
     """
-    p_CP = X_WC.inverse().multiply(p_WP.T)
-    depths = p_CP[2]
-    uvw = K @ p_CP
-    return (uvw[:2] / uvw[2]).T, depths
+    p_CP = (p_WP - X_WC.translation()) @ X_WC.rotation().matrix()  # rows: R_CW (p_WP - p_WC)
+    uvw = p_CP @ K.T
+    return uvw[:, :2] / uvw[:, 2:3], p_CP[:, 2]
 
 
 def normalize(pixels: np.ndarray, K_inv: np.ndarray) -> np.ndarray:

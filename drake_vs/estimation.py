@@ -9,9 +9,10 @@ Each estimate fits two models to the visible points and keeps the one the data
 support, given the pixel noise the controller assumes:
 
 - rotation and translation: the normalised 8-point algorithm (least squares over all
-  points), then a Gauss-Newton refinement of (R_CW, t/|t|) on the essential manifold (5
-  degrees of freedom) that minimises the Sampson error in pixels, started both from
-  the 8-point solution and from the previous estimate moved by the commanded twist;
+  points), then a Levenberg-Marquardt refinement of (R_CW, t/|t|) on the essential
+  manifold (5 degrees of freedom) that minimises the Sampson error in pixels, started
+  from the previous estimate moved by the commanded twist, or, when that no longer fits,
+  from the 8-point solution and spread directions;
 - rotation only: R_CW fitted to the bearing vectors (Kabsch), refined on the
   reprojection error in pixels.
 
@@ -36,6 +37,7 @@ MIN_POINTS = 8
 RANK_TOLERANCE = 1e-12  # 8-point system rank-deficient below this relative singular value
 NOISE_FLOOR_PX = 1e-3  # assumed noise never below this: exact data still carries rounding
 SIGNIFICANCE = 0.01  # false-alarm probability of the chi-squared tests on the residuals
+RESTART_SIGNIFICANCE = 0.001  # the same, for abandoning a warm start (a restart costs 15 refinements)
 REFINE_ITERATIONS = 12
 
 
@@ -266,7 +268,7 @@ def refine_essential(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.
             B_new = _tangent_basis(t_new)
             cost_new = _sampson(R_new, t_new, B_new, m, m_desired, A, e_new, J_new)
             if cost_new < cost:
-                done = cost - cost_new <= 1e-9 * cost
+                done = cost - cost_new <= 1e-6 * cost + 1e-12  # the noise makes any finer pointless
                 R, t, B, cost = R_new, t_new, B_new, cost_new
                 e, e_new, J, J_new = e_new, e, J_new, J
                 damping = max(0.1 * damping, 1e-9)
@@ -299,17 +301,18 @@ def fit_rotation(m: np.ndarray, m_desired: np.ndarray, K2: np.ndarray, iteration
         U[:, 2] = -U[:, 2]
     R = U @ Vt
     r, J = np.empty(2 * n), np.empty((2 * n, 3))
+    r_new, J_new = np.empty(2 * n), np.empty((2 * n, 3))
     cost = _reprojection(R, m, m_desired, K2, r, J)
     for _ in range(iterations):
         if not cost < np.inf:
             break
         step = -np.linalg.solve(J.T @ J + 1e-12 * np.eye(3), J.T @ r)
         R_new = rotation_exp(step) @ R
-        r_new, J_new = np.empty(2 * n), np.empty((2 * n, 3))
         cost_new = _reprojection(R_new, m, m_desired, K2, r_new, J_new)
         if not cost_new < cost:
             break
-        R, r, J, cost = R_new, r_new, J_new, cost_new
+        R, cost = R_new, cost_new
+        r, r_new, J, J_new = r_new, r, J_new, J
     return R, cost
 
 
@@ -374,9 +377,9 @@ def signed_parallax(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.n
 
 
 @functools.cache
-def _chi2(dof: int) -> float:
-    """The (1 - SIGNIFICANCE) quantile of chi-squared with dof degrees of freedom."""
-    return float(chi2.ppf(1.0 - SIGNIFICANCE, dof))
+def _chi2(dof: int, significance: float = SIGNIFICANCE) -> float:
+    """The (1 - significance) quantile of chi-squared with dof degrees of freedom."""
+    return float(chi2.ppf(1.0 - significance, dof))
 
 
 def _focal_blocks(K_hat: np.ndarray):
@@ -416,9 +419,9 @@ def estimate_relative_pose(
 
     pixel_noise [px] is the standard deviation of the measurement noise the estimate
     assumes (at least NOISE_FLOOR_PX). prior: the previous tick's essential fit moved by
-    the commanded twist. The refinement starts from it; unless its fit already explains
-    the data within the noise, it also restarts from the 8-point solution and from
-    spread directions (_restarts) and keeps the lowest cost. So the estimate follows the
+    the commanded twist. The refinement starts from it; unless its fit explains the
+    data within the noise (at RESTART_SIGNIFICANCE), it also restarts from the 8-point
+    solution and from spread directions (_restarts) and keeps the lowest cost. So the estimate follows the
     last one wherever the data cannot tell better, and recovers from a wrong basin.
 
     The translation is reported (OK) only when the essential model lowers the cost by
@@ -437,8 +440,8 @@ def estimate_relative_pose(
     if prior is not None:
         start = np.ascontiguousarray(prior.R_CW), np.ascontiguousarray(prior.t_dir)
         essential = EssentialFit(*refine_essential(*start, m, m_desired, A, REFINE_ITERATIONS))
-    R_rotation, rotation_cost = fit_rotation(m, m_desired, K2, 3)
-    if essential is None or essential.cost > variance * _chi2(n - 5):
+    R_rotation, rotation_cost = fit_rotation(m, m_desired, K2, 2)
+    if essential is None or essential.cost > variance * _chi2(n - 5, RESTART_SIGNIFICANCE):
         for R, t in _restarts(m, m_desired, R_rotation if rotation_cost < np.inf else None):
             fit = EssentialFit(*refine_essential(R, t, m, m_desired, A, REFINE_ITERATIONS))
             if essential is None or fit.cost < essential.cost:

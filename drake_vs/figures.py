@@ -6,6 +6,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Patch, Rectangle
 
+from drake_vs.rotation import rotation_angles
 from drake_vs.switching import Mode
 
 MODE_COLORS = {
@@ -84,7 +85,7 @@ def draw_camera_view(ax, trajectory, scenario) -> None:
     ax.set_aspect("equal")
     ax.set_xlabel("u [px]")
     ax.set_ylabel("v [px]")
-    ax.legend(loc="lower right", fontsize="small")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=4, fontsize="small", frameon=False)
 
 
 def draw_path_3d(ax, trajectory, scenario) -> None:
@@ -108,6 +109,21 @@ def draw_path_3d(ax, trajectory, scenario) -> None:
     ax.legend(loc="upper left", fontsize="small")
 
 
+def draw_errors(axes, trajectory, label=None) -> None:
+    """The true position [mm] and rotation [deg] errors of the camera over time, on two
+    axes with logarithmic scales (the simulator's pose, not the controller's estimate)."""
+    tr = trajectory
+    position = 1e3 * np.linalg.norm(tr.camera_position, axis=1)
+    rotation = np.degrees(rotation_angles(tr.camera_rotation))
+    for ax, values, ylabel in ((axes[0], position, "position error [mm]"), (axes[1], rotation, "rotation error [deg]")):
+        ax.semilogy(tr.time, np.maximum(values, 1e-6), lw=1, label=label)
+        ax.set_ylabel(ylabel)
+        ax.set_xlabel("time [s]")
+        ax.grid(alpha=0.3, which="both")
+    if label is not None:
+        axes[0].legend(fontsize="small")
+
+
 def draw_state_timeline(ax, trajectory) -> None:
     """The controller's mode at every tick."""
     tr = trajectory
@@ -119,13 +135,14 @@ def draw_state_timeline(ax, trajectory) -> None:
 
 
 def save_figures(trajectory, scenario, folder: Path) -> None:
-    """Writes velocities.png, camera_view.png, path_3d.png and states.png into folder."""
+    """Writes velocities.png, camera_view.png, path_3d.png, states.png and errors.png into
+    folder."""
     folder = Path(folder)
     fig, axes = plt.subplots(2, 1, sharex=True, figsize=(8, 5))
     draw_velocities(axes, trajectory)
     _save(fig, folder / "velocities.png")
     cam = scenario.camera
-    fig, ax = plt.subplots(figsize=(8, 8 * cam.height / cam.width + 0.6))
+    fig, ax = plt.subplots(figsize=(8, 8 * cam.height / cam.width + 1.0))
     draw_camera_view(ax, trajectory, scenario)
     _save(fig, folder / "camera_view.png")
     fig = plt.figure(figsize=(7, 6))
@@ -134,3 +151,6 @@ def save_figures(trajectory, scenario, folder: Path) -> None:
     fig, ax = plt.subplots(figsize=(8, 2.6))
     draw_state_timeline(ax, trajectory)
     _save(fig, folder / "states.png")
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.2))
+    draw_errors(axes, trajectory)
+    _save(fig, folder / "errors.png")

@@ -7,13 +7,13 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from pydrake.math import RotationMatrix
 
 from drake_vs.arm_systems import RobotStatus
 from drake_vs.camera import border_distance
 from drake_vs.diagram import Trajectory
 from drake_vs.estimation import EstimateStatus
 from drake_vs.figures import save_figures
+from drake_vs.rotation import rotation_angles
 from drake_vs.scenario import Scenario
 from drake_vs.switching import Mode
 
@@ -49,7 +49,6 @@ def summarize(trajectory: Trajectory, scenario: Scenario) -> dict:
     shifts = np.linalg.norm(np.diff(tr.image_points, axis=0), axis=2)
     since = _converged_since(tr.state, tr.time, s.controller.settle_time)
     centroid = s.points().mean(axis=0)
-    final_R = RotationMatrix(tr.camera_rotation[-1])
     max_shift = float(shifts.max()) if shifts.size else 0.0
     duration = float(tr.time[-1] + s.controller.period) if len(tr.time) else 0.0
     last_second = tr.time >= duration - 1.0
@@ -72,7 +71,7 @@ def summarize(trajectory: Trajectory, scenario: Scenario) -> dict:
         "straight_line_length": float(np.linalg.norm(tr.camera_position[0])),
         "max_distance_to_target": float(np.linalg.norm(tr.camera_position - centroid, axis=1).max()),
         "final_position_error": float(np.linalg.norm(tr.camera_position[-1])),
-        "final_rotation_error": float(final_R.ToAngleAxis().angle()),
+        "final_rotation_error": float(rotation_angles(tr.camera_rotation[-1])),
         "settled_image_error_px": float(pixel_error[last_second].mean()),
         "simulated_time": duration,
         "robot_status": RobotStatus(tr.arm["robot_status"]).name.lower() if tr.arm else None,

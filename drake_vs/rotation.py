@@ -39,3 +39,11 @@ def rotation_log(R: np.ndarray) -> np.ndarray:
     if axis @ s < 0.0:
         axis = -axis
     return angle * axis
+
+
+def rotation_angles(R: np.ndarray) -> np.ndarray:
+    """The rotation angle [rad] in [0, pi] of each rotation matrix in R (..., 3, 3),
+    accurate near 0 and near pi."""
+    skew = np.stack((R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]), axis=-1)
+    trace = R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2]
+    return np.arctan2(0.5 * np.linalg.norm(skew, axis=-1), 0.5 * (trace - 1.0))

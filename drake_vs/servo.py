@@ -154,9 +154,12 @@ def control(
     8 remain). The baselines leave every missing point out.
     """
     margins = spec.bands.distances(pixels)
-    zones = np.where(visible, point_zones(margins, memory.zones, spec.bands, spec.hysteresis), memory.zones)
+    zones = point_zones(margins, memory.zones, spec.bands, spec.hysteresis)
+    if not visible.all():  # the memory of a missing point is where it was last seen
+        zones = np.where(visible, zones, memory.zones)
+        margins = np.where(visible, margins, memory.last_margin)
     escaping = ~visible & (memory.last_margin < spec.bands.a0_edge) & ~memory.given_up
-    given_up = memory.given_up.copy()
+    given_up = memory.given_up & ~visible
     if spec.law == "switching" and escaping.any() and memory.retreat >= spec.ticks(spec.max_retreat):
         given_up |= escaping
         escaping[:] = False
@@ -169,12 +172,10 @@ def control(
     else:
         state, mode, twist = _law(spec, memory, pixels[visible], zones[visible], visible, est)
     retreat = memory.retreat + 1 if escaping.any() else 0
-    last_margin = np.where(visible, margins, memory.last_margin)
-    given_up &= ~visible
     held = memory.held + 1 if state == memory.state else 0
     if mode in (Mode.S1, Mode.TERMINAL) and error < spec.stop_threshold:
         mode = Mode.CONVERGED
-    return mode, twist, Memory(state, held, last_margin, zones, given_up, retreat)
+    return mode, twist, Memory(state, held, margins, zones, given_up, retreat)
 
 
 def _law(spec: ServoSpec, memory: Memory, pixels: np.ndarray, zones: np.ndarray, visible: np.ndarray, est: Estimate):

@@ -219,6 +219,17 @@ def row_key(row: dict) -> tuple:
     )
 
 
+def check_table_columns(path: Path) -> None:
+    """Raises ScenarioError when a results table exists with other columns than COLUMNS (a
+    table of another version): resuming would drop all its rows."""
+    if not path.exists():
+        return
+    with open(path, newline="") as f:
+        header = next(csv.reader(f), None)
+    if header is not None and header != COLUMNS:
+        raise ScenarioError(f"{path} has other columns than this version writes; use another --out")
+
+
 def read_table(path: Path) -> list[dict]:
     """The complete rows of a results table (a row cut short by an interrupt is dropped)."""
     if not path.exists():
@@ -248,6 +259,7 @@ def run_sweep(sweep_path, out_dir, executor, limit=None, progress=None) -> Path:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / "results.csv"
+    check_table_columns(path)
     todo = trials(sweep, limit)
     order = {t.key: i for i, t in enumerate(todo)}
     rows = [row for row in read_table(path) if row_key(row) in order]

@@ -33,12 +33,13 @@ def main(argv=None) -> int:
     from tqdm import tqdm
 
     from drake_vs.scenario import ScenarioError
-    from drake_vs.sweep import load_sweep, run_sweep
+    from drake_vs.sweep import check_table_columns, load_sweep, run_sweep
     from drake_vs.sweep_report import write_report
 
     args = parse_args(argv)
     try:
         load_sweep(args.sweep)  # bad input fails here, before any worker starts
+        check_table_columns(Path(args.out) / "results.csv")
         executor, close = _executor(args)
     except ScenarioError as e:
         print(f"{PROG}: error: {e}", file=sys.stderr)

@@ -29,6 +29,8 @@ def law_statistics(rows: list[dict]) -> dict:
         "t50": np.percentile(times, 50) if len(times) else np.nan,
         "t90": np.percentile(times, 90) if len(times) else np.nan,
         "path_ratio": np.median(_numbers(rows, "path_ratio")[success]) if success.any() else np.nan,
+        "position_error": np.median(_numbers(rows, "final_position_error")[success]) if success.any() else np.nan,
+        "rotation_error": np.median(_numbers(rows, "final_rotation_error")[success]) if success.any() else np.nan,
         "switches": np.median(_numbers(rows, "switches")),
         "backed_off": (_numbers(rows, "ticks_S3") > 0).mean(),
     }
@@ -41,7 +43,7 @@ def _number(value: float, spec: str) -> str:
 def markdown_table(rows: list[dict]) -> str:
     """One line per law and combination of swept values."""
     header = "| law | " + " | ".join(DIMENSIONS) + " | trials | success | FOV kept | t50 (s) | t90 (s) |"
-    header += " path / straight (median) | switches (median) | used S3 |"
+    header += " path / straight (median) | final error (median, mm / mrad) | switches (median) | used S3 |"
     lines = [header, "|" + "---|" * (header.count("|") - 1)]
     groups = {}
     for row in rows:
@@ -51,7 +53,8 @@ def markdown_table(rows: list[dict]) -> str:
         lines.append(
             f"| {law} | " + " | ".join(values) + f" | {s['trials']} | {100 * s['success']:.1f} % | "
             f"{100 * s['fov_kept']:.1f} % | {_number(s['t50'], '.1f')} | {_number(s['t90'], '.1f')} | "
-            f"{_number(s['path_ratio'], '.2f')} | {s['switches']:.0f} | {100 * s['backed_off']:.0f} % |"
+            f"{_number(s['path_ratio'], '.2f')} | {_number(1e3 * s['position_error'], '.2f')} / "
+            f"{_number(1e3 * s['rotation_error'], '.2f')} | {s['switches']:.0f} | {100 * s['backed_off']:.0f} % |"
         )
     return "\n".join(lines)
 
@@ -100,7 +103,8 @@ def write_report(table: Path, out_dir: Path, command: str) -> Path:
     report = Path(out_dir) / "report.md"
     report.write_text(
         "# Sweep report\n\n"
-        f"`{command}`: {len(rows)} trials. Success: converged with every point kept in the image at every tick.\n\n"
+        f"`{command}`: {len(rows)} trials. Success: converged with every point kept in the image at every tick. "
+        "Final errors: the true camera pose at the end of the successful trials.\n\n"
         + markdown_table(rows)
         + "\n\n![outcome against the initial rotation and distance](figures/outcomes.png)\n\n"
         "![convergence times](figures/convergence_times.png)\n"

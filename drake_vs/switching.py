@@ -97,8 +97,8 @@ def point_zones(margins: np.ndarray, previous: np.ndarray, bands: ImageBands, hy
     a point in A2 is always in zone 2.
     """
     in_a2 = (margins < bands.outer) | ((previous == 2) & (margins < bands.outer + hysteresis))
-    in_a1 = (margins < bands.a0_edge) | ((previous >= 1) & (margins < bands.a0_edge + hysteresis))
-    return np.where(in_a2, 2, np.where(in_a1, 1, 0))
+    outside_a0 = (margins < bands.a0_edge) | ((previous >= 1) & (margins < bands.a0_edge + hysteresis))
+    return outside_a0.astype(int) + in_a2  # a point in zone 2 is outside A0 too
 
 
 def switching_mode(

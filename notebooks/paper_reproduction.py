@@ -5,6 +5,8 @@
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -28,11 +30,13 @@ import os
 from pathlib import Path
 
 import matplotlib.pyplot as plt
+import numpy as np
 
 import drake_vs
 from drake_vs.diagram import simulate
-from drake_vs.figures import draw_camera_view, draw_path_3d, draw_state_timeline, draw_velocities
+from drake_vs.figures import draw_camera_view, draw_errors, draw_path_3d, draw_state_timeline, draw_velocities
 from drake_vs.results import summarize
+from drake_vs.rotation import rotation_angles
 from drake_vs.scenario import load_scenario
 
 DIAGRAMS = Path(drake_vs.__file__).resolve().parent.parent / "diagrams"
@@ -141,3 +145,41 @@ assert e1["path_length"] <= 1.01 * e1["straight_line_length"]
 if not QUICK:
     assert e1["converged"] and e2["converged"] and e2k["converged"]
     assert not runs[("example2.yaml", "pbvs")][2]["fov_kept"]
+
+# %% [markdown]
+# ## With a real camera's noise
+#
+# `example2_noise.yaml` is Example 2 with Gaussian pixel noise of 0.25 px on every
+# measured point. The estimator refines the essential matrix over all points and reports
+# a rotation only when the parallax is within the noise; the switching law then finishes
+# inside A0 with IBVS (`controller.terminal_error`). Without that terminal phase the servo
+# stays position-based to the end, and its error is what 8 noisy points can tell the
+# essential matrix. The errors below are the true ones, from the simulated camera pose.
+
+
+# %%
+noisy = {}
+for label, terminal in (("switching + terminal IBVS", None), ("switching, position-based to the end", 0.0)):
+    scenario = load_scenario(DIAGRAMS / "example2_noise.yaml")
+    if terminal is not None:
+        scenario.controller.terminal_error = terminal
+    if QUICK:
+        scenario.simulation.duration = 30.0
+    noisy[label] = scenario, simulate(scenario)
+
+fig, axes = plt.subplots(1, 2, figsize=(13, 3.6))
+for label, (_, trajectory) in noisy.items():
+    draw_errors(axes, trajectory, label)
+fig.suptitle("Example 2 with 0.25 px of pixel noise: the true errors")
+fig.tight_layout()
+
+for label, (scenario, trajectory) in noisy.items():
+    last = trajectory.time >= trajectory.time[-1] - 20.0
+    position = np.linalg.norm(trajectory.camera_position[last], axis=1)
+    rotation = rotation_angles(trajectory.camera_rotation[last])
+    summary = summarize(trajectory, scenario)
+    print(
+        f"{label}: over the last 20 s at most {1e3 * position.max():.2f} mm and "
+        f"{np.degrees(rotation.max()):.3f} deg off; {summary['switches']} switches; "
+        f"every point kept: {summary['fov_kept']}"
+    )

@@ -5,6 +5,8 @@
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -43,8 +45,9 @@ QUICK = os.environ.get("DRAKE_VS_QUICK") == "1"
 # ## The systems and their ports
 #
 # A scenario file becomes a Diagram: the camera (here free-flying), the projection of the
-# target points, the pose estimator (essential matrix) and the switching controller, which
-# owns the 50 ms sample. Loggers record one row per control tick.
+# target points, the pose estimator (essential matrix, warm-started from its last fit) and
+# the switching controller. Both update every 50 ms, each calling one half of the servo
+# core's tick (`drake_vs.servo`). Loggers record one row per control tick.
 
 # %%
 scenario = load_scenario(DIAGRAMS / "example2.yaml")
@@ -88,11 +91,12 @@ for t in np.arange(0.0, 2.0, 0.25):
     print(f"t = {t:4.2f} s  {mode.name:4s}  |ω| = {np.linalg.norm(twist[:3]):.3f} rad/s  p_WC = {np.round(p_WC, 3)}")
 
 # %% [markdown]
-# ## Changing a gain or the bands
+# ## Changing a gain, the bands or the hysteresis
 #
 # Assumption 1 of the paper asks the outer band to be at least the largest image shift per
 # tick. Doubling the rotation gain breaks it; widening the bands makes the switching start
-# earlier and keeps the points further from the border.
+# earlier and keeps the points further from the border; without the band hysteresis and
+# the dwell, the law switches at almost every other tick while points slide along a band.
 
 # %%
 duration = 30.0 if QUICK else scenario.simulation.duration
@@ -107,15 +111,20 @@ variants = {
     "bands 10 px": dataclasses.replace(
         scenario, controller=dataclasses.replace(scenario.controller, inner_band=10.0, outer_band=10.0)
     ),
+    "no hysteresis, no dwell": dataclasses.replace(
+        scenario, controller=dataclasses.replace(scenario.controller, hysteresis=0.0, dwell=0.0)
+    ),
 }
-fig, axes = plt.subplots(1, 3, figsize=(15, 3.6))
-for ax, (label, variant) in zip(axes, variants.items(), strict=True):
+fig, axes = plt.subplots(2, 2, figsize=(13, 7.5))
+for ax, (label, variant) in zip(axes.ravel(), variants.items(), strict=True):
     variant = dataclasses.replace(variant, simulation=dataclasses.replace(variant.simulation, duration=duration))
     trajectory = simulate(variant)
     summary = summarize(trajectory, variant)
     draw_camera_view(ax, trajectory, variant)
     ax.set_title(
-        f"{label}: closest {summary['min_margin_px']:.1f} px, shift {summary['max_tick_shift_px']:.1f} px/tick"
+        f"{label}: closest {summary['min_margin_px']:.1f} px, shift {summary['max_tick_shift_px']:.1f} px/tick, "
+        f"{summary['switches']} switches",
+        fontsize="small",
     )
     print(f"--- {label}\n{format_summary(summary)}")
 fig.tight_layout()

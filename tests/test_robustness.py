@@ -6,10 +6,10 @@ import dataclasses
 import numpy as np
 import pytest
 from conftest import DIAGRAMS
-from pydrake.math import RotationMatrix
 
 from drake_vs.diagram import simulate
 from drake_vs.results import summarize
+from drake_vs.rotation import rotation_angles
 from drake_vs.scenario import OcclusionConfig, check_scenario, load_scenario
 from drake_vs.switching import Mode
 
@@ -18,8 +18,7 @@ def _true_errors(trajectory, last: float):
     """Largest true position [m] and rotation [rad] errors over the last `last` seconds."""
     window = trajectory.time >= trajectory.time[-1] - last
     positions = np.linalg.norm(trajectory.camera_position[window], axis=1)
-    angles = [RotationMatrix(R).ToAngleAxis().angle() for R in trajectory.camera_rotation[window]]
-    return positions.max(), max(angles)
+    return positions.max(), rotation_angles(trajectory.camera_rotation[window]).max()
 
 
 def _with(scenario, **sections):
@@ -85,11 +84,8 @@ def test_translation_done_before_rotation_is_no_deadlock():
 
 @pytest.fixture
 def twelve_points():
-    scenario = load_scenario(DIAGRAMS / "example2.yaml")
-    extra = [[0.1, 0.02, 0.75], [-0.05, -0.12, 0.7], [0.12, 0.1, 0.9], [-0.1, -0.05, 0.88]]
-    scenario.target.points = scenario.target.points + extra
+    scenario = load_scenario(DIAGRAMS / "example2_twelve_points.yaml")
     scenario.simulation.duration = 180.0
-    check_scenario(scenario)
     return scenario
 
 

@@ -70,7 +70,7 @@ def test_default_run_is_example2_and_writes_every_output(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert SUMMARY_KEYS <= summary.keys()
     assert summary["ticks"]["S3"] > 0  # Example 2 backs off within 20 s
-    for name in ("velocities", "camera_view", "path_3d", "states"):
+    for name in ("velocities", "camera_view", "path_3d", "states", "errors"):
         assert (out / "figures" / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no staging left
 
@@ -155,6 +155,13 @@ BAD_SCENARIOS = {
     "negative band": (EXAMPLE2_TEXT.replace("inner_band: 5 ", "inner_band: -5 "), "controller.inner_band"),
     "zero outer band": (EXAMPLE2_TEXT.replace("outer_band: 5 ", "outer_band: 0 "), "controller.outer_band"),
     "unknown law": (EXAMPLE2_TEXT.replace("law: switching", "law: magic"), "controller.law"),
+    "negative assumed noise": (_with(_set("controller.pixel_noise", -0.5)), "controller.pixel_noise"),
+    "negative hysteresis": (_with(_set("controller.hysteresis", -1.0)), "controller.hysteresis"),
+    "negative dwell": (_with(_set("controller.dwell", -0.1)), "controller.dwell"),
+    "negative retreat": (_with(_set("controller.max_retreat", -5.0)), "controller.max_retreat"),
+    "negative terminal error": (_with(_set("controller.terminal_error", -0.02)), "controller.terminal_error"),
+    "zero settle time": (_with(_set("controller.settle_time", 0.0)), "controller.settle_time"),
+    "infinite dwell": (_with(_set("controller.dwell", float("inf"))), "controller.dwell"),
 }
 
 

@@ -145,3 +145,19 @@ def test_bad_sweeps_are_one_line_and_exit_2(tmp_path, text, expected):
     assert result.returncode == 2
     assert len(result.stderr.strip().splitlines()) == 1 and expected in result.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_a_table_with_other_columns_is_refused_and_left_untouched(small_sweep, tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    old = "trial,law,fov_kept,converged\n0,switching,True,True\n"  # a table of another version
+    (out / "results.csv").write_text(old)
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "diagrams" / "sweep.py"), str(small_sweep), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 2
+    assert len(result.stderr.strip().splitlines()) == 1 and "other columns" in result.stderr
+    assert (out / "results.csv").read_text() == old

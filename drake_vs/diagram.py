@@ -14,6 +14,7 @@ from drake_vs.arm_diagram import add_arm
 from drake_vs.camera import project
 from drake_vs.meshcat_view import UPRIGHT, ServoView
 from drake_vs.scenario import Scenario
+from drake_vs.servo import Estimate
 from drake_vs.switching import Mode
 from drake_vs.systems import CameraProjection, FreeFlyingCamera, PoseEstimator, PoseToVector, ServoController
 
@@ -224,12 +225,7 @@ def simulate(
         state=data["mode"][:, 0].astype(int),
         omega=data["twist"][:, :3].copy(),
         v=data["twist"][:, 3:].copy(),
-        image_error=data["estimate"][:, 9].copy(),
-        estimate_status=data["estimate"][:, 0].astype(int),
-        estimate_residual=data["estimate"][:, 8].copy(),
-        r_estimate=data["estimate"][:, 1:4].copy(),
-        t_dir_estimate=data["estimate"][:, 4:7].copy(),
-        parallax=data["estimate"][:, 7].copy(),
+        **Estimate.unpack(data["estimate"]),
         wall_time=wall_time,
         arm=arm,
     )

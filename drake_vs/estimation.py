@@ -38,6 +38,8 @@ RANK_TOLERANCE = 1e-12  # 8-point system rank-deficient below this relative sing
 NOISE_FLOOR_PX = 1e-3  # assumed noise never below this: exact data still carries rounding
 SIGNIFICANCE = 0.01  # false-alarm probability of the chi-squared tests on the residuals
 RESTART_SIGNIFICANCE = 0.001  # the same, for abandoning a warm start (a restart costs 15 refinements)
+MIN_AGREEMENT = 0.5  # a fit whose parallax angles agree in sign less than this is no physical pose
+RESOLVED_PARALLAX = 3.0  # noise standard deviations above which the parallax angles show their signs
 REFINE_ITERATIONS = 12
 
 
@@ -131,6 +133,23 @@ def essential_matrix(m: np.ndarray, m_desired: np.ndarray, rank_tolerance: float
 
 
 @numba.njit(cache=True)
+def _cross(a0, a1, a2, b0, b1, b2):
+    """a x b for vectors given by their components: a tuple, no allocation."""
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
+
+@numba.njit(cache=True)
+def _turned(R: np.ndarray, m_desired: np.ndarray, i: int):
+    """R (x*, y*, 1) for the desired point i: its ray turned into frame C, a tuple."""
+    xd, yd = m_desired[i, 0], m_desired[i, 1]
+    return (
+        R[0, 0] * xd + R[0, 1] * yd + R[0, 2],
+        R[1, 0] * xd + R[1, 1] * yd + R[1, 2],
+        R[2, 0] * xd + R[2, 1] * yd + R[2, 2],
+    )
+
+
+@numba.njit(cache=True)
 def _cheirality(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.ndarray):
     """(in_front, behind): how many points lie in front of both cameras for (R_CW, t), and
     for (R_CW, -t)."""
@@ -140,9 +159,7 @@ def _cheirality(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.ndarr
         # y = R m*, and Z m = Z* y + t. With m = (x0, x1, 1), the first two rows of
         # m x (Z* y + t) = 0 read a Z* = b, and Z = Z* y_z + t_z. Both depths are
         # computed times |a|^2 > 0, which keeps their signs.
-        y0 = R[0, 0] * m_desired[i, 0] + R[0, 1] * m_desired[i, 1] + R[0, 2]
-        y1 = R[1, 0] * m_desired[i, 0] + R[1, 1] * m_desired[i, 1] + R[1, 2]
-        y2 = R[2, 0] * m_desired[i, 0] + R[2, 1] * m_desired[i, 1] + R[2, 2]
+        y0, y1, y2 = _turned(R, m_desired, i)
         a0 = y2 * x0 - y0
         a1 = y2 * x1 - y1
         depth_desired = a0 * (t[0] - t[2] * x0) + a1 * (t[1] - t[2] * x1)
@@ -186,12 +203,6 @@ def resolve_cheirality(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: n
 
 
 @numba.njit(cache=True)
-def _cross(a0, a1, a2, b0, b1, b2):
-    """a x b for vectors given by their components: a tuple, no allocation."""
-    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
-
-
-@numba.njit(cache=True)
 def _tangent_basis(t: np.ndarray) -> np.ndarray:
     """Two unit vectors (2, 3) orthogonal to the unit vector t and to each other."""
     B = np.empty((2, 3))
@@ -215,10 +226,7 @@ def _sampson(R: np.ndarray, t: np.ndarray, B: np.ndarray, m: np.ndarray, m_desir
     cost = 0.0
     for i in range(m.shape[0]):
         x, y = m[i, 0], m[i, 1]
-        xd, yd = m_desired[i, 0], m_desired[i, 1]
-        q0 = R[0, 0] * xd + R[0, 1] * yd + R[0, 2]
-        q1 = R[1, 0] * xd + R[1, 1] * yd + R[1, 2]
-        q2 = R[2, 0] * xd + R[2, 1] * yd + R[2, 2]
+        q0, q1, q2 = _turned(R, m_desired, i)
         g0, g1, g2 = _cross(t[0], t[1], t[2], q0, q1, q2)  # E m*
         f = x * g0 + y * g1 + g2
         # d = |A^T g_xy|: the standard deviation of f per pixel of noise.
@@ -323,10 +331,7 @@ def _reprojection(R: np.ndarray, m: np.ndarray, m_desired: np.ndarray, K2: np.nd
     when a turned ray points behind the camera."""
     cost = 0.0
     for i in range(m.shape[0]):
-        xd, yd = m_desired[i, 0], m_desired[i, 1]
-        q0 = R[0, 0] * xd + R[0, 1] * yd + R[0, 2]
-        q1 = R[1, 0] * xd + R[1, 1] * yd + R[1, 2]
-        q2 = R[2, 0] * xd + R[2, 1] * yd + R[2, 2]
+        q0, q1, q2 = _turned(R, m_desired, i)
         if q2 <= 1e-9:
             return np.inf
         x, y = q0 / q2, q1 / q2
@@ -349,21 +354,21 @@ def _reprojection(R: np.ndarray, m: np.ndarray, m_desired: np.ndarray, K2: np.nd
 
 
 @numba.njit(cache=True)
-def signed_parallax(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.ndarray) -> float:
-    """The mean angle [rad] between each point's current ray m and its desired ray turned
-    into frame C, R_CW m*, weighted by |t x m| (a point at the epipole shows no parallax)
-    and signed positive when the current ray lies between the turned desired ray and t,
-    as it does for a point in front of both cameras.
+def signed_parallax(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.ndarray):
+    """(parallax, magnitude) [rad]: the mean angle between each point's current ray m and
+    its desired ray turned into frame C, R_CW m*, weighted by |t x m| (a point at the
+    epipole shows no parallax) and signed positive when the current ray lies between the
+    turned desired ray and t, as it does for a point in front of both cameras; and the
+    same mean of the angles' magnitudes.
 
-    With exact data and the true (R_CW, t_dir), every angle is positive: the sign is the
-    cheirality of the translation, and the mean vanishes with t."""
-    total, weights = 0.0, 0.0
+    With exact data and the true (R_CW, t_dir), every angle is positive (the two means
+    are equal): the sign is the cheirality of the translation, and the mean vanishes
+    with t. A fit whose angles disagree in sign explains the views with points behind a
+    camera."""
+    total, magnitude, weights = 0.0, 0.0, 0.0
     for i in range(m.shape[0]):
         x, y = m[i, 0], m[i, 1]
-        xd, yd = m_desired[i, 0], m_desired[i, 1]
-        q0 = R[0, 0] * xd + R[0, 1] * yd + R[0, 2]
-        q1 = R[1, 0] * xd + R[1, 1] * yd + R[1, 2]
-        q2 = R[2, 0] * xd + R[2, 1] * yd + R[2, 2]
+        q0, q1, q2 = _turned(R, m_desired, i)
         normal = _cross(t[0], t[1], t[2], x, y, 1.0)  # t x m
         w = math.sqrt(normal[0] ** 2 + normal[1] ** 2 + normal[2] ** 2)
         if w < 1e-12:
@@ -371,9 +376,14 @@ def signed_parallax(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.n
         mq = _cross(x, y, 1.0, q0, q1, q2)  # m x q, |m x q| = |m| |q| sin(angle)
         sine = (mq[0] * normal[0] + mq[1] * normal[1] + mq[2] * normal[2]) / w
         cosine = x * q0 + y * q1 + q2
-        total += w / math.sqrt(x * x + y * y + 1.0) * math.atan2(sine, cosine)
-        weights += w / math.sqrt(x * x + y * y + 1.0)
-    return total / weights if weights > 0.0 else 0.0
+        angle = math.atan2(sine, cosine)
+        w /= math.sqrt(x * x + y * y + 1.0)
+        total += w * angle
+        magnitude += w * abs(angle)
+        weights += w
+    if weights == 0.0:
+        return 0.0, 0.0
+    return total / weights, magnitude / weights
 
 
 @functools.cache
@@ -407,6 +417,32 @@ def _restarts(m: np.ndarray, m_desired: np.ndarray, R_rotation: np.ndarray | Non
     return [(R, t)] + [(R_start, t_start) for R_start in rotations for t_start in _START_DIRECTIONS]
 
 
+def _refined(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.ndarray, A: np.ndarray) -> EssentialFit:
+    """The refinement from (R_CW, t_dir), resolved by cheirality."""
+    R, t, cost = refine_essential(np.ascontiguousarray(R), np.ascontiguousarray(t), m, m_desired, A, REFINE_ITERATIONS)
+    return EssentialFit(*resolve_cheirality(R, t, m, m_desired), cost)
+
+
+def _physical(fit: EssentialFit, m: np.ndarray, m_desired: np.ndarray, angle_noise: float) -> bool:
+    """Whether the fit's parallax angles agree in sign (the signed mean at least
+    MIN_AGREEMENT of the magnitudes' mean), where they are large enough to show it (more
+    than RESOLVED_PARALLAX times angle_noise, the noise of a ray's angle [rad]). The
+    Sampson error is blind to cheirality, and with few points or a wrong K_hat its lowest
+    minimum can explain the views with points behind a camera."""
+    parallax, magnitude = signed_parallax(fit.R_CW, fit.t_dir, m, m_desired)
+    return magnitude <= RESOLVED_PARALLAX * angle_noise or abs(parallax) >= MIN_AGREEMENT * magnitude
+
+
+def _best_restart(m: np.ndarray, m_desired: np.ndarray, A: np.ndarray, R_rotation: np.ndarray | None, angle_noise):
+    """The physical refinement of lowest cost from every restart (or the lowest cost of
+    all, if none is physical); None for a rank-deficient system."""
+    fits = [_refined(R, t, m, m_desired, A) for R, t in _restarts(m, m_desired, R_rotation)]
+    if not fits:
+        return None
+    physical = [fit for fit in fits if _physical(fit, m, m_desired, angle_noise)]
+    return min(physical or fits, key=lambda fit: fit.cost)
+
+
 def estimate_relative_pose(
     m: np.ndarray,
     m_desired: np.ndarray,
@@ -419,10 +455,11 @@ def estimate_relative_pose(
 
     pixel_noise [px] is the standard deviation of the measurement noise the estimate
     assumes (at least NOISE_FLOOR_PX). prior: the previous tick's essential fit moved by
-    the commanded twist. The refinement starts from it; unless its fit explains the
-    data within the noise (at RESTART_SIGNIFICANCE), it also restarts from the 8-point
-    solution and from spread directions (_restarts) and keeps the lowest cost. So the estimate follows the
-    last one wherever the data cannot tell better, and recovers from a wrong basin.
+    the commanded twist. The refinement starts from it, and follows it while its cost
+    grows by no more than the noise could make it (at RESTART_SIGNIFICANCE) and, where
+    the translation is significant, it stays physical (_physical). Otherwise, or without
+    a prior, it restarts from the 8-point solution and from spread directions
+    (_restarts), and keeps the physical fit of lowest cost.
 
     The translation is reported (OK) only when the essential model lowers the cost by
     more than chance would with a pure rotation: the SIGNIFICANCE quantile of
@@ -435,20 +472,26 @@ def estimate_relative_pose(
     if n < MIN_POINTS:
         return RelativePose(EstimateStatus.TOO_FEW_POINTS, _ZERO, _ZERO)
     K2, A = _focal_blocks(K_hat)
-    variance = max(pixel_noise, NOISE_FLOOR_PX) ** 2
-    essential = None
-    if prior is not None:
-        start = np.ascontiguousarray(prior.R_CW), np.ascontiguousarray(prior.t_dir)
-        essential = EssentialFit(*refine_essential(*start, m, m_desired, A, REFINE_ITERATIONS))
+    noise = max(pixel_noise, NOISE_FLOOR_PX)
+    variance, angle_noise = noise**2, noise * max(A[0, 0], A[1, 1])
     R_rotation, rotation_cost = fit_rotation(m, m_desired, K2, 2)
-    if essential is None or essential.cost > variance * _chi2(n - 5, RESTART_SIGNIFICANCE):
-        for R, t in _restarts(m, m_desired, R_rotation if rotation_cost < np.inf else None):
-            fit = EssentialFit(*refine_essential(R, t, m, m_desired, A, REFINE_ITERATIONS))
-            if essential is None or fit.cost < essential.cost:
-                essential = fit
-    if essential is not None and rotation_cost - essential.cost > variance * _chi2(n + 2):
-        R, t = resolve_cheirality(essential.R_CW, essential.t_dir, m, m_desired)
-        parallax = signed_parallax(R, t, m, m_desired)
+
+    def significant(fit):  # the translation explains the data better than chance would with a rotation
+        return rotation_cost - fit.cost > variance * _chi2(n + 2)
+
+    def follows(fit):  # the tracked fit still explains the views: its cost did not jump, and it is physical
+        if fit.cost > prior.cost + variance * _chi2(n - 5, RESTART_SIGNIFICANCE):
+            return False
+        return not significant(fit) or _physical(fit, m, m_desired, angle_noise)
+
+    tracked = None if prior is None else _refined(prior.R_CW, prior.t_dir, m, m_desired, A)
+    essential = tracked
+    if tracked is None or not follows(tracked):
+        rotation = R_rotation if rotation_cost < np.inf else None
+        essential = _best_restart(m, m_desired, A, rotation, angle_noise) or tracked
+    if essential is not None and significant(essential):
+        R, t = essential.R_CW, essential.t_dir
+        parallax, _ = signed_parallax(R, t, m, m_desired)
         if parallax < 0.0:  # near the goal, where the depths are noise, the parallax is the better vote
             t, parallax = -t, -parallax
         essential = EssentialFit(R, t, essential.cost)

@@ -89,6 +89,18 @@ class Estimate:
         p = self.pose
         return np.concatenate(([float(p.status)], p.r, p.t_dir, [p.parallax, p.residual_px, self.image_error]))
 
+    @staticmethod
+    def unpack(rows: np.ndarray) -> dict:
+        """The logged vectors (N, VECTOR_SIZE) as named arrays (the Trajectory's fields)."""
+        return {
+            "image_error": rows[:, 9].copy(),
+            "estimate_status": rows[:, 0].astype(int),
+            "estimate_residual": rows[:, 8].copy(),
+            "r_estimate": rows[:, 1:4].copy(),
+            "t_dir_estimate": rows[:, 4:7].copy(),
+            "parallax": rows[:, 7].copy(),
+        }
+
 
 def estimate(spec: ServoSpec, pixels: np.ndarray, visible: np.ndarray, prior: EssentialFit | None) -> Estimate:
     """The estimate from measured pixels (n, 2) [px] and the visibility mask (n,)."""

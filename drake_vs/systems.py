@@ -83,7 +83,7 @@ class PoseEstimator(LeafSystem):
     Inputs ``image_points`` (2n) [px], ``visible`` (n) and ``twist`` (6), the command held
     since the last tick. Output ``estimate`` (a servo.Estimate). Discrete state, updated
     every `period`: the essential fit of the last tick, [valid, R_CW (9, row-major),
-    t_dir (3)], which the held twist moves into the warm start of the next.
+    t_dir (3), cost], which the held twist moves into the warm start of the next.
     """
 
     def __init__(self, spec: ServoSpec):
@@ -93,7 +93,7 @@ class PoseEstimator(LeafSystem):
         pixels = self.DeclareVectorInputPort("image_points", 2 * n)
         visible = self.DeclareVectorInputPort("visible", n)
         twist = self.DeclareVectorInputPort("twist", 6)
-        self._prior = self.DeclareDiscreteState(13)
+        self._prior = self.DeclareDiscreteState(14)
         self._estimate = declare_cache(
             self, "estimate", self._calc, {pixels.ticket(), visible.ticket(), twist.ticket(), self.xd_ticket()}
         )
@@ -108,7 +108,7 @@ class PoseEstimator(LeafSystem):
     def _calc(self, context):
         """(estimate, next prior) at this tick."""
         x = context.get_discrete_state(self._prior).value()
-        stored = EssentialFit(x[1:10].reshape(3, 3), x[10:13], 0.0) if x[0] > 0.5 else None
+        stored = EssentialFit(x[1:10].reshape(3, 3), x[10:13], x[13]) if x[0] > 0.5 else None
         prior = predict(stored, self.get_input_port(2).Eval(context), self._spec.period)
         visible = self.get_input_port(1).Eval(context) > 0.5
         est = estimate(self._spec, self.get_input_port(0).Eval(context).reshape(-1, 2), visible, prior)
@@ -116,7 +116,7 @@ class PoseEstimator(LeafSystem):
 
     def _update(self, context, state):
         fit = self._estimate.Eval(context)[1]
-        x = np.zeros(13) if fit is None else np.concatenate(([1.0], fit.R_CW.ravel(), fit.t_dir))
+        x = np.zeros(14) if fit is None else np.concatenate(([1.0], fit.R_CW.ravel(), fit.t_dir, [fit.cost]))
         state.get_mutable_vector(self._prior).SetFromVector(x)
 
 
@@ -136,11 +136,10 @@ class ServoController(LeafSystem):
         self.DeclareVectorInputPort("image_points", 2 * n)
         self.DeclareVectorInputPort("visible", n)
         self.DeclareAbstractInputPort("estimate", AbstractValue.Make(object()))
-        initial = Memory.initial(n)
         self._twist = self.DeclareDiscreteState(6)
         self._mode = self.DeclareDiscreteState(BasicVector([float(Mode.S1)]))
         self._used = self.DeclareDiscreteState(Estimate.VECTOR_SIZE)
-        self._memory = self.DeclareDiscreteState(initial.as_vector())
+        self._memory = self.DeclareDiscreteState(Memory.initial(n).as_vector())
         self.DeclareStateOutputPort("twist", self._twist)
         self.DeclareStateOutputPort("mode", self._mode)
         self.DeclareStateOutputPort("estimate", self._used)

@@ -282,9 +282,11 @@ def test_the_signed_parallax_is_positive_for_the_truth_and_vanishes_with_t(rng):
         m, m_desired = _two_views_of(p_WP, X_WC)
         t = X_WC.inverse().translation() / np.linalg.norm(X_WC.translation())
         R_CW = R_WC.inverse().matrix()
-        parallax = signed_parallax(R_CW, t, m, m_desired)
+        parallax, magnitude = signed_parallax(R_CW, t, m, m_desired)
         assert 0 < parallax < previous
-        assert signed_parallax(R_CW, -t, m, m_desired) == pytest.approx(-parallax)
+        assert magnitude == pytest.approx(parallax)  # every angle positive
+        flipped, same = signed_parallax(R_CW, -t, m, m_desired)
+        assert flipped == pytest.approx(-parallax) and same == pytest.approx(magnitude)
         previous = parallax
     assert previous < 1e-3
 

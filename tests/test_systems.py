@@ -131,7 +131,8 @@ def test_pose_estimator_keeps_its_last_fit_as_the_next_warm_start(example2):
     x = context.get_discrete_state_vector().value()
     assert x[0] == 1.0
     np.testing.assert_allclose(x[1:10].reshape(3, 3), fit.R_CW)
-    np.testing.assert_allclose(x[10:], fit.t_dir)
+    np.testing.assert_allclose(x[10:13], fit.t_dir)
+    assert x[13] == fit.cost
 
 
 def test_modes_are_logged_as_integers(example2):

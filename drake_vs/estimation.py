@@ -11,8 +11,8 @@ support, given the pixel noise the controller assumes:
 - rotation and translation: the normalised 8-point algorithm (least squares over all
   points), then a Levenberg-Marquardt refinement of (R_CW, t/|t|) on the essential
   manifold (5 degrees of freedom) that minimises the Sampson error in pixels, started
-  from the previous estimate moved by the commanded twist, or, when that no longer fits,
-  from the 8-point solution and spread directions;
+  from the previous estimate moved by the commanded twist, or, when that no longer fits
+  or is not physical, from the 8-point solution and spread directions;
 - rotation only: R_CW fitted to the bearing vectors (Kabsch), refined on the
   reprojection error in pixels.
 
@@ -38,8 +38,7 @@ RANK_TOLERANCE = 1e-12  # 8-point system rank-deficient below this relative sing
 NOISE_FLOOR_PX = 1e-3  # assumed noise never below this: exact data still carries rounding
 SIGNIFICANCE = 0.01  # false-alarm probability of the chi-squared tests on the residuals
 RESTART_SIGNIFICANCE = 0.001  # the same, for abandoning a warm start (a restart costs 15 refinements)
-MIN_AGREEMENT = 0.5  # a fit whose parallax angles agree in sign less than this is no physical pose
-RESOLVED_PARALLAX = 3.0  # noise standard deviations above which the parallax angles show their signs
+RESOLVED_PARALLAX = 3.0  # noise standard deviations beyond which a parallax angle shows its sign
 REFINE_ITERATIONS = 12
 
 
@@ -355,17 +354,15 @@ def _reprojection(R: np.ndarray, m: np.ndarray, m_desired: np.ndarray, K2: np.nd
 
 @numba.njit(cache=True)
 def signed_parallax(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.ndarray):
-    """(parallax, magnitude) [rad]: the mean angle between each point's current ray m and
-    its desired ray turned into frame C, R_CW m*, weighted by |t x m| (a point at the
-    epipole shows no parallax) and signed positive when the current ray lies between the
-    turned desired ray and t, as it does for a point in front of both cameras; and the
-    same mean of the angles' magnitudes.
+    """(parallax, lowest, highest) [rad]: the mean angle between each point's current ray
+    m and its desired ray turned into frame C, R_CW m*, weighted by |t x m| (a point at
+    the epipole shows no parallax) and signed positive when the current ray lies between
+    the turned desired ray and t, as it does for a point in front of both cameras; and
+    the lowest and highest of those angles.
 
-    With exact data and the true (R_CW, t_dir), every angle is positive (the two means
-    are equal): the sign is the cheirality of the translation, and the mean vanishes
-    with t. A fit whose angles disagree in sign explains the views with points behind a
-    camera."""
-    total, magnitude, weights = 0.0, 0.0, 0.0
+    With exact data and the true (R_CW, t_dir), every angle is positive: the sign is the
+    cheirality of the translation, and the mean vanishes with t."""
+    total, weights, lowest, highest = 0.0, 0.0, np.inf, -np.inf
     for i in range(m.shape[0]):
         x, y = m[i, 0], m[i, 1]
         q0, q1, q2 = _turned(R, m_desired, i)
@@ -375,15 +372,14 @@ def signed_parallax(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.n
             continue
         mq = _cross(x, y, 1.0, q0, q1, q2)  # m x q, |m x q| = |m| |q| sin(angle)
         sine = (mq[0] * normal[0] + mq[1] * normal[1] + mq[2] * normal[2]) / w
-        cosine = x * q0 + y * q1 + q2
-        angle = math.atan2(sine, cosine)
+        angle = math.atan2(sine, x * q0 + y * q1 + q2)
         w /= math.sqrt(x * x + y * y + 1.0)
         total += w * angle
-        magnitude += w * abs(angle)
         weights += w
+        lowest, highest = min(lowest, angle), max(highest, angle)
     if weights == 0.0:
-        return 0.0, 0.0
-    return total / weights, magnitude / weights
+        return 0.0, 0.0, 0.0
+    return total / weights, lowest, highest
 
 
 @functools.cache
@@ -424,13 +420,14 @@ def _refined(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.ndarray,
 
 
 def _physical(fit: EssentialFit, m: np.ndarray, m_desired: np.ndarray, angle_noise: float) -> bool:
-    """Whether the fit's parallax angles agree in sign (the signed mean at least
-    MIN_AGREEMENT of the magnitudes' mean), where they are large enough to show it (more
-    than RESOLVED_PARALLAX times angle_noise, the noise of a ray's angle [rad]). The
-    Sampson error is blind to cheirality, and with few points or a wrong K_hat its lowest
-    minimum can explain the views with points behind a camera."""
-    parallax, magnitude = signed_parallax(fit.R_CW, fit.t_dir, m, m_desired)
-    return magnitude <= RESOLVED_PARALLAX * angle_noise or abs(parallax) >= MIN_AGREEMENT * magnitude
+    """Whether no point lies behind a camera by more than the noise can explain: for the
+    sign of t that the mean parallax favours, no parallax angle below -RESOLVED_PARALLAX
+    times angle_noise (the noise of a ray's angle [rad]). The Sampson error is blind to
+    cheirality, and with few points or a wrong K_hat its lowest minimum can explain the
+    views with a point behind a camera."""
+    parallax, lowest, highest = signed_parallax(fit.R_CW, fit.t_dir, m, m_desired)
+    worst = lowest if parallax >= 0.0 else -highest
+    return worst >= -RESOLVED_PARALLAX * angle_noise
 
 
 def _best_restart(m: np.ndarray, m_desired: np.ndarray, A: np.ndarray, R_rotation: np.ndarray | None, angle_noise):
@@ -491,7 +488,7 @@ def estimate_relative_pose(
         essential = _best_restart(m, m_desired, A, rotation, angle_noise) or tracked
     if essential is not None and significant(essential):
         R, t = essential.R_CW, essential.t_dir
-        parallax, _ = signed_parallax(R, t, m, m_desired)
+        parallax = signed_parallax(R, t, m, m_desired)[0]
         if parallax < 0.0:  # near the goal, where the depths are noise, the parallax is the better vote
             t, parallax = -t, -parallax
         essential = EssentialFit(R, t, essential.cost)

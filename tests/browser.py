@@ -93,25 +93,32 @@ def screenshot(
     out_png.unlink(missing_ok=True)  # never mistake an old file for this run's output
     width, height = size
     timeout_s = budget_ms / 1000 + STARTUP_TIMEOUT_S
-    with tempfile.TemporaryDirectory(prefix="chromium-profile-") as profile:
-        cmd = [
-            binary,
-            *FLAGS,
-            *([] if webgl else ["--disable-webgl"]),
-            f"--user-data-dir={profile}",
-            f"--virtual-time-budget={budget_ms}",
-            f"--window-size={width},{height}",
-            f"--screenshot={out_png}",
-            url,
-        ]
-        # Own process group, so a timeout also ends the renderer and GPU processes.
-        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
-        try:
-            stdout, stderr = proc.communicate(timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.communicate()
-            raise ChromiumError(f"chromium took longer than {timeout_s:.0f} s on {url}") from None
+    # A headless Chromium now and then never finishes its virtual time (seen once in
+    # dozens of runs, on an idle machine): such a hang gets one more try, with a new profile.
+    for attempt in range(2):
+        with tempfile.TemporaryDirectory(prefix="chromium-profile-") as profile:
+            cmd = [
+                binary,
+                *FLAGS,
+                *([] if webgl else ["--disable-webgl"]),
+                f"--user-data-dir={profile}",
+                f"--virtual-time-budget={budget_ms}",
+                f"--window-size={width},{height}",
+                f"--screenshot={out_png}",
+                url,
+            ]
+            # Own process group, so a timeout also ends the renderer and GPU processes.
+            proc = subprocess.Popen(
+                cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+            )
+            try:
+                stdout, stderr = proc.communicate(timeout=timeout_s)
+                break
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.communicate()
+                if attempt == 1:
+                    raise ChromiumError(f"chromium took longer than {timeout_s:.0f} s on {url}, twice") from None
     # The last lines of output, without the noise of a machine with no D-Bus session.
     log = "\n".join([line for line in (stdout + stderr).splitlines() if "dbus/" not in line][-20:])
     if proc.returncode != 0:

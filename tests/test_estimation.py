@@ -282,11 +282,11 @@ def test_the_signed_parallax_is_positive_for_the_truth_and_vanishes_with_t(rng):
         m, m_desired = _two_views_of(p_WP, X_WC)
         t = X_WC.inverse().translation() / np.linalg.norm(X_WC.translation())
         R_CW = R_WC.inverse().matrix()
-        parallax, magnitude = signed_parallax(R_CW, t, m, m_desired)
-        assert 0 < parallax < previous
-        assert magnitude == pytest.approx(parallax)  # every angle positive
-        flipped, same = signed_parallax(R_CW, -t, m, m_desired)
-        assert flipped == pytest.approx(-parallax) and same == pytest.approx(magnitude)
+        parallax, lowest, highest = signed_parallax(R_CW, t, m, m_desired)
+        assert 0 < lowest <= parallax <= highest and parallax < previous  # every angle positive
+        flipped, flipped_lowest, flipped_highest = signed_parallax(R_CW, -t, m, m_desired)
+        assert flipped == pytest.approx(-parallax)
+        assert flipped_lowest == pytest.approx(-highest) and flipped_highest == pytest.approx(-lowest)
         previous = parallax
     assert previous < 1e-3
 
@@ -306,3 +306,21 @@ def test_image_error_is_the_mean_point_distance():
     m_desired = np.zeros((2, 2))
     assert image_error(m, m_desired) == pytest.approx(2.5)
     assert image_error(m, m_desired, squared=True) == pytest.approx(12.5)
+
+
+def test_with_a_wrong_k_hat_the_estimate_stays_physical():
+    """With K_hat 20 % off, the lowest Sampson minimum can put a point behind a camera (59
+    deg from the true rotation here); the estimate is the physical fit instead."""
+    from conftest import DIAGRAMS
+
+    from drake_vs.sweep import Trial, load_sweep, trial_scenario
+
+    sweep, base = load_sweep(DIAGRAMS / "sweep_calibration.yaml")
+    scenario = trial_scenario(base, sweep, Trial(13, "switching", 0.2, 0.0, 0))
+    spec = scenario.servo_spec()
+    X_WC = scenario.X_WC_initial()
+    m = normalize(project(scenario.points(), X_WC, scenario.K())[0], spec.K_hat_inv)
+    pose = estimate_relative_pose(m, spec.m_desired, spec.K_hat)
+    assert pose.status == EstimateStatus.OK
+    assert signed_parallax(pose.essential.R_CW, pose.t_dir, m, spec.m_desired)[1] > 0  # every point in front
+    assert _angle_between(_rotation(pose.r), X_WC.rotation().inverse().matrix()) < np.radians(30)

@@ -112,3 +112,18 @@ def test_the_mode_switches_five_times_less_with_the_same_field_of_view(name, bef
     assert summary["switches"] <= before / 5
     assert summary["fov_kept"] and summary["min_margin_px"] > 0
     assert summary["assumption_1_held"]
+
+
+def test_a_wrong_k_hat_does_not_stall_near_the_goal():
+    """K_hat 20 % off: near the goal the tracked essential fit used to drift into a
+    minimum with parallax angles of both signs, whose mean (the translational speed) and
+    rotation are zero, and the camera stopped 11 mm and 0.8 deg from the goal."""
+    from drake_vs.sweep import Trial, load_sweep, trial_scenario
+
+    sweep, base = load_sweep(DIAGRAMS / "sweep_calibration.yaml")
+    scenario = trial_scenario(base, sweep, Trial(95, "switching", 0.2, 0.0, 0))
+    tr = simulate(scenario)
+    summary = summarize(tr, scenario)
+    assert summary["converged"] and summary["fov_kept"]
+    position, rotation = _true_errors(tr, last=1.0)
+    assert position < 1e-3 and rotation < 1e-3

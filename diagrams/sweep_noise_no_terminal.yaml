@@ -5,7 +5,7 @@ trials: 300
 seed: 0
 laws: [switching]
 duration: 300
-settle_time: 2.0
+settle_time: 20.0            # s: converged this long, so that the final errors show where it settles
 pixel_noise: [0.25, 0.5, 1.0]
 start:
   max_angle_deg: 180

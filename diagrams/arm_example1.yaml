@@ -48,6 +48,8 @@ robot:
   base_position: [0.35, 0.5, 0.22]                                             # m
   base_rotation: [1.2091995761561454, -1.2091995761561454, 1.2091995761561454]  # exp. coords, rad
   # initial_joints absent: inverse kinematics places the camera at initial_camera.
-  time_step: 0.025            # plant time step, s (the control period is a multiple)
+  plant:                      # Drake's MultibodyPlantConfig
+    time_step: 0.025          # s (the control period is a multiple)
+    discrete_contact_approximation: sap
   joint_stiffness: 4000.0     # PD gains of the position-controlled joints
   joint_damping: 400.0

@@ -6,7 +6,7 @@ Writes DIR/trajectory.npz, DIR/summary.json and DIR/figures/*.png (see README).
 
 import sys
 
-from drake_vs.cli import main
+from drake_vs.simulate_cli import main
 
 if __name__ == "__main__":
     sys.exit(main())

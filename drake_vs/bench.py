@@ -1,9 +1,10 @@
 """Benchmarks: python -m drake_vs.bench [--json] [--repeats N].
 
 Reports the median cost of one control tick's math (projection, pose estimation and
-the switching law) for several point counts, and the realtime factor of the
-free-flying diagram on Example 2 and of the arm diagram on the arm examples, and the
-sweep throughput in trials per minute. Medians over repeats, because this is meant
+the switching law) for several point counts; the realtime factor of the free-flying
+diagram on Example 2 and of the arm diagram on the arm examples, beside the same core
+stepped in a plain loop on Example 2; and the sweep throughput in trials per minute.
+Medians over repeats, because this is meant
 for noisy machines.
 """
 
@@ -14,17 +15,19 @@ import json
 import statistics
 import sys
 import timeit
-from pathlib import Path
 
 import numpy as np
 from pydrake.math import RigidTransform
 
-from drake_vs.camera import normalize, project
+from drake_vs.core.camera import normalize, project
+from drake_vs.core.motion import integrate_body_twist
+from drake_vs.core.rotation import rotation_from_exponential
+from drake_vs.core.servo import ServoCore
 from drake_vs.diagram import simulate
-from drake_vs.scenario import load_scenario, rotation_from_exponential
-from drake_vs.servo import ServoCore
+from drake_vs.scenario import load_scenario, servo_spec
+from drake_vs.scenario.shipped import shipped_files
 
-DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
+DIAGRAMS = shipped_files()
 EXAMPLE2 = DIAGRAMS / "example2.yaml"
 REALTIME_SCENARIOS = ("example2.yaml", "arm_example1.yaml", "arm_example2.yaml")
 POINT_COUNTS = (8, 32, 128, 512)
@@ -41,7 +44,7 @@ def tick_case(n: int, seed: int = 0):
     p_WP = rng.uniform([-0.2, -0.15, 0.65], [0.2, 0.15, 0.95], (n, 3))
     desired = project(p_WP, RigidTransform(), K)[0]
     spec = dataclasses.replace(
-        scenario.servo_spec(),
+        servo_spec(scenario),
         m_desired=normalize(desired, np.linalg.inv(scenario.K_hat())),
         depths_desired=p_WP[:, 2].copy(),
         pixel_noise=0.25,
@@ -74,6 +77,25 @@ def realtime_factor(name: str, repeats: int) -> float:
     return statistics.median(factors)
 
 
+def plain_loop_factor(name: str, repeats: int) -> float:
+    """Median simulated time over wall time of the same servo core stepped in a plain loop,
+    without the Simulator: the true projection, one core step and the exact motion of the
+    free-flying camera per tick. The floor that the Diagram's figure is measured against."""
+    scenario = load_scenario(DIAGRAMS / name)
+    spec, p_WP, K = servo_spec(scenario), scenario.points(), scenario.K()
+    ticks = spec.ticks(scenario.simulation.duration)
+    factors = []
+    for _ in range(repeats):
+        core, X_WC = ServoCore(spec), scenario.X_WC_initial()
+        start = timeit.default_timer()
+        for _ in range(ticks):
+            pixels, depths = project(p_WP, X_WC, K)
+            _, twist, _ = core.step(pixels, depths > 0)
+            X_WC = integrate_body_twist(X_WC, twist, spec.period)
+        factors.append(scenario.simulation.duration / (timeit.default_timer() - start))
+    return statistics.median(factors)
+
+
 def sweep_trials_per_minute(trials: int, workers: int = 2) -> float:
     """Trials of diagrams/sweep_global.yaml (switching law) finished per minute by a pool
     of worker processes, once the workers have started."""
@@ -98,6 +120,7 @@ def main(argv=None) -> int:
     results = {
         "tick_us": {str(n): tick_microseconds(n, args.repeats) for n in POINT_COUNTS},
         "realtime_factor": {name: realtime_factor(name, max(3, args.repeats // 2)) for name in REALTIME_SCENARIOS},
+        "plain_loop_realtime_factor": {"example2.yaml": plain_loop_factor("example2.yaml", max(3, args.repeats // 2))},
         "sweep_trials_per_minute": sweep_trials_per_minute(trials=8 * args.repeats),
     }
     if args.json:
@@ -108,6 +131,9 @@ def main(argv=None) -> int:
         print(f"  n = {n:>3}: {us:8.1f} µs")
     print("diagram simulated faster than real time, median:")
     for name, factor in results["realtime_factor"].items():
+        print(f"  {name}: {factor:.0f}x")
+    print("the same servo core in a plain loop (no Simulator), median:")
+    for name, factor in results["plain_loop_realtime_factor"].items():
         print(f"  {name}: {factor:.0f}x")
     print(f"sweep throughput (sweep_global.yaml, 2 workers): {results['sweep_trials_per_minute']:.0f} trials/minute")
     return 0

@@ -6,8 +6,9 @@ through the same diagram as the simulate script. Trial k of seed s always draws 
 start and perturbations, whichever process or machine runs it.
 """
 
-import csv
+import contextlib
 import dataclasses
+import fcntl
 import itertools
 import math
 import os
@@ -17,14 +18,18 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.common.eigen_geometry import AngleAxis
-from pydrake.common.yaml import yaml_load_typed
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.math import RigidTransform, RotationMatrix
 
-from drake_vs.camera import project
+from drake_vs.core.camera import project
+from drake_vs.core.switching import LAWS
 from drake_vs.diagram import simulate
-from drake_vs.results import summarize
-from drake_vs.scenario import OcclusionConfig, Scenario, ScenarioError, check_scenario, load_scenario
-from drake_vs.switching import LAWS, Mode
+from drake_vs.results.report import write_report
+from drake_vs.results.summary import summarize
+from drake_vs.results.table import append_rows, read_table, row_key, write_table
+from drake_vs.results.writing import remove_stale_staging, write_file_atomically
+from drake_vs.scenario.checks import ScenarioError, check_run_length, check_scenario, float_fields, load_scenario
+from drake_vs.scenario.schema import OcclusionConfig, Scenario
 
 MAX_DRAWS = 10_000  # rejection-sampling attempts per start
 
@@ -87,19 +92,52 @@ def load_sweep(path) -> tuple[SweepConfig, Scenario]:
         raise ScenarioError(
             f"{path}: invalid sweep: {(str(e).strip().splitlines() or [type(e).__name__])[0]}"
         ) from None
-    if sweep.trials < 1 or not set(sweep.laws) <= set(LAWS) or not sweep.laws:
-        raise ScenarioError(f"{path}: trials must be positive and laws among {', '.join(LAWS)}")
-    low, high = sweep.start.distance
-    if not 0 < low <= high or not 0 < sweep.start.max_angle_deg <= 180:
-        raise ScenarioError(f"{path}: start.distance must be 0 < low <= high, start.max_angle_deg in (0, 180]")
-    if min(sweep.intrinsics_error) < 0 or min(sweep.pixel_noise) < 0 or min(sweep.lost_points) < 0:
-        raise ScenarioError(f"{path}: perturbations must be non-negative")
+    try:
+        _check_sweep_values(sweep)
+    except ScenarioError as e:
+        raise ScenarioError(f"{path}: {e}") from None
     base = load_scenario(path.parent / sweep.base)
     if base.robot is not None:
         raise ScenarioError(f"{path}: the base scenario must use the free-flying camera")
     if max(sweep.lost_points) > len(base.points()):
         raise ScenarioError(f"{path}: lost_points exceeds the number of target points")
+    # Every law and dimension value on the first start: what the overrides make of the
+    # base scenario is checked here, before any worker starts.
+    first = {(t.law, t.intrinsics_error, t.pixel_noise, t.lost_points): t for t in trials(sweep, limit=1)}
+    for trial in first.values():
+        try:
+            scenario = trial_scenario(base, sweep, trial)
+            check_run_length(scenario)
+        except ScenarioError as e:
+            raise ScenarioError(f"{path}: trial {trial.index} ({trial.law}): {e}") from None
     return sweep, base
+
+
+def _check_sweep_values(sweep: SweepConfig) -> None:
+    for name, value in float_fields(sweep):
+        if not math.isfinite(value):
+            raise ScenarioError(f"{name} is not a finite number ({value})")
+    if sweep.trials < 1 or not set(sweep.laws) <= set(LAWS) or not sweep.laws:
+        raise ScenarioError(f"trials must be positive and laws among {', '.join(LAWS)}")
+    if len(sweep.start.distance) != 2:
+        raise ScenarioError("start.distance must be [low, high]")
+    low, high = sweep.start.distance
+    if not 0 < low <= high or not 0 < sweep.start.max_angle_deg <= 180 or sweep.start.lateral < 0:
+        raise ScenarioError("start.distance must be 0 < low <= high, start.max_angle_deg in (0, 180], lateral >= 0")
+    if not sweep.intrinsics_error or not sweep.pixel_noise or not sweep.lost_points:
+        raise ScenarioError("intrinsics_error, pixel_noise and lost_points need at least one value each")
+    if min(sweep.intrinsics_error) < 0 or min(sweep.pixel_noise) < 0 or min(sweep.lost_points) < 0:
+        raise ScenarioError("perturbations must be non-negative")
+    if max(sweep.intrinsics_error) >= 1:
+        raise ScenarioError("intrinsics_error is a fraction of K and must be below 1")
+    if sweep.duration is not None and sweep.duration <= 0:
+        raise ScenarioError(f"duration must be positive, got {sweep.duration}")
+    if sweep.stop_error is not None and sweep.stop_error <= 0:
+        raise ScenarioError(f"stop_error must be positive, got {sweep.stop_error}")
+    if sweep.settle_time < 0:
+        raise ScenarioError(f"settle_time must be non-negative, got {sweep.settle_time}")
+    if sweep.feature_loss.start < 0 or sweep.feature_loss.duration <= 0:
+        raise ScenarioError("feature_loss needs start >= 0 and duration > 0")
 
 
 def trials(sweep: SweepConfig, limit: int | None = None) -> list[Trial]:
@@ -171,15 +209,6 @@ def trial_scenario(base: Scenario, sweep: SweepConfig, trial: Trial) -> Scenario
     return scenario
 
 
-COLUMNS = (
-    ["trial", "law", "intrinsics_error", "pixel_noise", "lost_points", "start_angle_deg", "start_distance"]
-    + ["fov_kept", "converged", "time_to_converge", "min_margin_px", "path_ratio", "max_distance_to_target"]
-    + ["final_position_error", "final_rotation_error", "settled_image_error_px", "switches"]
-    + [f"ticks_{mode.name}" for mode in Mode]
-    + ["wall_time"]
-)
-
-
 def run_trial(base: Scenario, sweep: SweepConfig, trial: Trial) -> dict:
     """Simulates one trial and returns its row (see COLUMNS)."""
     scenario = trial_scenario(base, sweep, trial)
@@ -208,72 +237,87 @@ def run_trial(base: Scenario, sweep: SweepConfig, trial: Trial) -> dict:
     }
 
 
-def row_key(row: dict) -> tuple:
-    """The Trial.key of a row read back from the table (all values as text)."""
-    return (
-        int(row["trial"]),
-        row["law"],
-        float(row["intrinsics_error"]),
-        float(row["pixel_noise"]),
-        int(row["lost_points"]),
-    )
+RESOLVED_SWEEP = "resolved_sweep.yaml"  # beside the table: the sweep it holds the trials of
+LOCK = ".lock"
 
 
-def check_table_columns(path: Path) -> None:
-    """Raises ScenarioError when a results table exists with other columns than COLUMNS (a
-    table of another version): resuming would drop all its rows."""
-    if not path.exists():
-        return
-    with open(path, newline="") as f:
-        header = next(csv.reader(f), None)
-    if header is not None and header != COLUMNS:
-        raise ScenarioError(f"{path} has other columns than this version writes; use another --out")
+def resolved_sweep_text(sweep: SweepConfig, base: Scenario) -> str:
+    """The sweep as run: its settings and its base scenario's content (not file names).
+    A table is resumed only by the sweep whose text this is."""
+    return "# sweep\n" + yaml_dump_typed(dataclasses.replace(sweep, base="")) + "# base\n" + yaml_dump_typed(base)
 
 
-def read_table(path: Path) -> list[dict]:
-    """The complete rows of a results table (a row cut short by an interrupt is dropped)."""
-    if not path.exists():
-        return []
-    with open(path, newline="") as f:
-        return [row for row in csv.DictReader(f) if None not in row.values() and len(row) == len(COLUMNS)]
-
-
-def write_table(path: Path, rows: list[dict]) -> None:
-    """Writes the whole table atomically (a staging file moved into place)."""
-    staging = path.with_name(f".{path.name}.partial")
-    with open(staging, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=COLUMNS)
-        writer.writeheader()
-        writer.writerows(rows)
-    os.replace(staging, path)
-
-
-def run_sweep(sweep_path, out_dir, executor, limit=None, progress=None) -> Path:
-    """Runs every trial not already in out_dir/results.csv through `executor` (any
-    concurrent.futures.Executor), appending each row, flushed, as it finishes; at the end
-    the table is sorted by trial. Returns the table's path.
-
-    `progress`, if given, is called with (done, total) at the start and after every row.
-    """
+def check_sweep(sweep_path, out_dir) -> tuple[SweepConfig, Scenario]:
+    """Every check of a sweep into out_dir that can fail before a trial runs: the sweep
+    file and the scenario of every law and dimension value (load_sweep), the output
+    folder and its table (read strictly), and that the table is this sweep's. Raises
+    ScenarioError naming the problem."""
     sweep, base = load_sweep(sweep_path)
     out_dir = Path(out_dir)
+    for name in ("", "results.csv", "report.md", "figures", RESOLVED_SWEEP, LOCK):
+        if (out_dir / name).is_symlink():
+            raise ScenarioError(f"{out_dir / name} is a symbolic link; use another --out")
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ScenarioError(f"{out_dir} exists and is not a folder")
+    table = out_dir / "results.csv"
+    read_table(table)
+    resolved = out_dir / RESOLVED_SWEEP
+    if table.exists():
+        if not resolved.exists():
+            raise ScenarioError(f"{table} has no {RESOLVED_SWEEP} beside it; use another --out")
+        if resolved.read_text() != resolved_sweep_text(sweep, base):
+            raise ScenarioError(f"{table} holds another sweep's trials (see {resolved}); use another --out")
+    return sweep, base
+
+
+@contextlib.contextmanager
+def sweep_lock(out_dir: Path):
+    """An exclusive lock on out_dir for the duration; ScenarioError at once if another
+    process holds it."""
+    fd = os.open(out_dir / LOCK, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ScenarioError(f"another sweep is writing to {out_dir}; wait for it or use another --out") from None
+        yield
+    finally:
+        os.close(fd)
+
+
+def run_sweep(sweep_path, out_dir, executor, limit=None, progress=None, command=None) -> Path:
+    """Runs every trial not already in out_dir/results.csv through `executor` (any
+    concurrent.futures.Executor), appending each row, flushed, as it finishes; at the end
+    the table is sorted by trial and the report written. The folder is locked for the
+    duration. Returns the table's path.
+
+    `progress`, if given, is called with (done, total) at the start and after every row;
+    `command` is the command line the report quotes.
+    """
+    out_dir = Path(out_dir)
+    check_sweep(sweep_path, out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    path = out_dir / "results.csv"
-    check_table_columns(path)
-    todo = trials(sweep, limit)
-    order = {t.key: i for i, t in enumerate(todo)}
-    rows = [row for row in read_table(path) if row_key(row) in order]
-    write_table(path, rows)  # drops a row torn by an interrupt, keeps every complete one
-    finished = {row_key(row) for row in rows}
-    futures = [executor.submit(run_trial, base, sweep, t) for t in todo if t.key not in finished]
-    if progress:
-        progress(len(rows), len(todo))
-    with open(path, "a", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=COLUMNS)
-        for count, future in enumerate(as_completed(futures), start=len(rows) + 1):
-            writer.writerow(future.result())
-            f.flush()
-            if progress:
-                progress(count, len(todo))
-    write_table(path, sorted(read_table(path), key=lambda row: order[row_key(row)]))
+    with sweep_lock(out_dir):
+        sweep, base = check_sweep(sweep_path, out_dir)  # again, now that no other sweep can write
+        path = out_dir / "results.csv"
+        remove_stale_staging(out_dir, path.name)
+        write_file_atomically(out_dir / RESOLVED_SWEEP, lambda f: f.write(resolved_sweep_text(sweep, base)))
+        rows = read_table(path)
+        write_table(path, rows)  # drops a row torn by an interrupt, keeps every complete one
+        todo = trials(sweep, limit)
+        finished = {row_key(row) for row in rows}
+        missing = [t for t in todo if t.key not in finished]
+        futures = [executor.submit(run_trial, base, sweep, t) for t in missing]
+        if progress:
+            progress(len(todo) - len(missing), len(todo))
+        f, writer = append_rows(path)
+        with f:
+            for count, future in enumerate(as_completed(futures), start=len(todo) - len(missing) + 1):
+                writer.writerow(future.result())
+                f.flush()
+                if progress:
+                    progress(count, len(todo))
+        order = {t.key: i for i, t in enumerate(trials(sweep))}
+        write_table(path, sorted(read_table(path), key=lambda row: order[row_key(row)]))
+        write_report(path, out_dir, command or f"drake-vs-sweep {sweep_path} --out {out_dir}")
     return path

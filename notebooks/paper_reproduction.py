@@ -27,19 +27,18 @@
 
 # %%
 import os
-from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
 
-import drake_vs
+from drake_vs.core.rotation import rotation_angles
 from drake_vs.diagram import simulate
-from drake_vs.figures import draw_camera_view, draw_errors, draw_path_3d, draw_state_timeline, draw_velocities
-from drake_vs.results import summarize
-from drake_vs.rotation import rotation_angles
+from drake_vs.results.figures import draw_camera_view, draw_errors, draw_path_3d, draw_state_timeline, draw_velocities
+from drake_vs.results.summary import summarize
 from drake_vs.scenario import load_scenario
+from drake_vs.scenario.shipped import shipped_files
 
-DIAGRAMS = Path(drake_vs.__file__).resolve().parent.parent / "diagrams"
+DIAGRAMS = shipped_files()  # the scenario files in diagrams/
 # The test suite sets DRAKE_VS_QUICK=1 to run a shortened version (30 s per simulation).
 QUICK = os.environ.get("DRAKE_VS_QUICK") == "1"
 LAWS = ("switching", "pbvs", "ibvs")

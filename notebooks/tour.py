@@ -22,7 +22,6 @@
 # %%
 import dataclasses
 import os
-from pathlib import Path
 
 import matplotlib.pyplot as plt
 import networkx as nx
@@ -30,24 +29,25 @@ import numpy as np
 from pydrake.geometry import StartMeshcat
 from pydrake.systems.analysis import Simulator
 
-import drake_vs
+from drake_vs.core.switching import Mode
 from drake_vs.diagram import build_diagram, simulate
-from drake_vs.figures import draw_camera_view, draw_velocities
-from drake_vs.results import format_summary, summarize
+from drake_vs.results.figures import draw_camera_view, draw_velocities
+from drake_vs.results.summary import format_summary, summarize
 from drake_vs.scenario import load_scenario
-from drake_vs.switching import Mode
+from drake_vs.scenario.shipped import shipped_files
 
-DIAGRAMS = Path(drake_vs.__file__).resolve().parent.parent / "diagrams"
+DIAGRAMS = shipped_files()  # the scenario files in diagrams/
 # The test suite sets DRAKE_VS_QUICK=1 to run a shortened version.
 QUICK = os.environ.get("DRAKE_VS_QUICK") == "1"
 
 # %% [markdown]
 # ## The systems and their ports
 #
-# A scenario file becomes a Diagram: the camera (here free-flying), the projection of the
+# A scenario file becomes a Diagram: the carrier (here the free-flying camera; an arm is a
+# carrier with the same ports: `twist` in, `X_WC` and `status` out), the projection of the
 # target points, the pose estimator (essential matrix, warm-started from its last fit) and
 # the switching controller. Both update every 50 ms, each calling one half of the servo
-# core's tick (`drake_vs.servo`). Loggers record one row per control tick.
+# core's tick (`drake_vs.core.servo`). Loggers record one row per control tick.
 
 # %%
 scenario = load_scenario(DIAGRAMS / "example2.yaml")

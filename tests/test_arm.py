@@ -10,58 +10,70 @@ import pytest
 from browser import SCENE_MIN_COLOURS, rendered_colours, screenshot
 from conftest import DIAGRAMS, ROOT
 from pydrake.geometry import Meshcat
+from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from drake_vs.arm_diagram import add_arm, initial_joints, make_arm_plant
-from drake_vs.arm_systems import RobotStatus
+from drake_vs.carriers import build_carrier
+from drake_vs.carriers.arm import arm_carrier, initial_joints, make_arm_plant
+from drake_vs.core.motion import integrate_body_twist
 from drake_vs.diagram import simulate
-from drake_vs.motion import integrate_body_twist
-from drake_vs.results import summarize
+from drake_vs.results.summary import summarize
+from drake_vs.results.trajectory import ArmRecord, CarrierStatus
 from drake_vs.scenario import ScenarioError, load_scenario
 
 
-def _arm_with_constant_twist(scenario, twist):
+def _carrier_with_constant_twist(carrier, twist):
+    """A carrier driven by a constant twist: (simulator, the carrier, its context)."""
     builder = DiagramBuilder()
-    plant, _, model, camera, diff_ik = add_arm(builder, scenario)
+    body = builder.AddSystem(carrier.diagram)
     source = builder.AddSystem(ConstantVectorSource(np.asarray(twist, float)))
-    builder.Connect(source.get_output_port(), diff_ik.GetInputPort("twist"))
-    diagram = builder.Build()
-    simulator = Simulator(diagram)
-    return simulator, plant, model, camera, diff_ik
+    builder.Connect(source.get_output_port(), body.GetInputPort("twist"))
+    simulator = Simulator(builder.Build())
+    return simulator, body, body.GetMyContextFromRoot(simulator.get_context())
 
 
-def test_diff_ik_follows_a_commanded_camera_twist():
-    scenario = load_scenario(DIAGRAMS / "arm_example2.yaml")
+@pytest.mark.parametrize("name", ["example2.yaml", "arm_example2.yaml"])
+def test_every_carrier_has_the_same_ports(name):
+    carrier = build_carrier(load_scenario(DIAGRAMS / name), period=0.05)
+    diagram = carrier.diagram
+    assert [diagram.get_input_port(i).get_name() for i in range(diagram.num_input_ports())] == ["twist"]
+    assert diagram.GetOutputPort("X_WC").Allocate().get_value().__class__ is RigidTransform
+    assert diagram.GetOutputPort("status").size() == 1
+    assert all(diagram.HasOutputPort(logged) for logged in carrier.logged)
+
+
+@pytest.mark.parametrize("name", ["example2.yaml", "arm_example2.yaml"])
+def test_carriers_follow_a_commanded_camera_twist(name):
+    scenario = load_scenario(DIAGRAMS / name)
     twist = np.array([0.02, -0.05, 0.03, 0.01, -0.005, 0.008])  # rad/s, m/s in the camera frame
-    simulator, plant, model, camera, diff_ik = _arm_with_constant_twist(scenario, twist)
-    context = simulator.get_context()
-    camera_context = camera.GetMyContextFromRoot(context)
-    X_start = camera.GetOutputPort("X_WC").Eval(camera_context)
+    simulator, body, context = _carrier_with_constant_twist(build_carrier(scenario, period=0.05), twist)
+    X_start = RigidTransform(body.GetOutputPort("X_WC").Eval(context))  # a copy: Eval returns the cached value
     simulator.AdvanceTo(2.0)
-    achieved = camera.GetOutputPort("twist").Eval(camera_context)
-    np.testing.assert_allclose(achieved, twist, atol=2e-4)
+    if body.HasOutputPort("achieved_twist"):
+        np.testing.assert_allclose(body.GetOutputPort("achieved_twist").Eval(context), twist, atol=2e-4)
     expected = integrate_body_twist(X_start, twist, 2.0)
-    X_end = camera.GetOutputPort("X_WC").Eval(camera_context)
-    # 26 mm travelled; the differential IK integrates joint velocities once per tick.
+    X_end = body.GetOutputPort("X_WC").Eval(context)
+    # 26 mm travelled; the arm's differential IK integrates joint velocities once per tick.
     np.testing.assert_allclose(X_end.translation(), expected.translation(), atol=1e-3)
-    assert diff_ik.GetOutputPort("status").Eval(diff_ik.GetMyContextFromRoot(context))[0] == RobotStatus.OK
+    assert body.GetOutputPort("status").Eval(context)[0] == CarrierStatus.OK
 
 
 def test_a_joint_limit_stops_the_arm_safely():
     scenario = load_scenario(DIAGRAMS / "arm_example2.yaml")
+    control_plant, _, _ = make_arm_plant(scenario)
     # Spinning about the optical axis turns the last joint (W2) until it reaches its limit.
-    simulator, plant, model, camera, diff_ik = _arm_with_constant_twist(scenario, [0, 0, 1.0, 0, 0, 0])
-    context = simulator.get_context()
+    simulator, body, context = _carrier_with_constant_twist(arm_carrier(scenario, period=0.05), [0, 0, 1.0, 0, 0, 0])
     simulator.AdvanceTo(15.0)
-    assert diff_ik.GetOutputPort("status").Eval(diff_ik.GetMyContextFromRoot(context))[0] == RobotStatus.STUCK
-    plant_context = plant.GetMyContextFromRoot(context)
-    q, v = plant.GetPositions(plant_context, model), plant.GetVelocities(plant_context, model)
+    assert body.GetOutputPort("status").Eval(context)[0] == CarrierStatus.STUCK
+    state = body.GetOutputPort("state").Eval(context)
+    q, v = state[:6], state[6:]
     assert np.all(np.isfinite(q)) and np.all(np.isfinite(v))
-    assert np.all(q <= plant.GetPositionUpperLimits() + 1e-3) and np.all(q >= plant.GetPositionLowerLimits() - 1e-3)
+    assert np.all(q <= control_plant.GetPositionUpperLimits() + 1e-3)
+    assert np.all(q >= control_plant.GetPositionLowerLimits() - 1e-3)
     assert np.abs(v).max() < 1e-3  # stopped
-    np.testing.assert_array_equal(camera.GetOutputPort("twist").Eval(camera.GetMyContextFromRoot(context)).shape, [6])
+    np.testing.assert_array_equal(body.GetOutputPort("achieved_twist").Eval(context).shape, [6])
 
 
 @pytest.mark.parametrize("name", ["arm_example1.yaml", "arm_example2.yaml", "arm_experiment.yaml"])
@@ -74,11 +86,11 @@ def test_arm_examples_keep_every_point_and_converge(name):
     assert summary["converged"]
     assert summary["assumption_1_held"]
     assert summary["final_position_error"] < 2e-3
-    assert set(trajectory.arm) >= {"q", "omega_achieved", "v_achieved", "base_position", "base_rotation"}
-    assert trajectory.arm["q"].shape == (len(trajectory.time), 6)
+    assert isinstance(trajectory.arm, ArmRecord)
+    assert trajectory.arm.q.shape == (len(trajectory.time), 6)
     # The arm follows the servo: after each tick the achieved twist is the one commanded.
     commanded = np.hstack((trajectory.omega, trajectory.v))[:-1]
-    achieved = np.hstack((trajectory.arm["omega_achieved"], trajectory.arm["v_achieved"]))[1:]
+    achieved = np.hstack((trajectory.arm.omega_achieved, trajectory.arm.v_achieved))[1:]
     assert np.median(np.linalg.norm(achieved - commanded, axis=1)) < 1e-3
     if name != "arm_example1.yaml":
         assert summary["ticks"]["S3"] > 0
@@ -97,7 +109,7 @@ def test_the_arm_images_equal_the_free_flying_ones():
 
 
 def _seconds(duration):
-    from drake_vs.scenario import SimulationConfig
+    from drake_vs.scenario.schema import SimulationConfig
 
     return SimulationConfig(duration=duration)
 
@@ -114,9 +126,9 @@ def test_a_run_driven_into_a_joint_limit_ends_with_the_safe_status():
     summary = summarize(trajectory, scenario)
     assert summary["robot_status"] == "stuck"
     assert trajectory.time[-1] < scenario.simulation.duration - 1.0  # the run ended early
-    assert np.all(np.isfinite(trajectory.arm["q"]))
+    assert np.all(np.isfinite(trajectory.arm.q))
     assert np.all(np.isfinite(trajectory.camera_position))
-    assert trajectory.arm["q"][:, 5].min() >= control_plant.GetPositionLowerLimits()[5] - 1e-2
+    assert trajectory.arm.q[:, 5].min() >= control_plant.GetPositionLowerLimits()[5] - 1e-2
 
 
 def test_initial_joints_that_miss_initial_camera_are_rejected():
@@ -161,3 +173,18 @@ def test_recorded_replay_opens_without_a_server(chromium, tmp_path):
     image = screenshot(replay.as_uri(), tmp_path / "replay.png", binary=chromium)  # the process has exited
     assert rendered_colours(image) >= SCENE_MIN_COLOURS
     assert _blue_pixels(image) > 200
+
+
+def test_an_earlier_arm_file_with_robot_time_step_still_loads(tmp_path):
+    text = (DIAGRAMS / "arm_example1.yaml").read_text()
+    old = text.replace(
+        "  plant:                      # Drake's MultibodyPlantConfig\n"
+        "    time_step: 0.025          # s (the control period is a multiple)\n"
+        "    discrete_contact_approximation: sap\n",
+        "  time_step: 0.0125\n",
+    )
+    assert old != text
+    (tmp_path / "old.yaml").write_text(old)
+    robot = load_scenario(tmp_path / "old.yaml").robot
+    assert robot.plant.time_step == 0.0125 and robot.time_step is None
+    assert robot.plant.discrete_contact_approximation == "sap"

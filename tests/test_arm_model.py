@@ -7,7 +7,7 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_vs.arm import CAMERA_FRAME, JOINTS, MODELS, add_pa10
+from drake_vs.carriers.pa10 import CAMERA_FRAME, JOINTS, MODELS, add_pa10
 
 SHOULDER_HEIGHT = 0.317  # [m] base to the S2 axis
 REACH = 0.450 + 0.480 + 0.070 + 0.05  # [m] S2 axis to the camera: upper arm, forearm, wrist, camera offset

@@ -3,7 +3,7 @@ from conftest import K_PAPER
 from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
 
-from drake_vs.camera import (
+from drake_vs.core.camera import (
     border_distance,
     interaction_matrix,
     normalize,
@@ -11,7 +11,7 @@ from drake_vs.camera import (
     point_velocity_translation,
     project,
 )
-from drake_vs.motion import integrate_body_twist
+from drake_vs.core.motion import integrate_body_twist
 
 
 def test_projection_matches_hand_computed_pixels():

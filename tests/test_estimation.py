@@ -5,8 +5,8 @@ from conftest import K_PAPER, random_two_views
 from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
 
-from drake_vs.camera import normalize, project
-from drake_vs.estimation import (
+from drake_vs.core.camera import normalize, project
+from drake_vs.core.estimation import (
     EssentialFit,
     EstimateStatus,
     _focal_blocks,
@@ -19,7 +19,8 @@ from drake_vs.estimation import (
     image_error,
     signed_parallax,
 )
-from drake_vs.rotation import rotation_exp, rotation_log
+from drake_vs.core.rotation import rotation_exp, rotation_log
+from drake_vs.scenario import servo_spec
 
 K_INV = np.linalg.inv(K_PAPER)
 
@@ -317,7 +318,7 @@ def test_with_a_wrong_k_hat_the_estimate_stays_physical():
 
     sweep, base = load_sweep(DIAGRAMS / "sweep_calibration.yaml")
     scenario = trial_scenario(base, sweep, Trial(13, "switching", 0.2, 0.0, 0))
-    spec = scenario.servo_spec()
+    spec = servo_spec(scenario)
     X_WC = scenario.X_WC_initial()
     m = normalize(project(scenario.points(), X_WC, scenario.K())[0], spec.K_hat_inv)
     pose = estimate_relative_pose(m, spec.m_desired, spec.K_hat)

@@ -6,7 +6,7 @@ import pytest
 from conftest import DIAGRAMS
 
 from drake_vs.diagram import simulate
-from drake_vs.results import summarize
+from drake_vs.results.summary import summarize
 from drake_vs.scenario import load_scenario
 
 

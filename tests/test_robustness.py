@@ -7,11 +7,12 @@ import numpy as np
 import pytest
 from conftest import DIAGRAMS
 
+from drake_vs.core.rotation import rotation_angles
+from drake_vs.core.switching import Mode
 from drake_vs.diagram import simulate
-from drake_vs.results import summarize
-from drake_vs.rotation import rotation_angles
-from drake_vs.scenario import OcclusionConfig, check_scenario, load_scenario
-from drake_vs.switching import Mode
+from drake_vs.results.summary import summarize
+from drake_vs.scenario import check_scenario, load_scenario
+from drake_vs.scenario.schema import OcclusionConfig
 
 
 def _true_errors(trajectory, last: float):

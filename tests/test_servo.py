@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 from conftest import DIAGRAMS, K_PAPER
 
-from drake_vs.camera import normalize
-from drake_vs.estimation import EstimateStatus, RelativePose
-from drake_vs.scenario import load_scenario
-from drake_vs.servo import Estimate, Memory, ServoCore, control, noise_image_error
-from drake_vs.switching import Mode
+from drake_vs.core.camera import normalize
+from drake_vs.core.estimation import EstimateStatus, RelativePose
+from drake_vs.core.servo import Estimate, Memory, ServoCore, control, noise_image_error
+from drake_vs.core.switching import Mode
+from drake_vs.scenario import load_scenario, servo_spec
 
 K_INV = np.linalg.inv(K_PAPER)
 INTERIOR = np.array([[100, 60], [220, 60], [160, 100], [100, 140], [220, 140], [130, 90], [190, 110]], float)
@@ -19,12 +19,12 @@ INTERIOR = np.array([[100, 60], [220, 60], [160, 100], [100, 140], [220, 140], [
 
 @pytest.fixture
 def spec():
-    return load_scenario(DIAGRAMS / "example2.yaml").servo_spec()
+    return servo_spec(load_scenario(DIAGRAMS / "example2.yaml"))
 
 
 def _estimate(pixels, visible, r=(0.0, -0.5, 0.0), t_dir=(-1.0, 0.0, 0.0), error=0.2, status=EstimateStatus.OK):
     pose = RelativePose(status, np.asarray(r, float), np.asarray(t_dir, float), parallax=1.0)
-    return Estimate(pose, error, normalize(pixels[visible], K_INV))
+    return Estimate(pose, error, normalize(pixels[visible], K_INV), None)
 
 
 def _tick(spec, memory, extra_pixel, visible=None, **estimate):
@@ -132,17 +132,19 @@ def test_the_noise_floor_of_the_image_error_matches_a_monte_carlo():
     rng = np.random.default_rng(0)
     noise = rng.normal(scale=0.7, size=(200_000, 2))
     sampled = np.linalg.norm(noise @ K_INV[:2, :2].T, axis=1)
-    assert noise_image_error(K_PAPER, 0.7) == pytest.approx(sampled.mean(), rel=0.01)
-    assert noise_image_error(K_PAPER, 0.7, squared=True) == pytest.approx((sampled**2).mean(), rel=0.01)
+    assert noise_image_error(np.linalg.inv(K_PAPER), 0.7) == pytest.approx(sampled.mean(), rel=0.01)
+    assert noise_image_error(np.linalg.inv(K_PAPER), 0.7, squared=True) == pytest.approx((sampled**2).mean(), rel=0.01)
 
 
 def test_the_stop_threshold_is_raised_above_what_the_assumed_noise_gives():
     scenario = load_scenario(DIAGRAMS / "example2.yaml")
-    assert scenario.servo_spec().stop_threshold == scenario.controller.stop_error
+    assert servo_spec(scenario).stop_threshold == scenario.controller.stop_error
     scenario.camera.pixel_noise = 1.0
-    assert scenario.servo_spec().stop_threshold == pytest.approx(2 * noise_image_error(scenario.K_hat(), 1.0))
+    assert servo_spec(scenario).stop_threshold == pytest.approx(
+        2 * noise_image_error(np.linalg.inv(scenario.K_hat()), 1.0)
+    )
     scenario.controller.pixel_noise = 0.0  # the controller may assume otherwise
-    assert scenario.servo_spec().stop_threshold == scenario.controller.stop_error
+    assert servo_spec(scenario).stop_threshold == scenario.controller.stop_error
 
 
 def test_the_memory_survives_its_vector():

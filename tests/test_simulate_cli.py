@@ -126,7 +126,7 @@ BAD_SCENARIOS = {
     "wrong type": (EXAMPLE2_TEXT.replace("width: 320", "width: wide"), "width"),
     "float for an int": (EXAMPLE2_TEXT.replace("width: 320", "width: 320.5"), "width"),
     "not a mapping": ("- 1\n- 2\n", "dict"),
-    "empty file": ("", "invalid scenario"),
+    "empty file": ("", "empty scenario file"),
     "fewer than 8 points": (_with(lambda s: s.target.points.pop()), "7 points"),
     "coplanar points": (_with(_set("target.points", PLANE)), "coplanar"),
     "symmetric cube": (_with(_set("target.points", CUBE)), "cube"),
@@ -160,7 +160,7 @@ BAD_SCENARIOS = {
     "negative dwell": (_with(_set("controller.dwell", -0.1)), "controller.dwell"),
     "negative retreat": (_with(_set("controller.max_retreat", -5.0)), "controller.max_retreat"),
     "negative terminal error": (_with(_set("controller.terminal_error", -0.02)), "controller.terminal_error"),
-    "zero settle time": (_with(_set("controller.settle_time", 0.0)), "controller.settle_time"),
+    "negative settle time": (_with(_set("controller.settle_time", -1.0)), "controller.settle_time"),
     "infinite dwell": (_with(_set("controller.dwell", float("inf"))), "controller.dwell"),
 }
 
@@ -217,7 +217,7 @@ def test_gains_that_break_assumption_1_warn(tmp_path):
 def test_interrupt_writes_nothing(tmp_path, after):
     out = tmp_path / "out"
     process = subprocess.Popen(
-        [sys.executable, str(SCRIPT), "--duration", "1000000", "--out", str(out)],
+        [sys.executable, str(SCRIPT), "--duration", "5000", "--out", str(out)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

@@ -8,19 +8,11 @@ import numpy as np
 import pytest
 from conftest import DIAGRAMS, ROOT
 
-from drake_vs.camera import project
+from drake_vs.core.camera import project
+from drake_vs.core.switching import Mode
 from drake_vs.diagram import simulate
-from drake_vs.sweep import (
-    COLUMNS,
-    Trial,
-    load_sweep,
-    read_table,
-    run_sweep,
-    run_trial,
-    sample_start,
-    trial_scenario,
-)
-from drake_vs.switching import Mode
+from drake_vs.results.table import COLUMNS, read_table
+from drake_vs.sweep import Trial, load_sweep, run_sweep, run_trial, sample_start, trial_scenario
 
 SMALL_SWEEP = f"""
 base: {DIAGRAMS / "example2.yaml"}

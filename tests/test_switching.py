@@ -2,9 +2,9 @@ import numpy as np
 import pytest
 from conftest import K_PAPER
 
-from drake_vs.camera import normalize
-from drake_vs.estimation import EstimateStatus, RelativePose
-from drake_vs.switching import (
+from drake_vs.core.camera import normalize
+from drake_vs.core.estimation import EstimateStatus, RelativePose
+from drake_vs.core.switching import (
     Gains,
     ImageBands,
     Mode,

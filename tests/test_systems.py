@@ -2,19 +2,22 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import DIAGRAMS, K_PAPER
+from conftest import DIAGRAMS, K_PAPER, ROOT
 from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.analysis import Simulator
 
-from drake_vs.camera import normalize, project
+from drake_vs.carriers.free_flying import FreeFlyingCamera
+from drake_vs.core.camera import normalize, project
+from drake_vs.core.estimation import EstimateStatus
+from drake_vs.core.motion import integrate_body_twist
+from drake_vs.core.servo import ServoCore
+from drake_vs.core.switching import Mode
 from drake_vs.diagram import build_diagram, simulate
-from drake_vs.estimation import EstimateStatus
-from drake_vs.motion import integrate_body_twist
-from drake_vs.scenario import load_scenario
-from drake_vs.servo import ServoCore
-from drake_vs.switching import Mode
-from drake_vs.systems import CameraProjection, FreeFlyingCamera, PoseEstimator
+from drake_vs.scenario import load_scenario, servo_spec
+from drake_vs.systems.servo_systems import CameraProjection, PoseEstimator, split_measurement
+
+DATA = ROOT / "tests" / "data"
 
 
 @pytest.fixture
@@ -24,10 +27,10 @@ def example2():
 
 def test_the_diagram_is_named_and_exports_its_ports(example2):
     diagram = build_diagram(example2).diagram
-    assert diagram.get_name() == "drake_vs_free_flying"
+    assert diagram.get_name() == "drake_vs_free_flying_camera"
     names = {s.get_name() for s in diagram.GetSystems()}
-    assert {"camera", "projection", "pose_estimator", "controller"} <= names
-    for port in ("X_WC", "twist", "mode"):
+    assert {"carrier", "projection", "pose_estimator", "controller"} <= names
+    for port in ("X_WC", "twist", "mode", "carrier_status"):
         assert diagram.HasOutputPort(port)
     controller = diagram.GetSubsystemByName("controller")
     for i in range(controller.num_input_ports()):
@@ -42,7 +45,7 @@ def test_each_logged_tick_is_the_servo_core_stepped_on_that_ticks_view(example2)
     tr = simulate(example2)
     assert len(tr.time) == 600
     np.testing.assert_allclose(np.diff(tr.time), 0.05)
-    core = ServoCore(example2.servo_spec())
+    core = ServoCore(servo_spec(example2))
     for k in range(len(tr.time)):
         mode, twist, est = core.step(tr.image_points[k], np.ones(8, bool))
         assert tr.state[k] == mode
@@ -75,7 +78,7 @@ def test_projection_noise_is_seeded_and_has_the_requested_spread():
         context = system.CreateDefaultContext()
         system.get_input_port().FixValue(context, RigidTransform())
         context.SetTime(t)
-        return system.GetOutputPort("image_points").Eval(context).copy()
+        return split_measurement(system.GetOutputPort("measurement").Eval(context))[0].ravel().copy()
 
     truth = project(p_WP, RigidTransform(), K_PAPER)[0].ravel()
     np.testing.assert_array_equal(measure(1, 0.05), measure(1, 0.05))
@@ -89,8 +92,7 @@ def test_projection_marks_points_behind_or_outside_as_not_visible():
     system = CameraProjection(p_WP, K_PAPER, 320, 200)
     context = system.CreateDefaultContext()
     system.get_input_port().FixValue(context, RigidTransform())
-    np.testing.assert_array_equal(system.GetOutputPort("visible").Eval(context), [1, 0, 0])
-    np.testing.assert_array_equal(system.GetOutputPort("depths").Eval(context), [1, -1, 1])
+    np.testing.assert_array_equal(split_measurement(system.GetOutputPort("measurement").Eval(context))[1], [1, 0, 0])
 
 
 def test_pose_estimator_uses_only_the_visible_points(example2):
@@ -99,34 +101,32 @@ def test_pose_estimator_uses_only_the_visible_points(example2):
     X_WC = RigidTransform(RotationMatrix(AngleAxis(0.2, [0.0, 1.0, 0.0])), [0.1, 0.0, 0.05])
     desired = project(p_WP, RigidTransform(), K_PAPER)[0]
     pixels = project(p_WP, X_WC, K_PAPER)[0]
-    spec = dataclasses.replace(example2.servo_spec(), m_desired=normalize(desired, np.linalg.inv(K_PAPER)))
+    spec = dataclasses.replace(servo_spec(example2), m_desired=normalize(desired, np.linalg.inv(K_PAPER)))
     estimator = PoseEstimator(spec)
     context = estimator.CreateDefaultContext()
     corrupted = pixels.copy()
     corrupted[[3, 7]] = [[1e4, -1e4], [0.0, 0.0]]  # garbage on the two missing points
-    estimator.GetInputPort("image_points").FixValue(context, corrupted.ravel())
     estimator.GetInputPort("twist").FixValue(context, np.zeros(6))
     visible = np.ones(10)
     visible[[3, 7]] = 0
-    estimator.GetInputPort("visible").FixValue(context, visible)
+    estimator.GetInputPort("measurement").FixValue(context, np.concatenate((corrupted.ravel(), visible)))
     est = estimator.GetOutputPort("estimate").Eval(context)
     assert est.pose.status == EstimateStatus.OK
     np.testing.assert_allclose(est.pose.r, [0.0, -0.2, 0.0], atol=1e-9)
     visible[[0, 1]] = 0  # seven left
-    estimator.GetInputPort("visible").FixValue(context, visible)
+    estimator.GetInputPort("measurement").FixValue(context, np.concatenate((corrupted.ravel(), visible)))
     assert estimator.GetOutputPort("estimate").Eval(context).pose.status == EstimateStatus.TOO_FEW_POINTS
 
 
 def test_pose_estimator_keeps_its_last_fit_as_the_next_warm_start(example2):
-    spec = example2.servo_spec()
+    spec = servo_spec(example2)
     estimator = PoseEstimator(spec)
     context = estimator.CreateDefaultContext()
     pixels = project(example2.points(), example2.X_WC_initial(), example2.K())[0]
-    estimator.GetInputPort("image_points").FixValue(context, pixels.ravel())
-    estimator.GetInputPort("visible").FixValue(context, np.ones(8))
+    estimator.GetInputPort("measurement").FixValue(context, np.concatenate((pixels.ravel(), np.ones(8))))
     estimator.GetInputPort("twist").FixValue(context, np.zeros(6))
     assert context.get_discrete_state_vector().value()[0] == 0.0  # no fit yet
-    fit = estimator.GetOutputPort("estimate").Eval(context).pose.essential
+    fit = estimator.GetOutputPort("estimate").Eval(context).warm_start
     Simulator(estimator, context).AdvanceTo(0.01)  # the update at t = 0
     x = context.get_discrete_state_vector().value()
     assert x[0] == 1.0
@@ -139,3 +139,16 @@ def test_modes_are_logged_as_integers(example2):
     example2.simulation.duration = 2.0
     tr = simulate(example2)
     assert set(np.unique(tr.state)) <= {int(m) for m in Mode}
+
+
+@pytest.mark.parametrize("name", ["example1", "example2", "example2_khat"])
+def test_the_examples_run_as_pinned(name):
+    """The paper's examples give the pinned mode sequence and trajectory (every 10th tick)
+    to 1e-9. tests/data/pinned_runs.npz was written by tests/pin_runs.py; rewrite it only
+    for a change of behaviour that is meant, and say so."""
+    pinned = np.load(DATA / "pinned_runs.npz")
+    tr = simulate(load_scenario(DIAGRAMS / f"{name}.yaml"))
+    np.testing.assert_array_equal(tr.state, pinned[f"{name}_state"])
+    pose = np.hstack((tr.camera_position, tr.camera_rotation.reshape(-1, 9)))[::10]
+    np.testing.assert_allclose(pose, pinned[f"{name}_pose"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(np.hstack((tr.omega, tr.v))[::10], pinned[f"{name}_twist"], rtol=0, atol=1e-9)

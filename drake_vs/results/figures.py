@@ -6,8 +6,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Patch, Rectangle
 
-from drake_vs.rotation import rotation_angles
-from drake_vs.switching import Mode
+from drake_vs.core.rotation import rotation_angles
+from drake_vs.core.switching import Mode
 
 MODE_COLORS = {
     Mode.CONVERGED: "#d9f2d9",
@@ -21,16 +21,16 @@ MODE_COLORS = {
 
 
 def _shade_states(ax, time: np.ndarray, state: np.ndarray) -> None:
-    """Shades each run of equal state over the time axis."""
+    """Shades each run of equal state over the time axis: one artist per state."""
     if len(time) == 0:
         return
     period = time[1] - time[0] if len(time) > 1 else 1.0
     starts = np.concatenate(([0], np.nonzero(np.diff(state))[0] + 1))
     ends = np.concatenate((starts[1:], [len(state)]))
-    for a, b in zip(starts, ends, strict=True):
-        mode = Mode(int(state[a]))
-        if mode != Mode.S1:
-            ax.axvspan(time[a], time[b - 1] + period, color=MODE_COLORS[mode], lw=0)
+    for mode, color in MODE_COLORS.items():
+        runs = [(time[a], time[b - 1] + period - time[a]) for a, b in zip(starts, ends, strict=True) if state[a] == mode]
+        if runs and mode != Mode.S1:
+            ax.broken_barh(runs, (0, 1), transform=ax.get_xaxis_transform(), color=color, lw=0)
 
 
 def _save(fig, path: Path) -> None:
@@ -61,14 +61,14 @@ def draw_velocities(axes, trajectory) -> None:
 
 def draw_camera_view(ax, trajectory, scenario) -> None:
     """Each point's image trajectory, with the border and both bands (Figs. 2-3 (d))."""
-    tr, cam, ctl = trajectory, scenario.camera, scenario.controller
-    ax.add_patch(Rectangle((0, 0), cam.width, cam.height, fill=False, lw=1.5, color="k"))
-    for inset, style, label in ((ctl.outer_band, ":", "A2 | A1"), (ctl.outer_band + ctl.inner_band, "--", "A1 | A0")):
+    tr, bands = trajectory, scenario.bands()
+    ax.add_patch(Rectangle((0, 0), bands.width, bands.height, fill=False, lw=1.5, color="k"))
+    for inset, style, label in ((bands.outer, ":", "A2 | A1"), (bands.a0_edge, "--", "A1 | A0")):
         ax.add_patch(
             Rectangle(
                 (inset, inset),
-                cam.width - 2 * inset,
-                cam.height - 2 * inset,
+                bands.width - 2 * inset,
+                bands.height - 2 * inset,
                 fill=False,
                 ls=style,
                 color="0.4",
@@ -80,8 +80,8 @@ def draw_camera_view(ax, trajectory, scenario) -> None:
         ax.plot(tr.image_points[:, i, 0], tr.image_points[:, i, 1], lw=1)
     ax.plot(tr.image_points[0, :, 0], tr.image_points[0, :, 1], "o", mfc="none", color="C0", label="initial")
     ax.plot(desired[:, 0], desired[:, 1], "x", color="r", label="desired")
-    ax.set_xlim(-0.05 * cam.width, 1.05 * cam.width)
-    ax.set_ylim(1.05 * cam.height, -0.05 * cam.height)  # image v axis points down
+    ax.set_xlim(-0.05 * bands.width, 1.05 * bands.width)
+    ax.set_ylim(1.05 * bands.height, -0.05 * bands.height)  # image v axis points down
     ax.set_aspect("equal")
     ax.set_xlabel("u [px]")
     ax.set_ylabel("v [px]")

@@ -1,21 +1,15 @@
-"""Measured figures of a run, and writing a run's results atomically."""
+"""The figures of a run's summary.json, measured on the true poses and projections."""
 
-import json
-import os
-import shutil
-import tempfile
-from pathlib import Path
 
 import numpy as np
 
-from drake_vs.arm_systems import RobotStatus
-from drake_vs.camera import border_distance
-from drake_vs.diagram import Trajectory
-from drake_vs.estimation import EstimateStatus
-from drake_vs.figures import save_figures
-from drake_vs.rotation import rotation_angles
-from drake_vs.scenario import Scenario
-from drake_vs.switching import Mode
+from drake_vs.core.camera import border_distance
+from drake_vs.core.estimation import EstimateStatus
+from drake_vs.core.rotation import rotation_angles
+from drake_vs.results.trajectory import CarrierStatus, Trajectory
+from drake_vs.scenario.schema import Scenario
+from drake_vs.scenario.spec import servo_spec
+from drake_vs.core.switching import Mode
 
 
 def _converged_since(state: np.ndarray, time: np.ndarray, settle_time: float):
@@ -42,15 +36,15 @@ def count_switches(state: np.ndarray) -> int:
 def summarize(trajectory: Trajectory, scenario: Scenario) -> dict:
     """The figures of summary.json (see README): convergence, field of view, path, all
     from the true poses and projections, beside what the controller measured."""
-    tr, s = trajectory, scenario
-    margins = border_distance(tr.image_points.reshape(-1, 2), s.camera.width, s.camera.height)
+    tr, s, spec = trajectory, scenario, servo_spec(scenario)
+    margins = spec.bands.distances(tr.image_points.reshape(-1, 2))
     margins = np.where(tr.depth.ravel() > 0, margins, -np.inf).reshape(tr.depth.shape)
     steps = np.linalg.norm(np.diff(tr.camera_position, axis=0), axis=1)
     shifts = np.linalg.norm(np.diff(tr.image_points, axis=0), axis=2)
     since = _converged_since(tr.state, tr.time, s.controller.settle_time)
     centroid = s.points().mean(axis=0)
     max_shift = float(shifts.max()) if shifts.size else 0.0
-    duration = float(tr.time[-1] + s.controller.period) if len(tr.time) else 0.0
+    duration = float(tr.time[-1] + spec.period) if len(tr.time) else 0.0
     last_second = tr.time >= duration - 1.0
     pixel_error = np.linalg.norm(tr.image_points - s.desired_pixels(), axis=2).mean(axis=1)
     switches = count_switches(tr.state)
@@ -58,11 +52,11 @@ def summarize(trajectory: Trajectory, scenario: Scenario) -> dict:
         "law": s.controller.law,
         "converged": since is not None,
         "time_to_converge": float(tr.time[since]) if since is not None else None,
-        "stop_threshold": s.servo_spec().stop_threshold,
+        "stop_threshold": spec.stop_threshold,
         "fov_kept": bool(np.all(margins >= 0)),
         "min_margin_px": float(margins.min()),
         "max_tick_shift_px": max_shift,
-        "assumption_1_held": max_shift <= s.controller.outer_band,
+        "assumption_1_held": max_shift <= spec.bands.outer,
         "ticks": {mode.name: int(np.count_nonzero(tr.state == mode)) for mode in Mode},
         "switches": switches,
         "switches_per_second": switches / duration if duration > 0 else 0.0,
@@ -74,7 +68,7 @@ def summarize(trajectory: Trajectory, scenario: Scenario) -> dict:
         "final_rotation_error": float(rotation_angles(tr.camera_rotation[-1])),
         "settled_image_error_px": float(pixel_error[last_second].mean()),
         "simulated_time": duration,
-        "robot_status": RobotStatus(tr.arm["robot_status"]).name.lower() if tr.arm else None,
+        "robot_status": CarrierStatus(tr.arm.robot_status).name.lower() if tr.arm else None,
         "wall_time": tr.wall_time,
         "realtime_factor": duration / tr.wall_time if tr.wall_time > 0 else None,
     }
@@ -98,55 +92,3 @@ def format_summary(summary: dict) -> str:
         )
         + ((f"robot status: {s['robot_status']}",) if s["robot_status"] else ())
     )
-
-
-def trajectory_arrays(trajectory: Trajectory) -> dict:
-    """The arrays of trajectory.npz."""
-    tr = trajectory
-    return {
-        "time": tr.time,
-        "camera_position": tr.camera_position,
-        "camera_rotation": tr.camera_rotation,
-        "image_points": tr.image_points,
-        "depth": tr.depth,
-        "state": tr.state,
-        "omega": tr.omega,
-        "v": tr.v,
-        "image_error": tr.image_error,
-        "estimate_status": tr.estimate_status,
-        "estimate_residual": tr.estimate_residual,
-        "r_estimate": tr.r_estimate,
-        "t_dir_estimate": tr.t_dir_estimate,
-        "parallax": tr.parallax,
-        **tr.arm,
-    }
-
-
-def write_results(out_dir, trajectory: Trajectory, summary: dict, scenario: Scenario, before_commit=None) -> list:
-    """Writes trajectory.npz, summary.json and figures/*.png under out_dir.
-
-    Everything is first written to a staging folder beside them and then moved into
-    place, so an error or an interrupt leaves no half-written file. before_commit(), if
-    given, is called just before the move and may raise to cancel it. Returns the paths.
-    """
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=out_dir))
-    try:
-        with open(staging / "trajectory.npz", "wb") as f:
-            np.savez_compressed(f, **trajectory_arrays(trajectory))
-        (staging / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-        (staging / "figures").mkdir()
-        save_figures(trajectory, scenario, staging / "figures")
-        if before_commit is not None:
-            before_commit()
-        written = []
-        for path in sorted(staging.rglob("*")):
-            if path.is_file():
-                target = out_dir / path.relative_to(staging)
-                target.parent.mkdir(parents=True, exist_ok=True)
-                os.replace(path, target)
-                written.append(target)
-        return written
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)

@@ -9,11 +9,12 @@ moves with the camera through animatable transforms, so a recording replays it.
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.geometry import Meshcat, Rgba, Sphere
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
-from drake_vs.camera import normalize
-from drake_vs.scenario import Scenario
+from drake_vs.core.camera import normalize
+from drake_vs.scenario.schema import Scenario
+from drake_vs.systems.servo_systems import split_measurement
 
 ROOT = "/drake/servo"
 CAMERA = f"{ROOT}/camera"
@@ -23,8 +24,6 @@ DESIRED_COLOR = Rgba(0.1, 0.7, 0.2, 1.0)
 MEASURED_COLOR = Rgba(1.0, 0.5, 0.0, 1.0)
 TARGET_COLOR = Rgba(0.9, 0.1, 0.1, 1.0)
 TRAIL_COLOR = Rgba(0.2, 0.2, 0.2, 1.0)
-# The free-flying scene is shown with the desired camera's -y (image up) as Meshcat's +z.
-UPRIGHT = RotationMatrix(np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]]))
 
 
 def _rectangle(x0, y0, x1, y1, depth):
@@ -34,20 +33,19 @@ def _rectangle(x0, y0, x1, y1, depth):
 class ServoView(LeafSystem):
     """Draws the camera and its image in Meshcat every `period` seconds.
 
-    Inputs ``X_WC`` (RigidTransform), ``image_points`` (2n) [px] and ``visible`` (n).
+    Inputs ``X_WC`` (RigidTransform) and ``measurement`` (3n, see split_measurement).
     The image plane is drawn `image_depth` metres ahead of the camera.
     """
 
-    def __init__(self, meshcat: Meshcat, scenario: Scenario, image_depth: float, draw_target: bool):
+    def __init__(self, meshcat: Meshcat, scenario: Scenario, image_depth: float, draw_target: bool, period: float):
         super().__init__()
         self._meshcat = meshcat
         self._K_inv = np.linalg.inv(scenario.K())
         self._depth = image_depth
         n = len(scenario.points())
         self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
-        self.DeclareVectorInputPort("image_points", 2 * n)
-        self.DeclareVectorInputPort("visible", n)
-        self.DeclarePeriodicPublishEvent(scenario.controller.period, 0.0, self._draw)
+        self.DeclareVectorInputPort("measurement", 3 * n)
+        self.DeclarePeriodicPublishEvent(period, 0.0, self._draw)
         self._trail = []
         self._draw_static(scenario, draw_target)
 
@@ -56,16 +54,16 @@ class ServoView(LeafSystem):
         return self._depth * np.column_stack((normalize(pixels, self._K_inv), np.ones(len(pixels))))
 
     def _draw_static(self, scenario: Scenario, draw_target: bool) -> None:
-        m, cam, ctl = self._meshcat, scenario.camera, scenario.controller
-        d = self._depth
-        corners = self._plane(np.array([[0, 0], [cam.width, 0], [cam.width, cam.height], [0, cam.height]], float))
+        m, bands = self._meshcat, scenario.bands()
+        d, width, height = self._depth, bands.width, bands.height
+        corners = self._plane(np.array([[0, 0], [width, 0], [width, height], [0, height]], float))
         m.SetLineSegments(f"{CAMERA}/frustum", np.zeros((3, 4)), corners.T, 2.0, FRUSTUM_COLOR)
         for name, inset, color in (
             ("border", 0.0, FRUSTUM_COLOR),
-            ("outer_band", ctl.outer_band, BAND_COLOR),
-            ("inner_band", ctl.outer_band + ctl.inner_band, BAND_COLOR),
+            ("outer_band", bands.outer, BAND_COLOR),
+            ("inner_band", bands.a0_edge, BAND_COLOR),
         ):
-            (x0, y0, _), (x1, y1, _) = self._plane(np.array([[inset, inset], [cam.width - inset, cam.height - inset]]))
+            (x0, y0, _), (x1, y1, _) = self._plane(np.array([[inset, inset], [width - inset, height - inset]]))
             m.SetLine(f"{CAMERA}/image/{name}", _rectangle(x0, y0, x1, y1, d), 2.0, color)
         radius = 0.02 * d
         for i, p in enumerate(self._plane(scenario.desired_pixels())):
@@ -80,8 +78,7 @@ class ServoView(LeafSystem):
     def _draw(self, context) -> None:
         t = context.get_time()
         X_WC = self.get_input_port(0).Eval(context)
-        pixels = self.get_input_port(1).Eval(context).reshape(-1, 2)
-        visible = self.get_input_port(2).Eval(context) > 0.5
+        pixels, visible = split_measurement(self.get_input_port(1).Eval(context))
         self._meshcat.SetTransform(CAMERA, X_WC, t)
         for i, (p, seen) in enumerate(zip(self._plane(pixels), visible, strict=True)):
             path = f"{CAMERA}/image/measured/{i}"

@@ -4,8 +4,6 @@ In the arm diagram the plant's world frame W is the desired camera frame (the se
 world frame), so the camera pose read from the plant is directly the servo's X_WC.
 """
 
-import enum
-
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
@@ -15,24 +13,26 @@ from pydrake.multibody.inverse_kinematics import (
     DoDifferentialInverseKinematics,
 )
 from pydrake.multibody.math import SpatialVelocity
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
-from drake_vs.systems import declare_cache
-
-
-class RobotStatus(enum.IntEnum):
-    """Whether the arm follows the commanded camera twist."""
-
-    OK = 0
-    STUCK = 1  # differential IK could only follow a negligible fraction of the twist
-    NO_SOLUTION = 2  # differential IK found no feasible joint velocity
-
+from drake_vs.results.trajectory import CarrierStatus
 
 _STATUS = {
-    DifferentialInverseKinematicsStatus.kSolutionFound: RobotStatus.OK,
-    DifferentialInverseKinematicsStatus.kStuck: RobotStatus.STUCK,
-    DifferentialInverseKinematicsStatus.kNoSolutionFound: RobotStatus.NO_SOLUTION,
+    DifferentialInverseKinematicsStatus.kSolutionFound: CarrierStatus.OK,
+    DifferentialInverseKinematicsStatus.kStuck: CarrierStatus.STUCK,
+    DifferentialInverseKinematicsStatus.kNoSolutionFound: CarrierStatus.NO_SOLUTION,
 }
+
+
+def declare_cache(system: LeafSystem, description: str, calc, prerequisites) -> object:
+    """A cache entry holding the Python object calc(context) returns."""
+
+    def update(context, value):
+        value.set_value(calc(context))
+
+    return system.DeclareCacheEntry(
+        description, ValueProducer(allocate=lambda: AbstractValue.Make(object()), calc=update), prerequisites
+    )
 
 
 class ArmCamera(LeafSystem):
@@ -91,7 +91,7 @@ class CameraTwistToJoints(LeafSystem):
 
     Input ``twist`` (6): [omega; v] of the camera frame C, expressed in C, held between
     control ticks. Discrete state, updated every `period`: the commanded positions q_k
-    at the last tick and the RobotStatus. Outputs ``desired_state`` (2 nq): [q; qdot]
+    at the last tick and the CarrierStatus. Outputs ``desired_state`` (2 nq): [q; qdot]
     with q = q_k + (t - t_k) qdot, and ``status`` (1). qdot comes from
     DoDifferentialInverseKinematics at q_k, with the joint position and velocity limits;
     once it cannot follow (a singularity, a joint limit) qdot stays zero: the arm stops.
@@ -109,7 +109,7 @@ class CameraTwistToJoints(LeafSystem):
         twist = self.DeclareVectorInputPort("twist", 6)
         # [t_k, q_k]: the time of the last tick and the commanded positions then.
         tick = self.DeclareDiscreteState(np.concatenate(([0.0], np.asarray(q_initial, dtype=float))))
-        status = self.DeclareDiscreteState(BasicVector([float(RobotStatus.OK)]))
+        status = self.DeclareDiscreteState(BasicVector([float(CarrierStatus.OK)]))
         self._tick, self._status = tick, status
         self._joint_velocity = declare_cache(self, "joint velocity", self._solve, {twist.ticket(), self.xd_ticket()})
         self.DeclareVectorOutputPort("desired_state", 2 * nq, self._calc_desired_state)
@@ -118,8 +118,8 @@ class CameraTwistToJoints(LeafSystem):
 
     def _solve(self, context):
         """(qdot, status) for the held twist at q_k; zero once the arm has stopped."""
-        status = RobotStatus(int(context.get_discrete_state(self._status).GetAtIndex(0)))
-        if status != RobotStatus.OK:
+        status = CarrierStatus(int(context.get_discrete_state(self._status).GetAtIndex(0)))
+        if status != CarrierStatus.OK:
             return np.zeros(self._plant.num_velocities()), status
         self._plant.SetPositions(self._plant_context, context.get_discrete_state(self._tick).value()[1:])
         R_WC = self._frame.CalcRotationMatrixInWorld(self._plant_context)
@@ -127,7 +127,7 @@ class CameraTwistToJoints(LeafSystem):
         V_WC = SpatialVelocity(R_WC @ twist_C[:3], R_WC @ twist_C[3:]).get_coeffs()
         result = DoDifferentialInverseKinematics(self._plant, self._plant_context, V_WC, self._frame, self._params)
         status = _STATUS[result.status]
-        if status != RobotStatus.OK:
+        if status != CarrierStatus.OK:
             return np.zeros(self._plant.num_velocities()), status
         return np.asarray(result.joint_velocities, dtype=float).ravel(), status
 

@@ -16,9 +16,18 @@ def project(p_WP: np.ndarray, X_WC: RigidTransform, K: np.ndarray):
     Returns (pixels (n, 2) [px], depths (n,) [m]); depth is z in the camera frame,
     and pixels of points with depth <= 0 are meaningless.
     """
-    p_CP = (p_WP - X_WC.translation()) @ X_WC.rotation().matrix()  # rows: R_CW (p_WP - p_WC)
+    X = X_WC.GetAsMatrix34()  # [R_WC | p_WC]
+    p_CP = (p_WP - X[:, 3]) @ X[:, :3]  # rows: R_CW (p_WP - p_WC)
     uvw = p_CP @ K.T
     return uvw[:, :2] / uvw[:, 2:3], p_CP[:, 2]
+
+
+def project_poses(p_WP: np.ndarray, R_WC: np.ndarray, p_WC: np.ndarray, K: np.ndarray):
+    """`project` for N camera poses at once: rotations R_WC (N, 3, 3) and positions p_WC
+    (N, 3) [m]. Returns (pixels (N, n, 2) [px], depths (N, n) [m])."""
+    p_CP = np.einsum("nk,tkj->tnj", p_WP, R_WC) - np.einsum("tk,tkj->tj", p_WC, R_WC)[:, None, :]
+    uvw = p_CP @ K.T
+    return uvw[..., :2] / uvw[..., 2:3], p_CP[..., 2]
 
 
 def normalize(pixels: np.ndarray, K_inv: np.ndarray) -> np.ndarray:

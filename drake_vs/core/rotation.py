@@ -1,7 +1,12 @@
-"""Rotation matrices and their exponential coordinates, compiled for the per-tick math."""
+"""Rotation matrices and their exponential coordinates: the compiled kernels of the
+per-tick math, and the conversion to Drake's RotationMatrix for everything else."""
+
+import math
 
 import numba
 import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.math import RotationMatrix
 
 
 @numba.njit(cache=True)
@@ -47,3 +52,10 @@ def rotation_angles(R: np.ndarray) -> np.ndarray:
     skew = np.stack((R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]), axis=-1)
     trace = R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2]
     return np.arctan2(0.5 * np.linalg.norm(skew, axis=-1), 0.5 * (trace - 1.0))
+
+
+def rotation_from_exponential(theta) -> RotationMatrix:
+    """R = exp([theta]x) as Drake's RotationMatrix, for exponential coordinates theta (3,) [rad]."""
+    x, y, z = (float(c) for c in theta)
+    angle = math.sqrt(x * x + y * y + z * z)
+    return RotationMatrix(AngleAxis(angle, np.array((x, y, z)) / angle)) if angle > 0.0 else RotationMatrix()

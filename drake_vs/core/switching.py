@@ -9,13 +9,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_vs.camera import (
+from drake_vs.core.camera import (
     border_distance,
     interaction_matrix,
     point_velocity_rotation,
     point_velocity_translation,
 )
-from drake_vs.estimation import RelativePose
+from drake_vs.core.estimation import RelativePose
 
 LAWS = ("switching", "pbvs", "ibvs")
 

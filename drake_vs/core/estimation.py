@@ -31,7 +31,7 @@ import numba
 import numpy as np
 from scipy.stats import chi2
 
-from drake_vs.rotation import rotation_exp, rotation_log
+from drake_vs.core.rotation import rotation_exp, rotation_log
 
 MIN_POINTS = 8
 RANK_TOLERANCE = 1e-12  # 8-point system rank-deficient below this relative singular value

@@ -13,14 +13,14 @@ measurements, so that the LeafSystems, plain loops and tests all run the same ti
 """
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from drake_vs.camera import normalize
-from drake_vs.estimation import EssentialFit, EstimateStatus, RelativePose, estimate_relative_pose, image_error
-from drake_vs.rotation import rotation_exp
-from drake_vs.switching import (
+from drake_vs.core.camera import normalize
+from drake_vs.core.estimation import EssentialFit, EstimateStatus, RelativePose, estimate_relative_pose, image_error
+from drake_vs.core.rotation import rotation_exp
+from drake_vs.core.switching import (
     Gains,
     ImageBands,
     Mode,
@@ -40,6 +40,7 @@ class ServoSpec:
     period: float  # control period [s]
     bands: ImageBands
     K_hat: np.ndarray  # (3, 3) the controller's intrinsics estimate
+    K_hat_inv: np.ndarray  # (3, 3) its inverse
     m_desired: np.ndarray  # (n, 2) desired normalised points (through K_hat)
     depths_desired: np.ndarray  # (n,) desired depths [m], for IBVS only
     gains: Gains
@@ -51,21 +52,17 @@ class ServoSpec:
     dwell: float  # shortest time in a state of Table I before a switch that restricts no more [s]
     max_retreat: float  # longest backward motion waiting for missing points [s]
     terminal_error: float  # image error below which IBVS finishes inside A0; 0: never
-    K_hat_inv: np.ndarray = field(init=False)  # computed once
-
-    def __post_init__(self):
-        object.__setattr__(self, "K_hat_inv", np.linalg.inv(self.K_hat))
 
     def ticks(self, duration: float) -> int:
         """A duration [s] as a number of control ticks."""
         return round(duration / self.period)
 
 
-def noise_image_error(K_hat: np.ndarray, pixel_noise: float, squared: bool = False) -> float:
+def noise_image_error(K_hat_inv: np.ndarray, pixel_noise: float, squared: bool = False) -> float:
     """The expected image error [normalised units] of noise alone: the mean of |A n| (or
     |A n|^2) for Gaussian pixel noise n of standard deviation pixel_noise [px] per axis,
     A the pixel-to-normalised block of K_hat^-1."""
-    A = np.linalg.inv(K_hat)[:2, :2]
+    A = K_hat_inv[:2, :2]
     l1, l2 = pixel_noise**2 * np.linalg.eigvalsh(A @ A.T)
     if squared:
         return float(l1 + l2)
@@ -81,6 +78,7 @@ class Estimate:
     pose: RelativePose
     image_error: float  # eq. (2) over the visible points [normalised units]; inf if none
     m: np.ndarray  # (v, 2) the visible points, normalised through K_hat
+    warm_start: EssentialFit | None  # where the next tick's fit starts: this one's, or the prior if none
 
     VECTOR_SIZE = 10
 
@@ -107,7 +105,8 @@ def estimate(spec: ServoSpec, pixels: np.ndarray, visible: np.ndarray, prior: Es
     m = normalize(pixels[visible], spec.K_hat_inv)
     m_desired = spec.m_desired[visible]
     error = image_error(m, m_desired, spec.squared_error) if visible.any() else math.inf
-    return Estimate(estimate_relative_pose(m, m_desired, spec.K_hat, spec.pixel_noise, prior), error, m)
+    pose = estimate_relative_pose(m, m_desired, spec.K_hat, spec.pixel_noise, prior)
+    return Estimate(pose, error, m, pose.essential if pose.essential is not None else prior)
 
 
 def predict(fit: EssentialFit | None, twist: np.ndarray, dt: float) -> EssentialFit | None:
@@ -210,12 +209,6 @@ def _law(spec: ServoSpec, memory: Memory, pixels: np.ndarray, zones: np.ndarray,
     return state, state, pose_twist(state, pose, error, spec.gains)
 
 
-def next_prior(est: Estimate, predicted: EssentialFit | None) -> EssentialFit | None:
-    """The warm start for the next tick: this tick's essential fit, or, when there was
-    none (too few points), the prior this tick was given."""
-    return est.pose.essential if est.pose.essential is not None else predicted
-
-
 class ServoCore:
     """The servo stepped outside a Diagram: the same two halves of a tick, with their
     memories kept here (in a Diagram, they are the systems' discrete state)."""
@@ -232,5 +225,5 @@ class ServoCore:
         prior = predict(self.prior, self.twist, self.spec.period)
         est = estimate(self.spec, pixels, visible, prior)
         mode, self.twist, self.memory = control(self.spec, self.memory, pixels, visible, est)
-        self.prior = next_prior(est, prior)
+        self.prior = est.warm_start
         return mode, self.twist, est

@@ -5,7 +5,8 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from drake_vs.sweep import read_table
+from drake_vs.results.table import read_table
+from drake_vs.results.writing import write_file_atomically
 
 DIMENSIONS = ("intrinsics_error", "pixel_noise", "lost_points")
 
@@ -85,9 +86,7 @@ def write_report(table: Path, out_dir: Path, command: str) -> Path:
             ax.set_xlabel(label)
             ax.set_title(law, fontsize="small")
     axes[0, 1].legend(fontsize="x-small", loc="center right")
-    fig.tight_layout()
-    fig.savefig(figures / "outcomes.png", dpi=110)
-    plt.close(fig)
+    _save(fig, figures / "outcomes.png")
     fig, ax = plt.subplots(figsize=(7, 3.5))
     for law in laws:
         group = [row for row in rows if row["law"] == law]
@@ -97,11 +96,9 @@ def write_report(table: Path, out_dir: Path, command: str) -> Path:
     ax.set_xlabel("time to converge [s] (successful trials)")
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize="small")
-    fig.tight_layout()
-    fig.savefig(figures / "convergence_times.png", dpi=110)
-    plt.close(fig)
+    _save(fig, figures / "convergence_times.png")
     report = Path(out_dir) / "report.md"
-    report.write_text(
+    text = (
         "# Sweep report\n\n"
         f"`{command}`: {len(rows)} trials. Success: converged with every point kept in the image at every tick. "
         "Final errors: the true camera pose at the end of the successful trials.\n\n"
@@ -109,4 +106,11 @@ def write_report(table: Path, out_dir: Path, command: str) -> Path:
         + "\n\n![outcome against the initial rotation and distance](figures/outcomes.png)\n\n"
         "![convergence times](figures/convergence_times.png)\n"
     )
+    write_file_atomically(report, lambda f: f.write(text))
     return report
+
+
+def _save(fig, path: Path) -> None:
+    fig.tight_layout()
+    write_file_atomically(path, lambda f: fig.savefig(f, format="png", dpi=110), binary=True)
+    plt.close(fig)

@@ -1,24 +1,27 @@
-"""The eye-in-hand arm: a MultibodyPlant PA10-like arm carrying the servo's camera.
+"""The eye-in-hand arm carrier: a MultibodyPlant PA10-like arm carrying the servo's camera.
 
 The plant's world frame W is the desired camera frame. Its joints are PD-controlled
-actuators (SAP) with gravity compensated by inverse dynamics; the servo's camera
-twist goes through Drake's differential IK to the commanded joint positions, and the
-camera pose fed to the projection is the one measured from the plant's state.
+actuators with gravity compensated by inverse dynamics; the servo's camera twist goes
+through Drake's differential IK to the commanded joint positions, and the camera pose
+it outputs is the one measured from the plant's state.
 """
 
 import numpy as np
 from pydrake.geometry import Sphere
 from pydrake.math import RigidTransform
 from pydrake.multibody.inverse_kinematics import InverseKinematics
-from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
 from pydrake.multibody.tree import JointActuatorIndex, PdControllerGains
 from pydrake.solvers import Solve
 from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_vs.arm import CAMERA_FRAME, add_pa10
-from drake_vs.arm_systems import ArmCamera, CameraTwistToJoints
-from drake_vs.scenario import Scenario, ScenarioError
+from drake_vs.carriers import Carrier
+from drake_vs.carriers.arm_systems import ArmCamera, CameraTwistToJoints
+from drake_vs.carriers.pa10 import CAMERA_FRAME, add_pa10
+from drake_vs.results.trajectory import ArmRecord
+from drake_vs.scenario.checks import ScenarioError
+from drake_vs.scenario.schema import Scenario
 
 GRAVITY = 9.81  # m/s^2
 TARGET_SPHERE_RADIUS = 0.006  # m
@@ -33,10 +36,9 @@ def make_arm_plant(scenario: Scenario, builder: DiagramBuilder = None):
     """
     robot = scenario.robot
     if builder is None:
-        plant, scene_graph = MultibodyPlant(robot.time_step), None
+        plant, scene_graph = MultibodyPlant(robot.plant.time_step), None
     else:
-        config = MultibodyPlantConfig(time_step=robot.time_step, discrete_contact_approximation="sap")
-        plant, scene_graph = AddMultibodyPlant(config, builder)
+        plant, scene_graph = AddMultibodyPlant(robot.plant, builder)
     X_WB = scenario.X_WB()
     model = add_pa10(plant, X_WB)
     plant.mutable_gravity_field().set_gravity_vector(X_WB.rotation() @ np.array([0.0, 0.0, -GRAVITY]))
@@ -86,12 +88,11 @@ def initial_joints(scenario: Scenario, plant: MultibodyPlant) -> np.ndarray:
     raise ScenarioError("the arm cannot reach initial_camera (inverse kinematics found no solution)")
 
 
-def add_arm(builder: DiagramBuilder, scenario: Scenario):
-    """Adds the plant, its PD and gravity-compensation control and the differential IK.
-
-    Returns (plant, scene_graph, model, camera, diff_ik): `camera` outputs the measured
-    ``X_WC`` and achieved ``twist``; `diff_ik` takes the commanded ``twist``.
-    """
+def arm_carrier(scenario: Scenario, *, period: float) -> Carrier:
+    """The arm carrier (see drake_vs.carriers): the plant, its PD and gravity-compensation
+    control, and the differential IK from the commanded twist held for `period` [s]. Logs the arm's ``state``
+    [q; v] and the camera's achieved ``twist`` for its ArmRecord."""
+    builder = DiagramBuilder()
     plant, scene_graph, model = make_arm_plant(scenario, builder)
     control_plant, _, _ = make_arm_plant(scenario)
     q0 = initial_joints(scenario, control_plant)
@@ -107,7 +108,28 @@ def add_arm(builder: DiagramBuilder, scenario: Scenario):
     builder.Connect(plant.get_body_spatial_velocities_output_port(), camera.GetInputPort("body_spatial_velocities"))
     diff_ik = builder.AddNamedSystem(
         "diff_ik",
-        CameraTwistToJoints(control_plant, control_plant.GetFrameByName(CAMERA_FRAME), q0, scenario.controller.period),
+        CameraTwistToJoints(control_plant, control_plant.GetFrameByName(CAMERA_FRAME), q0, period),
     )
     builder.Connect(diff_ik.GetOutputPort("desired_state"), plant.get_desired_state_input_port(model))
-    return plant, scene_graph, model, camera, diff_ik
+    builder.ExportInput(diff_ik.GetInputPort("twist"), "twist")
+    builder.ExportOutput(camera.GetOutputPort("X_WC"), "X_WC")
+    builder.ExportOutput(diff_ik.GetOutputPort("status"), "status")
+    builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
+    builder.ExportOutput(plant.get_state_output_port(model), "state")
+    builder.ExportOutput(camera.GetOutputPort("twist"), "achieved_twist")
+    diagram = builder.Build()
+    diagram.set_name("arm")
+    X_WB = scenario.X_WB()
+    nq = plant.num_positions(model)
+
+    def record(rows: dict, status: int) -> ArmRecord:
+        return ArmRecord(
+            q=rows["state"][:, :nq].copy(),
+            omega_achieved=rows["achieved_twist"][:, :3].copy(),
+            v_achieved=rows["achieved_twist"][:, 3:].copy(),
+            robot_status=status,
+            base_position=X_WB.translation().copy(),
+            base_rotation=X_WB.rotation().matrix().copy(),
+        )
+
+    return Carrier(diagram, logged=("state", "achieved_twist"), record=record, X_UW=X_WB.inverse())

@@ -2,15 +2,14 @@
 
 import argparse
 import dataclasses
-import os
 import signal
 import sys
 import threading
 from pathlib import Path
 
-DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
-DEFAULT_SCENARIO = DIAGRAMS / "example2.yaml"
+DEFAULT_SCENARIO = "example2"  # shipped with the package
 PROG = "drake-vs-simulate"
+COMPILE_NOTICE_AFTER = 2.0  # s: a first tick slower than this is numba compiling the kernels
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -35,7 +34,12 @@ def positive(kind=float):
 
 def parse_args(argv, laws):
     parser = OneLineParser(prog=PROG, description="Simulate the switching visual servo on a scenario file.")
-    parser.add_argument("scenario", nargs="?", default=str(DEFAULT_SCENARIO), help="scenario YAML (default: Example 2)")
+    parser.add_argument(
+        "scenario",
+        nargs="?",
+        default=DEFAULT_SCENARIO,
+        help="scenario YAML, or the name of a shipped one (default: example2, the paper's Example 2)",
+    )
     parser.add_argument("--out", default="results", help="output folder (default: results)")
     parser.add_argument("--law", choices=laws, help="override controller.law")
     parser.add_argument("--duration", type=positive(), help="override simulation.duration [s]")
@@ -44,9 +48,16 @@ def parse_args(argv, laws):
         "--rate", type=positive(), default=1.0, help="with --meshcat: pace, in multiples of real time (default 1)"
     )
     parser.add_argument("--record", metavar="FILE.html", help="save the run as a self-contained Meshcat replay")
+    parser.add_argument(
+        "--allow-long", action="store_true", help="allow a run beyond the tick and trajectory-size limits (README)"
+    )
     args = parser.parse_args(argv)
-    if args.record and not Path(args.record).resolve().parent.is_dir():
-        parser.error(f"--record: folder {Path(args.record).parent} does not exist")
+    if args.record:
+        record = Path(args.record)
+        if not record.absolute().parent.is_dir():
+            parser.error(f"--record: folder {record.parent} does not exist")
+        if record.is_dir():
+            parser.error(f"--record: {record} is a folder")
     return args
 
 
@@ -66,37 +77,52 @@ def _start_meshcat(args):
 
 def _save_recording(meshcat, path: Path) -> None:
     """Writes the recorded run as one self-contained HTML file, atomically."""
+    from drake_vs.results.writing import write_file_atomically
+
     meshcat.StopRecording()
     meshcat.PublishRecording()
-    staging = path.with_name(f".{path.name}.partial")
-    staging.write_text(meshcat.StaticHtml())
-    os.replace(staging, path)
+    html = meshcat.StaticHtml()
+    write_file_atomically(path, lambda f: f.write(html))
 
 
 class Interrupted(Exception):
-    """Ctrl-C: the run stops at the next simulation step, and nothing is written."""
+    """Ctrl-C or SIGTERM: the run stops at the next simulation step, and nothing is written."""
+
+
+STOP_SIGNALS = {signal.SIGINT: ("interrupted", 130), signal.SIGTERM: ("terminated", 143)}
 
 
 def main(argv=None) -> int:
-    # Ctrl-C sets a flag instead of raising inside compiled or C++ code; the run checks
-    # it between phases, the simulator's monitor at every step. The handler is in place
-    # before the heavy imports, which _run therefore makes.
+    # Ctrl-C and SIGTERM set a flag instead of raising inside compiled or C++ code; the
+    # run checks it between phases, the simulator's monitor at every step. The handlers
+    # are in place before the heavy imports, which _run therefore makes.
     interrupted = threading.Event()
-    previous_handler = signal.signal(signal.SIGINT, lambda *_: interrupted.set())
+    received = []
+
+    def stop(signum, _frame):
+        received.append(signum)
+        interrupted.set()
+
+    previous = {signum: signal.signal(signum, stop) for signum in STOP_SIGNALS}
     try:
         return _run(argv, interrupted)
     except Interrupted:
-        print(f"{PROG}: interrupted; no results written", file=sys.stderr)
-        return 130
+        what, status = STOP_SIGNALS[received[0]]
+        print(f"{PROG}: {what}; no results written", file=sys.stderr)
+        return status
     finally:
-        signal.signal(signal.SIGINT, previous_handler)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 def _run(argv, interrupted: threading.Event) -> int:
+    from drake_vs.core.switching import LAWS
     from drake_vs.diagram import simulate
-    from drake_vs.results import format_summary, summarize, write_results
+    from drake_vs.results.summary import format_summary, summarize
+    from drake_vs.results.writing import check_out_dir, write_results
     from drake_vs.scenario import ScenarioError, assumption_1_warning, check_scenario, load_scenario
-    from drake_vs.switching import LAWS
+    from drake_vs.scenario.checks import check_run_length
+    from drake_vs.scenario.shipped import resolve
 
     def check_interrupt():
         if interrupted.is_set():
@@ -104,13 +130,26 @@ def _run(argv, interrupted: threading.Event) -> int:
 
     args = parse_args(argv, LAWS)
     try:
-        scenario = load_scenario(args.scenario)
+        scenario_path = resolve(args.scenario)
+        scenario = load_scenario(scenario_path)
         if args.law:
             scenario.controller = dataclasses.replace(scenario.controller, law=args.law)
         if args.duration:
             scenario.simulation = dataclasses.replace(scenario.simulation, duration=args.duration)
         check_scenario(scenario)
-        warning = assumption_1_warning(scenario)
+        if not args.allow_long:
+            check_run_length(scenario)
+        check_out_dir(Path(args.out))
+        # The check steps the servo core once, which compiles its kernels on a first run.
+        notice = threading.Timer(
+            COMPILE_NOTICE_AFTER,
+            lambda: print(f"{PROG}: compiling the servo's kernels (numba, first run only)...", file=sys.stderr),
+        )
+        notice.start()
+        try:
+            warning = assumption_1_warning(scenario)
+        finally:
+            notice.cancel()
         if warning:
             print(f"{PROG}: warning: {warning}", file=sys.stderr)
         check_interrupt()
@@ -128,7 +167,7 @@ def _run(argv, interrupted: threading.Event) -> int:
     except OSError as e:
         print(f"{PROG}: error: cannot write results to {args.out}: {e.strerror or e}", file=sys.stderr)
         return 2
-    print(f"{Path(args.scenario).name} -> {args.out}/")
+    print(f"{scenario_path.name} -> {args.out}/")
     print(format_summary(summary))
     if not summary["assumption_1_held"]:
         print(

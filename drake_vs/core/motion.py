@@ -3,8 +3,9 @@
 import math
 
 import numpy as np
-from pydrake.common.eigen_geometry import AngleAxis
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RigidTransform
+
+from drake_vs.core.rotation import rotation_from_exponential
 
 
 def integrate_body_twist(X_WC: RigidTransform, twist_C: np.ndarray, dt: float) -> RigidTransform:
@@ -25,5 +26,4 @@ def integrate_body_twist(X_WC: RigidTransform, twist_C: np.ndarray, dt: float) -
     ax, ay, az = py * rz - pz * ry, pz * rx - px * rz, px * ry - py * rx
     bx, by, bz = py * az - pz * ay, pz * ax - px * az, px * ay - py * ax
     p = np.array((rx + c1 * ax + c2 * bx, ry + c1 * ay + c2 * by, rz + c1 * az + c2 * bz))
-    R = RotationMatrix(AngleAxis(angle, np.array((px, py, pz)) / angle)) if angle > 0.0 else RotationMatrix()
-    return X_WC @ RigidTransform(R, p)
+    return X_WC @ RigidTransform(rotation_from_exponential((px, py, pz)), p)

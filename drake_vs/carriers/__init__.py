@@ -1,0 +1,52 @@
+"""Carriers: what moves the servo's camera.
+
+A carrier is a sub-Diagram with one contract, so that the servo's builder connects it
+without knowing which one it is:
+
+- input ``twist`` (6): the commanded [omega; v] of the camera frame C, expressed in C
+  [rad/s; m/s], held between control ticks;
+- output ``X_WC`` (RigidTransform): the camera's true pose in the world W (the desired
+  camera frame);
+- output ``status`` (1): a CarrierStatus; the run ends once it is not OK;
+- optionally ``query_object``, the scene graph's, when the carrier has geometry to draw,
+  and the vector outputs it names in `Carrier.logged`, logged once per tick for its record.
+
+Adding a carrier (a user's robot, a mobile base) means writing one function
+(scenario, *, period) -> Carrier and choosing it in `build_carrier`.
+"""
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import Diagram
+
+from drake_vs.results.trajectory import ArmRecord
+from drake_vs.scenario.schema import Scenario
+
+
+@dataclass(frozen=True)
+class Carrier:
+    """A built carrier: its sub-Diagram, the outputs to log, and how to make its record.
+
+    record(rows, status): the carrier's part of the results, from the logged rows
+    {name: (N, size)} and the final CarrierStatus; None when it adds nothing.
+    X_UW: the world as Meshcat shows it upright (+z up).
+    """
+
+    diagram: Diagram
+    logged: tuple[str, ...]
+    record: Callable[[dict, int], ArmRecord | None]
+    X_UW: RigidTransform
+
+
+def build_carrier(scenario: Scenario, *, period: float) -> Carrier:
+    """The scenario's carrier, its twist held for `period` [s] (the control period): the
+    arm when the scenario has a robot section, else the free-flying camera."""
+    if scenario.robot is not None:
+        from drake_vs.carriers.arm import arm_carrier
+
+        return arm_carrier(scenario, period=period)
+    from drake_vs.carriers.free_flying import free_flying_carrier
+
+    return free_flying_carrier(scenario, period=period)

@@ -1,0 +1,233 @@
+"""Loading a scenario file and checking that it can be simulated as the paper intends.
+
+Every problem is a ScenarioError whose message names it in one line.
+"""
+
+import dataclasses
+import math
+from dataclasses import field
+from pathlib import Path
+
+import numpy as np
+import yaml
+from pydrake.common.yaml import yaml_dump, yaml_load, yaml_load_typed
+from pydrake.math import RigidTransform
+
+from drake_vs.core.camera import normalize, project
+from drake_vs.core.estimation import EstimateStatus, estimate_relative_pose
+from drake_vs.core.switching import LAWS
+from drake_vs.scenario.schema import IMAGE_ERRORS, GainsConfig, RobotConfig, Scenario
+
+ROBOT_JOINTS = 6  # the PA10-like arm's
+MAX_ROTATION = 1e3  # rad: a longer rotation vector has lost its precision (and is a typo)
+MAX_TICKS = 200_000  # control ticks in one run (10,000 s at 50 ms) unless asked for more
+MAX_TRAJECTORY_BYTES = 256 * 2**20  # the trajectory's arrays in one run, unless asked for more
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be simulated; the message names the problem."""
+
+
+def load_scenario(path) -> Scenario:
+    """Reads and checks a scenario file; raises ScenarioError naming the problem."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as e:
+        raise ScenarioError(f"{path}: cannot read scenario file: {e.strerror}") from None
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{path}: cannot read scenario file: not UTF-8 text") from None
+    if not text.strip():
+        raise ScenarioError(f"{path}: empty scenario file")
+    raw = _raw_yaml(path, text)
+    try:
+        scenario = yaml_load_typed(schema=Scenario, data=text)
+    except Exception as e:  # the loader raises many types; each means the file does not fit the schema
+        lines = ["expected a mapping of fields"] if isinstance(e, AssertionError) else str(e).strip().splitlines()
+        lines = lines or [type(e).__name__]
+        field_name = _first_bad_field(Scenario, raw)
+        where = f"{field_name}: " if field_name else ""
+        raise ScenarioError(f"{path}: invalid scenario: {where}{lines[0]}") from None
+    _migrate(scenario)
+    try:
+        check_scenario(scenario)
+    except ScenarioError as e:
+        raise ScenarioError(f"{path}: {e}") from None
+    return scenario
+
+
+def _migrate(scenario: Scenario) -> None:
+    """Moves the fields of earlier scenario files to where they are read now:
+    robot.time_step to robot.plant.time_step."""
+    robot = scenario.robot
+    if robot is not None and robot.time_step is not None:
+        robot.plant.time_step, robot.time_step = robot.time_step, None
+
+
+def _raw_yaml(path: Path, text: str):
+    """The file as plain YAML data; a syntax error is a ScenarioError naming its line."""
+    try:
+        return yaml_load(data=text)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
+        raise ScenarioError(f"{path}: invalid YAML: {where}{getattr(e, 'problem', None) or e}") from None
+
+
+def _first_bad_field(schema, data, prefix: str = ""):
+    """The dotted name of the first field of raw YAML data that `schema` rejects, or None."""
+    if not isinstance(data, dict):
+        return None
+    unknown = sorted(set(data) - {f.name for f in dataclasses.fields(schema)})
+    if unknown:
+        return prefix + str(unknown[0])
+    for f in dataclasses.fields(schema):
+        if f.name not in data:
+            continue
+        name = prefix + f.name
+        if dataclasses.is_dataclass(f.type):
+            found = _first_bad_field(f.type, data[f.name], name + ".") if isinstance(data[f.name], dict) else name
+        else:
+            single = dataclasses.make_dataclass("Field", [(f.name, f.type, field(default=None))])
+            try:
+                yaml_load_typed(schema=single, data=yaml_dump({f.name: data[f.name]}))
+                found = None
+            except Exception:
+                found = name
+        if found:
+            return found
+    return None
+
+
+def float_fields(obj, name: str = ""):
+    """(name, value) of every float in a scenario, e.g. ("target.points[0][2]", 1.0)."""
+    if dataclasses.is_dataclass(obj):
+        for f in dataclasses.fields(obj):
+            yield from float_fields(getattr(obj, f.name), f"{name}.{f.name}" if name else f.name)
+    elif isinstance(obj, list):
+        for i, item in enumerate(obj):
+            yield from float_fields(item, f"{name}[{i}]")
+    elif isinstance(obj, float):
+        yield name, obj
+
+
+def _check_intrinsics(name: str, K) -> None:
+    if len(K) != 3 or any(len(row) != 3 for row in K):
+        raise ScenarioError(f"camera.{name} must be a 3x3 matrix (3 rows of 3 numbers)")
+    K = np.asarray(K, dtype=float)
+    if not np.array_equal(K[2], [0.0, 0.0, 1.0]):
+        raise ScenarioError(f"camera.{name} must have last row [0, 0, 1]")
+    if abs(np.linalg.det(K)) < 1e-9 or K[0, 0] <= 0 or K[1, 1] <= 0:
+        raise ScenarioError(f"camera.{name} is singular or has a non-positive focal length")
+
+
+def _check_rotation(name: str, theta) -> None:
+    norm = math.hypot(*theta)  # without overflow
+    if not norm <= MAX_ROTATION:
+        raise ScenarioError(
+            f"{name} has norm {norm:.3g} rad; exponential coordinates must be at most {MAX_ROTATION:g} rad"
+        )
+
+
+def check_run_length(s: Scenario) -> None:
+    """Raises ScenarioError for a run longer than MAX_TICKS control ticks, or whose
+    trajectory would exceed MAX_TRAJECTORY_BYTES (about 8 (3n + 48) bytes a tick)."""
+    ticks = s.simulation.duration / s.controller.period
+    size = ticks * 8 * (3 * len(s.target.points) + 48)
+    if ticks > MAX_TICKS or size > MAX_TRAJECTORY_BYTES:
+        raise ScenarioError(
+            f"the run has {ticks:.3g} control ticks and a {size / 2**20:.3g} MiB trajectory; the limits are "
+            f"{MAX_TICKS:,} ticks and {MAX_TRAJECTORY_BYTES / 2**20:g} MiB (shorten simulation.duration, "
+            "or pass --allow-long)"
+        )
+
+
+def check_scenario(s: Scenario) -> None:
+    """Raises ScenarioError for a scenario that cannot be simulated as the paper intends."""
+    for name, value in float_fields(s):
+        if not math.isfinite(value):
+            raise ScenarioError(f"{name} is not a finite number ({value})")
+    cam, ctl = s.camera, s.controller
+    if cam.width <= 0 or cam.height <= 0:
+        raise ScenarioError("camera.width and camera.height must be positive")
+    _check_intrinsics("K", cam.K)
+    if cam.K_estimate is not None:
+        _check_intrinsics("K_estimate", cam.K_estimate)
+    if cam.pixel_noise < 0:
+        raise ScenarioError("camera.pixel_noise must be non-negative")
+    for o in cam.occlusions:
+        if not 0 <= o.start < o.end or any(not 0 <= i < len(s.target.points) for i in o.points):
+            raise ScenarioError("camera.occlusions need 0 <= start < end and indices of target points")
+    if len(s.initial_camera.rotation) != 3 or len(s.initial_camera.position) != 3:
+        raise ScenarioError("initial_camera.rotation and initial_camera.position must have 3 entries")
+    _check_rotation("initial_camera.rotation", s.initial_camera.rotation)
+    if ctl.law not in LAWS:
+        raise ScenarioError(f"controller.law must be one of {', '.join(LAWS)}, got {ctl.law!r}")
+    if ctl.image_error not in IMAGE_ERRORS:
+        raise ScenarioError(f"controller.image_error must be one of {', '.join(IMAGE_ERRORS)}")
+    for name in ("period", "inner_band", "outer_band", "rotation_threshold", "stop_error"):
+        if getattr(ctl, name) <= 0:
+            raise ScenarioError(f"controller.{name} must be positive, got {getattr(ctl, name)}")
+    for name in ("settle_time", "pixel_noise", "hysteresis", "dwell", "max_retreat", "terminal_error"):
+        if (getattr(ctl, name) or 0.0) < 0:
+            raise ScenarioError(f"controller.{name} must be non-negative, got {getattr(ctl, name)}")
+    for f in dataclasses.fields(GainsConfig):
+        if getattr(ctl.gains, f.name) <= 0:
+            raise ScenarioError(f"controller.gains.{f.name} must be positive")
+    if 2 * (ctl.inner_band + ctl.outer_band) >= min(cam.width, cam.height):
+        raise ScenarioError("controller.inner_band + outer_band leave no area A0 in the image")
+    if s.simulation.duration <= 0:
+        raise ScenarioError("simulation.duration must be positive")
+    if s.simulation.duration < ctl.period:
+        raise ScenarioError(
+            f"simulation.duration ({s.simulation.duration:g} s) is shorter than one control period ({ctl.period:g} s)"
+        )
+    if s.simulation.seed < 0:
+        raise ScenarioError("simulation.seed must be non-negative")
+    if s.robot is not None:
+        _check_robot(s.robot)
+    _check_points(s)
+
+
+def _check_robot(robot: RobotConfig) -> None:
+    if len(robot.base_position) != 3 or len(robot.base_rotation) != 3:
+        raise ScenarioError("robot.base_position and robot.base_rotation must have 3 entries")
+    _check_rotation("robot.base_rotation", robot.base_rotation)
+    if robot.initial_joints is not None and len(robot.initial_joints) != ROBOT_JOINTS:
+        raise ScenarioError(f"robot.initial_joints must have {ROBOT_JOINTS} entries (S1 S2 E1 E2 W1 W2)")
+    if robot.time_step is not None:
+        raise ScenarioError("robot.time_step is now robot.plant.time_step (load_scenario moves it)")
+    if not 0 < robot.plant.time_step < math.inf:
+        raise ScenarioError(f"robot.plant.time_step must be positive (a discrete plant), got {robot.plant.time_step}")
+    for name in ("joint_stiffness", "joint_damping"):
+        if getattr(robot, name) <= 0:
+            raise ScenarioError(f"robot.{name} must be positive, got {getattr(robot, name)}")
+
+
+def _check_points(s: Scenario) -> None:
+    if any(len(p) != 3 for p in s.target.points):
+        raise ScenarioError("every target point must have 3 coordinates [x, y, z]")
+    p_WP = s.points()
+    if len(p_WP) < 8:
+        raise ScenarioError(f"target.points has {len(p_WP)} points; the 8-point algorithm needs at least 8")
+    spread = np.linalg.svd(p_WP - p_WP.mean(axis=0), compute_uv=False)
+    if spread[2] < 1e-6 * spread[0]:
+        raise ScenarioError("target.points are coplanar (or collinear): the essential matrix is not determined")
+    bands = s.bands()
+    desired, depths = project(p_WP, RigidTransform(), s.K())
+    if np.any(depths <= 0):
+        raise ScenarioError("a target point is behind the desired camera (z <= 0)")
+    if np.any(bands.distances(desired) < bands.inner + bands.outer):
+        raise ScenarioError("the desired view is not inside A0 (assumption 2): a point lies in the bands")
+    initial, depths = project(p_WP, s.X_WC_initial(), s.K())
+    if np.any(depths <= 0):
+        raise ScenarioError(f"target point {int(np.argmin(depths))} is behind the initial camera")
+    if np.any(bands.distances(initial) < 0):
+        raise ScenarioError(f"target point {int(np.argmin(bands.distances(initial)))} is outside the initial image")
+    K_inv = np.linalg.inv(s.K())
+    pose = estimate_relative_pose(normalize(initial, K_inv), normalize(desired, K_inv), s.K())
+    if pose.status == EstimateStatus.DEGENERATE:
+        raise ScenarioError(
+            "target.points are degenerate for the 8-point algorithm (rank-deficient system, "
+            "e.g. a symmetric cube): the pose is not determined"
+        )

@@ -1,0 +1,141 @@
+"""The scenario file's schema: dataclasses read by Drake's yaml_load_typed.
+
+The world frame W is the desired camera frame. Every length is in metres, every angle
+in radians, every image quantity in pixels. Loading and checking a scenario is
+`drake_vs.scenario.checks`; what the servo is built from, `drake_vs.scenario.spec`.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import MultibodyPlantConfig
+
+from drake_vs.core.camera import project
+from drake_vs.core.rotation import rotation_from_exponential
+from drake_vs.core.switching import ImageBands
+
+IMAGE_ERRORS = ("mean_norm", "mean_squared_norm")
+PAPER_K = [[320.0, 0.0, 160.0], [0.0, 200.0, 100.0], [0.0, 0.0, 1.0]]
+
+
+@dataclass
+class OcclusionConfig:
+    start: float = 0.0  # s
+    end: float = 0.0  # s
+    points: list[int] = field(default_factory=list)  # indices of the target points hidden over [start, end)
+
+
+@dataclass
+class CameraConfig:
+    width: int = 320  # image width [px]
+    height: int = 200  # image height [px]
+    K: list[list[float]] = field(default_factory=lambda: [row[:] for row in PAPER_K])  # true intrinsics
+    K_estimate: list[list[float]] | None = None  # what the controller believes; default K
+    pixel_noise: float = 0.0  # standard deviation of Gaussian pixel noise [px]
+    occlusions: list[OcclusionConfig] = field(default_factory=list)  # points missing from the measurement
+
+
+@dataclass
+class TargetConfig:
+    points: list[list[float]] = field(default_factory=list)  # (n, 3) [m], desired camera frame
+
+
+@dataclass
+class InitialCameraConfig:
+    rotation: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # exp. coords of R_WC [rad]
+    position: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # p_WC [m]
+
+
+@dataclass
+class GainsConfig:
+    rotation: float = 0.1  # lambda_r [1/s]
+    translation: float = 0.1  # lambda_t [m/s per unit image error]
+    backward: float = 0.1  # lambda_b [m/s per unit image error]
+    image: float = 0.1  # IBVS gain [1/s]
+
+
+@dataclass
+class ControllerConfig:
+    law: str = "switching"  # switching | pbvs | ibvs
+    period: float = 0.05  # control period [s]
+    inner_band: float = 5.0  # A1 thickness [px]
+    outer_band: float = 5.0  # A2 thickness [px]
+    rotation_threshold: float = 0.1  # |r| below which S1 is used with points in A1 [rad]
+    gains: GainsConfig = field(default_factory=GainsConfig)
+    image_error: str = "mean_norm"  # mean_norm | mean_squared_norm (the literal eq. 2)
+    # Image error below which the servo is at the goal [normalised units]; raised to twice
+    # the error that the assumed pixel noise alone gives, which it could never go below.
+    stop_error: float = 1e-3
+    settle_time: float = 1.0  # converged: at the goal for this long at the end of the run [s]
+    pixel_noise: float | None = None  # measurement noise the estimator assumes [px]; default camera.pixel_noise
+    hysteresis: float = 2.0  # a state of Table I is left only once the points are this far past a band edge [px]
+    dwell: float = 0.5  # shortest time in a state of Table I before a switch that restricts no more [s]
+    max_retreat: float = 5.0  # longest backward motion waiting for a point that left the image [s]
+    terminal_error: float = 0.0  # below this image error, with every point in A0, finish with IBVS; 0: never
+
+
+@dataclass
+class SimulationConfig:
+    duration: float = 120.0  # simulated time [s]
+    seed: int = 0  # seed of the pixel noise
+
+
+def default_plant_config() -> MultibodyPlantConfig:
+    """The arm's plant: a 25 ms discrete step, the control period a multiple of it, SAP contact."""
+    return MultibodyPlantConfig(time_step=0.025, discrete_contact_approximation="sap")
+
+
+@dataclass
+class RobotConfig:
+    """The eye-in-hand arm (PA10-like) carrying the camera; absent: a free-flying camera."""
+
+    base_position: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # p_WB [m], W = desired camera frame
+    base_rotation: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # exp. coords of R_WB [rad]
+    initial_joints: list[float] | None = None  # q [rad], S1..W2, placing the camera at initial_camera; default: IK
+    plant: MultibodyPlantConfig = field(default_factory=default_plant_config)  # Drake's plant config
+    # Earlier files set plant.time_step here; checks.load_scenario moves it into plant.
+    time_step: float | None = None
+    joint_stiffness: float = 4000.0  # PD position gain of every joint [N m/rad]
+    joint_damping: float = 400.0  # PD velocity gain of every joint [N m s/rad]
+
+
+@dataclass
+class Scenario:
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    target: TargetConfig = field(default_factory=TargetConfig)
+    initial_camera: InitialCameraConfig = field(default_factory=InitialCameraConfig)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    simulation: SimulationConfig = field(default_factory=SimulationConfig)
+    robot: RobotConfig | None = None
+
+    # Derived quantities, in the types the systems use.
+    def points(self) -> np.ndarray:
+        """Target points p_WP (n, 3) [m]."""
+        return np.asarray(self.target.points, dtype=float).reshape(-1, 3)
+
+    def K(self) -> np.ndarray:
+        return np.asarray(self.camera.K, dtype=float)
+
+    def K_hat(self) -> np.ndarray:
+        return self.K() if self.camera.K_estimate is None else np.asarray(self.camera.K_estimate, dtype=float)
+
+    def X_WC_initial(self) -> RigidTransform:
+        return RigidTransform(rotation_from_exponential(self.initial_camera.rotation), self.initial_camera.position)
+
+    def X_WB(self) -> RigidTransform:
+        """The arm's base pose in the desired camera frame."""
+        return RigidTransform(rotation_from_exponential(self.robot.base_rotation), self.robot.base_position)
+
+    def bands(self) -> ImageBands:
+        c = self.controller
+        return ImageBands(self.camera.width, self.camera.height, c.inner_band, c.outer_band)
+
+    def desired_pixels(self) -> np.ndarray:
+        """The desired view (n, 2) [px], taken by the true camera at X_WC = identity."""
+        return project(self.points(), RigidTransform(), self.K())[0]
+
+    def assumed_pixel_noise(self) -> float:
+        """The measurement noise [px] the estimator assumes."""
+        c = self.controller
+        return self.camera.pixel_noise if c.pixel_noise is None else c.pixel_noise

@@ -1,0 +1,70 @@
+"""What the servo is built from: a scenario's ServoSpec, and the assumption-1 check on it."""
+
+import numpy as np
+
+from drake_vs.core.camera import normalize, project
+from drake_vs.core.motion import integrate_body_twist
+from drake_vs.core.servo import ServoCore, ServoSpec, noise_image_error
+from drake_vs.core.switching import Gains, Mode, ibvs_twist, pose_twist
+from drake_vs.scenario.schema import Scenario
+
+
+def servo_spec(s: Scenario) -> ServoSpec:
+    """The servo core's spec: K_hat inverted and the desired points normalised once."""
+    c = s.controller
+    g = c.gains
+    K_hat = s.K_hat()
+    K_hat_inv = np.linalg.inv(K_hat)
+    squared = c.image_error == "mean_squared_norm"
+    noise = s.assumed_pixel_noise()
+    return ServoSpec(
+        law=c.law,
+        period=c.period,
+        bands=s.bands(),
+        K_hat=K_hat,
+        K_hat_inv=K_hat_inv,
+        m_desired=normalize(s.desired_pixels(), K_hat_inv),
+        depths_desired=s.points()[:, 2].copy(),
+        gains=Gains(g.rotation, g.translation, g.backward, g.image),
+        rotation_threshold=c.rotation_threshold,
+        stop_threshold=max(c.stop_error, 2.0 * noise_image_error(K_hat_inv, noise, squared)),
+        squared_error=squared,
+        pixel_noise=noise,
+        hysteresis=c.hysteresis,
+        dwell=c.dwell,
+        max_retreat=c.max_retreat,
+        terminal_error=c.terminal_error,
+    )
+
+
+def first_tick_shift(s: Scenario) -> float:
+    """Largest image shift [px] of any point over the first control period, for the
+    twist of each law the controller could pick at the start (true depths)."""
+    spec = servo_spec(s)
+    p_WP, X_WC = s.points(), s.X_WC_initial()
+    pixels, _ = project(p_WP, X_WC, s.K())
+    visible = np.ones(len(p_WP), bool)
+    _, twist, est = ServoCore(spec).step(pixels, visible)
+    twists = [twist]
+    if spec.law != "ibvs":
+        twists += [
+            pose_twist(mode, est.pose, est.image_error, spec.gains) for mode in (Mode.S1, Mode.S2R, Mode.S2T, Mode.S3)
+        ]
+    if spec.terminal_error > 0:
+        twists.append(ibvs_twist(est.m, spec.m_desired, spec.depths_desired, spec.gains.image))
+    shifts = [
+        np.max(np.linalg.norm(project(p_WP, integrate_body_twist(X_WC, w, spec.period), s.K())[0] - pixels, axis=1))
+        for w in twists
+    ]
+    return float(max(shifts))
+
+
+def assumption_1_warning(s: Scenario) -> str | None:
+    """A warning when the gains break assumption 1 at the start, else None."""
+    shift = first_tick_shift(s)
+    if shift > s.controller.outer_band:
+        return (
+            f"gains may break assumption 1: the first tick can move a point {shift:.1f} px, "
+            f"more than the outer band ({s.controller.outer_band:g} px)"
+        )
+    return None

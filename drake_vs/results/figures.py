@@ -34,8 +34,7 @@ def _shade_states(ax, time: np.ndarray, state: np.ndarray) -> None:
 
 
 def _save(fig, path: Path) -> None:
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120)  # laid out by the figure's constrained layout as it is drawn
     plt.close(fig)
 
 
@@ -138,19 +137,19 @@ def save_figures(trajectory, scenario, folder: Path) -> None:
     """Writes velocities.png, camera_view.png, path_3d.png, states.png and errors.png into
     folder."""
     folder = Path(folder)
-    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(8, 5))
+    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(8, 5), layout="constrained")
     draw_velocities(axes, trajectory)
     _save(fig, folder / "velocities.png")
     cam = scenario.camera
-    fig, ax = plt.subplots(figsize=(8, 8 * cam.height / cam.width + 1.0))
+    fig, ax = plt.subplots(figsize=(8, 8 * cam.height / cam.width + 1.0), layout="constrained")
     draw_camera_view(ax, trajectory, scenario)
     _save(fig, folder / "camera_view.png")
-    fig = plt.figure(figsize=(7, 6))
+    fig = plt.figure(figsize=(7, 6), layout="constrained")
     draw_path_3d(fig.add_subplot(projection="3d"), trajectory, scenario)
     _save(fig, folder / "path_3d.png")
-    fig, ax = plt.subplots(figsize=(8, 2.6))
+    fig, ax = plt.subplots(figsize=(8, 2.6), layout="constrained")
     draw_state_timeline(ax, trajectory)
     _save(fig, folder / "states.png")
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.2))
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.2), layout="constrained")
     draw_errors(axes, trajectory)
     _save(fig, folder / "errors.png")

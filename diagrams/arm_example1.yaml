@@ -35,7 +35,7 @@ controller:
   # largest per-tick image shift): at the start of Example 2 (|r| = 2.55 rad) a rotation
   # gain of 0.1 /s turns the camera 0.0128 rad per tick, about 4.1 px at f = 320 px; the
   # translation and backward gains move the points by less. Measured largest shifts:
-  # on the arm, 0.6 px in Example 1 and 4.1 px in Example 2.
+  # on the arm, 0.85 px in Example 1 and 4.10 px in Example 2.
   gains: {rotation: 0.1, translation: 0.045, backward: 0.060, image: 0.1}
   image_error: mean_norm      # eq. (2) without the square: exponential convergence
   stop_error: 0.001           # normalised units, about 0.3 px of mean image error

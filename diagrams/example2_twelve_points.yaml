@@ -38,7 +38,7 @@ controller:
   # largest per-tick image shift): at the start of Example 2 (|r| = 2.55 rad) a rotation
   # gain of 0.1 /s turns the camera 0.0128 rad per tick, about 4.1 px at f = 320 px; the
   # translation and backward gains move the points by less. Measured largest shifts:
-  # 0.9 px here, 4.2 px in Example 2, 4.6 px in Example 2 with K_estimate.
+  # 0.86 px in Example 1, 4.15 px in Example 2, 4.67 px in Example 2 with K_estimate.
   gains: {rotation: 0.1, translation: 0.15, backward: 0.2, image: 0.1}
   image_error: mean_norm      # eq. (2) without the square: exponential convergence
   stop_error: 0.001           # normalised units, about 0.3 px of mean image error

@@ -4,19 +4,31 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
+from matplotlib.ticker import MaxNLocator
 
 from drake_vs.core.rotation import rotation_angles
 from drake_vs.core.switching import Mode
 
 MODE_COLORS = {
     Mode.CONVERGED: "#d9f2d9",
-    Mode.S1: "#ffffff",
+    Mode.S1: "#eeeeee",
     Mode.S2R: "#cfe2ff",
     Mode.S2T: "#fff3c4",
     Mode.S3: "#f8c9c4",
     Mode.HOLD: "#d0d0d0",
     Mode.TERMINAL: "#e3d4f5",
+}
+# What each state commands: the laws of Table I, and the states around them.
+MODE_LABELS = {
+    Mode.S1: "S1: full PBVS, law (1)",
+    Mode.S2R: "S2R: rotation only, law (3)",
+    Mode.S2T: "S2T: translation only, law (4)",
+    Mode.S3: "S3: backward motion, law (5)",
+    Mode.TERMINAL: "TERMINAL: IBVS finish",
+    Mode.CONVERGED: "CONVERGED: at the goal",
+    Mode.HOLD: "HOLD: too few points",
 }
 
 
@@ -27,9 +39,10 @@ def _shade_states(ax, time: np.ndarray, state: np.ndarray) -> None:
     period = time[1] - time[0] if len(time) > 1 else 1.0
     starts = np.concatenate(([0], np.nonzero(np.diff(state))[0] + 1))
     ends = np.concatenate((starts[1:], [len(state)]))
+    spans = [(state[a], time[a], time[b - 1] + period - time[a]) for a, b in zip(starts, ends, strict=True)]
     for mode, color in MODE_COLORS.items():
-        runs = [(time[a], time[b - 1] + period - time[a]) for a, b in zip(starts, ends, strict=True) if state[a] == mode]
-        if runs and mode != Mode.S1:
+        runs = [(start, width) for m, start, width in spans if m == mode]
+        if runs:
             ax.broken_barh(runs, (0, 1), transform=ax.get_xaxis_transform(), color=color, lw=0)
 
 
@@ -38,23 +51,28 @@ def _save(fig, path: Path) -> None:
     plt.close(fig)
 
 
-def _state_legend(ax) -> None:
-    handles = [Patch(facecolor=c, edgecolor="0.6", label=m.name) for m, c in MODE_COLORS.items()]
-    ax.legend(handles=handles, loc="upper right", fontsize="small", ncol=3)
+def _state_legend(ax, state: np.ndarray) -> None:
+    """A legend of the states that occur in the run, outside the axes on the right."""
+    shown = [m for m in MODE_LABELS if np.any(state == m)]
+    handles = [Patch(facecolor=MODE_COLORS[m], edgecolor="0.6", label=MODE_LABELS[m]) for m in shown]
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", title="state")
 
 
 def draw_velocities(axes, trajectory) -> None:
-    """|v| and |omega| over time on two axes, with the state shaded (Figs. 2-3 (b), (c))."""
+    """The commanded |v| and |omega| over time on two axes, with the state of each tick
+    shaded (Figs. 2-3 (b), (c)). A law that commands no rotation (S2T, S3) or no
+    translation (S2R) draws the speed down to zero for that tick."""
     tr = trajectory
     for ax, values, label in (
         (axes[0], np.linalg.norm(tr.v, axis=1), "|v| [m/s]"),
         (axes[1], np.linalg.norm(tr.omega, axis=1), "|ω| [rad/s]"),
     ):
         _shade_states(ax, tr.time, tr.state)
-        ax.step(tr.time, values, where="post", color="k", lw=1)
+        ax.step(tr.time, values, where="post", color="k", lw=0.8)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-    _state_legend(axes[0])
+    axes[0].set_title("commanded camera speeds, shaded by the controller's state", fontsize="medium")
+    _state_legend(axes[0], tr.state)
     axes[1].set_xlabel("time [s]")
 
 
@@ -75,16 +93,34 @@ def draw_camera_view(ax, trajectory, scenario) -> None:
             )
         )
     desired = scenario.desired_pixels()
+    outside = (tr.depth <= 0) | (bands.distances(tr.image_points.reshape(-1, 2)).reshape(tr.depth.shape) < 0)
+    lost_label = "left the image"
     for i in range(tr.image_points.shape[1]):
-        ax.plot(tr.image_points[:, i, 0], tr.image_points[:, i, 1], lw=1)
+        left = np.nonzero(outside[:, i])[0]
+        end = left[0] + 1 if len(left) else len(tr.time)  # the trace up to where the point left
+        (line,) = ax.plot(tr.image_points[:end, i, 0], tr.image_points[:end, i, 1], lw=1)
+        ax.annotate(
+            str(i),
+            desired[i],
+            xytext=(4, -4),
+            textcoords="offset points",
+            fontsize=8,
+            weight="bold",
+            color=line.get_color(),
+        )
+        if len(left):
+            u, v = np.clip(tr.image_points[left[0], i], 0, (bands.width, bands.height))
+            ax.plot(u, v, "s", ms=7, mfc="none", mec="k", mew=1.5, label=lost_label)
+            lost_label = None
     ax.plot(tr.image_points[0, :, 0], tr.image_points[0, :, 1], "o", mfc="none", color="C0", label="initial")
-    ax.plot(desired[:, 0], desired[:, 1], "x", color="r", label="desired")
+    ax.plot(desired[:, 0], desired[:, 1], "x", color="r", label="desired (numbered from 0)")
+    ax.set_title("image trajectories of the points, with the bands A2 and A1", fontsize="medium")
     ax.set_xlim(-0.05 * bands.width, 1.05 * bands.width)
     ax.set_ylim(1.05 * bands.height, -0.05 * bands.height)  # image v axis points down
     ax.set_aspect("equal")
     ax.set_xlabel("u [px]")
     ax.set_ylabel("v [px]")
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=4, fontsize="small", frameon=False)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=5, fontsize="small", frameon=False)
 
 
 def draw_path_3d(ax, trajectory, scenario) -> None:
@@ -100,12 +136,19 @@ def draw_path_3d(ax, trajectory, scenario) -> None:
         for axis, color in zip(range(3), ("r", "g", "b"), strict=True):
             d = scale * R[:, axis]
             ax.quiver(*origin, *d, color=color, lw=1.5)
-        ax.text(*origin, f" {label}")
+        # the label beside the frame, away from its arrows: opposite their mean direction
+        ax.text(*(origin - 0.6 * scale * R.sum(axis=1) / np.sqrt(3)), label, ha="center", fontsize="small")
     ax.set_box_aspect(np.maximum(np.ptp(np.vstack((p, points, np.zeros((1, 3)))), axis=0), 1e-3))
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.set_major_locator(MaxNLocator(4))
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
-    ax.legend(loc="upper left", fontsize="small")
+    axes_names = ("x", "y", "z (optical axis)")
+    arrows = [Line2D([], [], color=c, lw=1.5, label=f"camera {a}") for c, a in zip("rgb", axes_names, strict=True)]
+    handles, _ = ax.get_legend_handles_labels()
+    ax.legend(handles=handles + arrows, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=3, fontsize="small")
+    ax.set_title("camera-centre path in the desired camera frame W", fontsize="medium")
 
 
 def draw_errors(axes, trajectory, label=None) -> None:
@@ -117,6 +160,7 @@ def draw_errors(axes, trajectory, label=None) -> None:
     for ax, values, ylabel in ((axes[0], position, "position error [mm]"), (axes[1], rotation, "rotation error [deg]")):
         ax.semilogy(tr.time, np.maximum(values, 1e-6), lw=1, label=label)
         ax.set_ylabel(ylabel)
+        ax.set_title(f"true camera {ylabel.split()[0]} error", fontsize="medium")
         ax.set_xlabel("time [s]")
         ax.grid(alpha=0.3, which="both")
     if label is not None:
@@ -124,30 +168,35 @@ def draw_errors(axes, trajectory, label=None) -> None:
 
 
 def draw_state_timeline(ax, trajectory) -> None:
-    """The controller's mode at every tick."""
+    """The controller's state at every tick, in the order of Table I's restrictiveness."""
     tr = trajectory
+    order = list(MODE_LABELS)  # S1, S2R, S2T, S3, then the states around the laws
+    level = np.array([order.index(Mode(int(m))) for m in tr.state])
     _shade_states(ax, tr.time, tr.state)
-    ax.step(tr.time, tr.state, where="post", color="k", lw=1)
-    ax.set_yticks([int(m) for m in Mode], [m.name for m in Mode])
+    ax.step(tr.time, level, where="post", color="k", lw=0.8)
+    ax.set_yticks(range(len(order)), [m.name for m in order])
+    ax.set_ylim(-0.5, len(order) - 0.5)
     ax.set_xlabel("time [s]")
+    ax.set_title("the controller's state at each tick", fontsize="medium")
     ax.grid(alpha=0.3)
+    _state_legend(ax, tr.state)
 
 
 def save_figures(trajectory, scenario, folder: Path) -> None:
     """Writes velocities.png, camera_view.png, path_3d.png, states.png and errors.png into
     folder."""
     folder = Path(folder)
-    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(8, 5), layout="constrained")
+    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(10, 5), layout="constrained")
     draw_velocities(axes, trajectory)
     _save(fig, folder / "velocities.png")
     cam = scenario.camera
     fig, ax = plt.subplots(figsize=(8, 8 * cam.height / cam.width + 1.0), layout="constrained")
     draw_camera_view(ax, trajectory, scenario)
     _save(fig, folder / "camera_view.png")
-    fig = plt.figure(figsize=(7, 6), layout="constrained")
+    fig = plt.figure(figsize=(7, 7), layout="constrained")
     draw_path_3d(fig.add_subplot(projection="3d"), trajectory, scenario)
     _save(fig, folder / "path_3d.png")
-    fig, ax = plt.subplots(figsize=(8, 2.6), layout="constrained")
+    fig, ax = plt.subplots(figsize=(10, 3.0), layout="constrained")
     draw_state_timeline(ax, trajectory)
     _save(fig, folder / "states.png")
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.2), layout="constrained")

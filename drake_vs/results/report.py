@@ -4,6 +4,7 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.ticker import MaxNLocator
 
 from drake_vs.results.table import read_table
 from drake_vs.results.writing import write_file_atomically
@@ -82,10 +83,15 @@ def write_report(table: Path, out_dir: Path, command: str) -> Path:
                 x[~success & ~lost], y[~success & ~lost] + 1, s=6, color="tab:orange", label="kept, not converged"
             )
             ax.scatter(x[lost], y[lost], s=6, color="tab:red", label="a point lost")
-            ax.set_yticks([0, 1, 2], ["lost", "kept", "success"])
+            ax.set_yticks([0, 1, 2], ["a point lost", "kept, not converged", "success"])
+            ax.set_ylim(-0.6, 2.6)
             ax.set_xlabel(label)
-            ax.set_title(law, fontsize="small")
-    axes[0, 1].legend(fontsize="x-small", loc="center right")
+            ax.set_title(f"{law}: outcome against the {label.split(' [')[0]}", fontsize="small")
+    fig.suptitle(
+        "one dot per trial, in the row of its outcome (spread vertically within the row so that dots do not hide "
+        "each other)",
+        fontsize="small",
+    )
     _save(fig, figures / "outcomes.png")
     fig, ax = plt.subplots(figsize=(7, 3.5))
     for law in laws:
@@ -94,6 +100,9 @@ def write_report(table: Path, out_dir: Path, command: str) -> Path:
         if len(times):
             ax.hist(times, bins=30, histtype="step", label=f"{law} ({len(times)})")
     ax.set_xlabel("time to converge [s] (successful trials)")
+    ax.set_ylabel("trials")
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_title("convergence times, per law (successful trials in brackets)", fontsize="small")
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize="small")
     _save(fig, figures / "convergence_times.png")

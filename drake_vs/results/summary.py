@@ -1,15 +1,13 @@
 """The figures of a run's summary.json, measured on the true poses and projections."""
 
-
 import numpy as np
 
-from drake_vs.core.camera import border_distance
 from drake_vs.core.estimation import EstimateStatus
 from drake_vs.core.rotation import rotation_angles
+from drake_vs.core.switching import Mode
 from drake_vs.results.trajectory import CarrierStatus, Trajectory
 from drake_vs.scenario.schema import Scenario
 from drake_vs.scenario.spec import servo_spec
-from drake_vs.core.switching import Mode
 
 
 def _converged_since(state: np.ndarray, time: np.ndarray, settle_time: float):

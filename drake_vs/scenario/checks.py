@@ -221,9 +221,11 @@ def _check_points(s: Scenario) -> None:
         raise ScenarioError("the desired view is not inside A0 (assumption 2): a point lies in the bands")
     initial, depths = project(p_WP, s.X_WC_initial(), s.K())
     if np.any(depths <= 0):
-        raise ScenarioError(f"target point {int(np.argmin(depths))} is behind the initial camera")
+        raise ScenarioError(f"target.points[{int(np.argmin(depths))}] (counted from 0) is behind the initial camera")
     if np.any(bands.distances(initial) < 0):
-        raise ScenarioError(f"target point {int(np.argmin(bands.distances(initial)))} is outside the initial image")
+        raise ScenarioError(
+            f"target.points[{int(np.argmin(bands.distances(initial)))}] (counted from 0) is outside the initial image"
+        )
     K_inv = np.linalg.inv(s.K())
     pose = estimate_relative_pose(normalize(initial, K_inv), normalize(desired, K_inv), s.K())
     if pose.status == EstimateStatus.DEGENERATE:

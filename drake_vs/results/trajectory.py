@@ -1,0 +1,58 @@
+"""A run's record: one row per control tick, and the arrays of trajectory.npz.
+
+No simulator is needed to read or use one: figures, summaries and reports start here.
+"""
+
+import enum
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+
+class CarrierStatus(enum.IntEnum):
+    """Whether the carrier (the free-flying camera, an arm) follows the commanded twist."""
+
+    OK = 0
+    STUCK = 1  # differential IK could only follow a negligible fraction of the twist
+    NO_SOLUTION = 2  # differential IK found no feasible joint velocity
+
+
+@dataclass
+class ArmRecord:
+    """What an arm run adds: one row per control tick, and the arm's setting."""
+
+    q: np.ndarray  # (N, nq) joint positions [rad]
+    omega_achieved: np.ndarray  # (N, 3) achieved angular velocity of frame C, in C [rad/s]
+    v_achieved: np.ndarray  # (N, 3) achieved linear velocity of frame C, in C [m/s]
+    robot_status: int  # CarrierStatus at the end of the run
+    base_position: np.ndarray  # (3,) p_WB [m]
+    base_rotation: np.ndarray  # (3, 3) R_WB
+
+
+@dataclass
+class Trajectory:
+    """One row per control tick; see README for the units and frames."""
+
+    time: np.ndarray  # (N,) [s]
+    camera_position: np.ndarray  # (N, 3) p_WC [m]
+    camera_rotation: np.ndarray  # (N, 3, 3) R_WC
+    image_points: np.ndarray  # (N, n, 2) true projections [px]
+    depth: np.ndarray  # (N, n) [m]
+    state: np.ndarray  # (N,) Mode
+    omega: np.ndarray  # (N, 3) commanded [rad/s], frame C
+    v: np.ndarray  # (N, 3) commanded [m/s], frame C
+    image_error: np.ndarray  # (N,) measured, eq. (2) [normalised units]
+    estimate_status: np.ndarray  # (N,) EstimateStatus
+    estimate_residual: np.ndarray  # (N,) RMS residual of the chosen model [px]
+    r_estimate: np.ndarray  # (N, 3) estimated axis-angle of R_CW [rad]
+    t_dir_estimate: np.ndarray  # (N, 3) estimated direction of p_CW, frame C (zero without translation)
+    parallax: np.ndarray  # (N,) estimated mean parallax [rad]
+    wall_time: float  # [s] spent simulating
+    arm: ArmRecord | None = None  # arm runs only
+
+    def arrays(self) -> dict:
+        """The arrays of trajectory.npz: every per-tick field, and the arm's when there is one."""
+        arrays = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("wall_time", "arm")}
+        if self.arm is not None:
+            arrays.update({f.name: getattr(self.arm, f.name) for f in fields(self.arm)})
+        return arrays

@@ -129,6 +129,13 @@ def _run(argv, interrupted: threading.Event) -> int:
             raise Interrupted
 
     args = parse_args(argv, LAWS)
+    # The checks fit the start's pose and step the servo core once, which compiles its
+    # kernels on a first run: say so if that takes long.
+    notice = threading.Timer(
+        COMPILE_NOTICE_AFTER,
+        lambda: print(f"{PROG}: compiling the servo's kernels (numba, first run only)...", file=sys.stderr),
+    )
+    notice.start()
     try:
         scenario_path = resolve(args.scenario)
         scenario = load_scenario(scenario_path)
@@ -140,16 +147,8 @@ def _run(argv, interrupted: threading.Event) -> int:
         if not args.allow_long:
             check_run_length(scenario)
         check_out_dir(Path(args.out))
-        # The check steps the servo core once, which compiles its kernels on a first run.
-        notice = threading.Timer(
-            COMPILE_NOTICE_AFTER,
-            lambda: print(f"{PROG}: compiling the servo's kernels (numba, first run only)...", file=sys.stderr),
-        )
-        notice.start()
-        try:
-            warning = assumption_1_warning(scenario)
-        finally:
-            notice.cancel()
+        warning = assumption_1_warning(scenario)
+        notice.cancel()
         if warning:
             print(f"{PROG}: warning: {warning}", file=sys.stderr)
         check_interrupt()
@@ -167,6 +166,8 @@ def _run(argv, interrupted: threading.Event) -> int:
     except OSError as e:
         print(f"{PROG}: error: cannot write results to {args.out}: {e.strerror or e}", file=sys.stderr)
         return 2
+    finally:
+        notice.cancel()
     print(f"{scenario_path.name} -> {args.out}/")
     print(format_summary(summary))
     if not summary["assumption_1_held"]:

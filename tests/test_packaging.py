@@ -35,6 +35,7 @@ def test_the_wheel_runs_the_main_command_from_a_fresh_venv(tmp_path):
         text=True,
     )
     assert run.returncode == 0, run.stderr
+    assert "compiling the servo's kernels" in run.stderr  # a fresh install has no compiled kernels yet
     assert run.stdout.startswith("example2.yaml -> out/")
     assert json.loads((tmp_path / "out" / "summary.json").read_text())["fov_kept"]
     arm = subprocess.run(
@@ -44,3 +45,4 @@ def test_the_wheel_runs_the_main_command_from_a_fresh_venv(tmp_path):
         text=True,
     )
     assert arm.returncode == 0, arm.stderr
+    assert "compiling" not in arm.stderr  # cached by the first run

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
-from scipy.stats import chi2
+from scipy.special import chdtri
 
 from drake_vs.core.rotation import rotation_exp, rotation_log
 
@@ -385,7 +385,7 @@ def signed_parallax(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.n
 @functools.cache
 def _chi2(dof: int, significance: float = SIGNIFICANCE) -> float:
     """The (1 - significance) quantile of chi-squared with dof degrees of freedom."""
-    return float(chi2.ppf(1.0 - significance, dof))
+    return float(chdtri(dof, 1.0 - (1.0 - significance)))  # chi2.ppf's own arithmetic, without scipy.stats
 
 
 def _focal_blocks(K_hat: np.ndarray):

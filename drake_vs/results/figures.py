@@ -2,8 +2,8 @@
 
 from pathlib import Path
 
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 from matplotlib.ticker import MaxNLocator
@@ -47,8 +47,9 @@ def _shade_states(ax, time: np.ndarray, state: np.ndarray) -> None:
 
 
 def _save(fig, path: Path) -> None:
-    fig.savefig(path, dpi=120)  # laid out by the figure's constrained layout as it is drawn
-    plt.close(fig)
+    # Laid out by the figure's constrained layout as it is drawn; light PNG compression
+    # (files a little larger, written in a fraction of the time).
+    fig.savefig(path, dpi=120, pil_kwargs={"compress_level": 2})
 
 
 def _state_legend(ax, state: np.ndarray) -> None:
@@ -186,19 +187,24 @@ def save_figures(trajectory, scenario, folder: Path) -> None:
     """Writes velocities.png, camera_view.png, path_3d.png, states.png and errors.png into
     folder."""
     folder = Path(folder)
-    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(10, 5), layout="constrained")
+    # Figures without pyplot: nothing global is kept, and pyplot's import is spared.
+    fig = Figure(figsize=(10, 5), layout="constrained")
+    axes = fig.subplots(2, 1, sharex=True)
     draw_velocities(axes, trajectory)
     _save(fig, folder / "velocities.png")
     cam = scenario.camera
-    fig, ax = plt.subplots(figsize=(8, 8 * cam.height / cam.width + 1.0), layout="constrained")
+    fig = Figure(figsize=(8, 8 * cam.height / cam.width + 1.0), layout="constrained")
+    ax = fig.subplots()
     draw_camera_view(ax, trajectory, scenario)
     _save(fig, folder / "camera_view.png")
-    fig = plt.figure(figsize=(7, 7), layout="constrained")
+    fig = Figure(figsize=(7, 7), layout="constrained")
     draw_path_3d(fig.add_subplot(projection="3d"), trajectory, scenario)
     _save(fig, folder / "path_3d.png")
-    fig, ax = plt.subplots(figsize=(10, 3.0), layout="constrained")
+    fig = Figure(figsize=(10, 3.0), layout="constrained")
+    ax = fig.subplots()
     draw_state_timeline(ax, trajectory)
     _save(fig, folder / "states.png")
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.2), layout="constrained")
+    fig = Figure(figsize=(10, 3.2), layout="constrained")
+    axes = fig.subplots(1, 2)
     draw_errors(axes, trajectory)
     _save(fig, folder / "errors.png")

@@ -2,8 +2,8 @@
 
 from pathlib import Path
 
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
 from drake_vs.results.table import read_table
@@ -67,7 +67,8 @@ def write_report(table: Path, out_dir: Path, command: str) -> Path:
     laws = sorted({row["law"] for row in rows})
     figures = Path(out_dir) / "figures"
     figures.mkdir(parents=True, exist_ok=True)
-    fig, axes = plt.subplots(len(laws), 2, figsize=(10, 2.6 * len(laws)), squeeze=False)
+    fig = Figure(figsize=(10, 2.6 * len(laws)))
+    axes = fig.subplots(len(laws), 2, squeeze=False)
     for (ax_angle, ax_distance), law in zip(axes, laws, strict=True):
         group = [row for row in rows if row["law"] == law]
         success = _truth(group, "converged") & _truth(group, "fov_kept")
@@ -93,7 +94,8 @@ def write_report(table: Path, out_dir: Path, command: str) -> Path:
         fontsize="small",
     )
     _save(fig, figures / "outcomes.png")
-    fig, ax = plt.subplots(figsize=(7, 3.5))
+    fig = Figure(figsize=(7, 3.5))
+    ax = fig.subplots()
     for law in laws:
         group = [row for row in rows if row["law"] == law]
         times = _numbers(group, "time_to_converge")[_truth(group, "converged") & _truth(group, "fov_kept")]
@@ -122,4 +124,3 @@ def write_report(table: Path, out_dir: Path, command: str) -> Path:
 def _save(fig, path: Path) -> None:
     fig.tight_layout()
     write_file_atomically(path, lambda f: fig.savefig(f, format="png", dpi=110), binary=True)
-    plt.close(fig)

@@ -16,16 +16,23 @@ class OneLineParser(argparse.ArgumentParser):
     """An argument parser whose errors are one line on stderr and exit status 2."""
 
     def error(self, message):
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        self.exit(2, one_line(f"{self.prog}: error: {message}") + "\n")
 
 
-def positive(kind=float):
-    """An argparse type: a finite, positive number of `kind`."""
+def one_line(message: str) -> str:
+    """A message as one line (a path may hold a newline)."""
+    return message.replace("\n", "\\n")
+
+
+def positive(kind=float, at_most=float("inf")):
+    """An argparse type: a finite, positive number of `kind`, at most `at_most`."""
 
     def parse(text: str):
         value = kind(text)
         if not 0 < value < float("inf"):
             raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+        if value > at_most:
+            raise argparse.ArgumentTypeError(f"must be at most {at_most:g}, got {text}")
         return value
 
     parse.__name__ = kind.__name__  # argparse names the type in its messages
@@ -53,11 +60,13 @@ def parse_args(argv, laws):
     )
     args = parser.parse_args(argv)
     if args.record:
-        record = Path(args.record)
-        if not record.absolute().parent.is_dir():
-            parser.error(f"--record: folder {record.parent} does not exist")
+        record, out = Path(args.record).absolute(), Path(args.out).absolute()
+        if not record.parent.is_dir():
+            parser.error(f"--record: folder {Path(args.record).parent} does not exist")
         if record.is_dir():
-            parser.error(f"--record: {record} is a folder")
+            parser.error(f"--record: {args.record} is a folder")
+        if record == out or out in record.parents:
+            parser.error("--record: the replay must be written outside the --out folder")
     return args
 
 
@@ -65,8 +74,12 @@ def _start_meshcat(args):
     """A Meshcat for --meshcat (its URL printed) or --record (recording), else None."""
     if not (args.meshcat or args.record):
         return None
+    import logging
+
     from pydrake.geometry import Meshcat
 
+    if not args.meshcat:  # only recording: its server's address is of no use, and is not printed
+        logging.getLogger("drake").setLevel(logging.WARNING)
     meshcat = Meshcat()
     if args.meshcat:
         print(f"Meshcat: {meshcat.web_url()}", flush=True)
@@ -75,14 +88,19 @@ def _start_meshcat(args):
     return meshcat
 
 
-def _save_recording(meshcat, path: Path) -> None:
-    """Writes the recorded run as one self-contained HTML file, atomically."""
-    from drake_vs.results.writing import write_file_atomically
+def _stage_recording(meshcat, path: Path) -> Path:
+    """Writes the recorded run as one self-contained HTML file into a staging file beside
+    path; commit_file puts it in place."""
+    from drake_vs.results.writing import stage_file
+    from drake_vs.scenario.checks import ScenarioError
 
     meshcat.StopRecording()
     meshcat.PublishRecording()
     html = meshcat.StaticHtml()
-    write_file_atomically(path, lambda f: f.write(html))
+    try:
+        return stage_file(path, lambda f: f.write(html))
+    except OSError as e:
+        raise ScenarioError(f"cannot write the replay {path}: {e.strerror or e}") from None
 
 
 class Interrupted(Exception):
@@ -119,7 +137,7 @@ def _run(argv, interrupted: threading.Event) -> int:
     from drake_vs.core.switching import LAWS
     from drake_vs.diagram import simulate
     from drake_vs.results.summary import format_summary, summarize
-    from drake_vs.results.writing import check_out_dir, write_results
+    from drake_vs.results.writing import check_out_dir, commit_file, write_results
     from drake_vs.scenario import ScenarioError, assumption_1_warning, check_scenario, load_scenario
     from drake_vs.scenario.checks import check_run_length
     from drake_vs.scenario.shipped import resolve
@@ -157,14 +175,20 @@ def _run(argv, interrupted: threading.Event) -> int:
         trajectory = simulate(scenario, should_stop=interrupted.is_set, meshcat=meshcat, realtime_rate=rate)
         check_interrupt()
         summary = summarize(trajectory, scenario)
-        write_results(args.out, trajectory, summary, scenario, before_commit=check_interrupt)
-        if args.record:
-            _save_recording(meshcat, Path(args.record))
+        # The replay is staged first, so that its failure leaves the earlier results too.
+        record = _stage_recording(meshcat, Path(args.record)) if args.record else None
+        try:
+            write_results(args.out, trajectory, summary, scenario, before_commit=check_interrupt)
+            if record is not None:
+                commit_file(record, Path(args.record))
+        finally:
+            if record is not None:
+                record.unlink(missing_ok=True)
     except ScenarioError as e:
-        print(f"{PROG}: error: {e}", file=sys.stderr)
+        print(one_line(f"{PROG}: error: {e}"), file=sys.stderr)
         return 2
     except OSError as e:
-        print(f"{PROG}: error: cannot write results to {args.out}: {e.strerror or e}", file=sys.stderr)
+        print(one_line(f"{PROG}: error: cannot write results to {args.out}: {e.strerror or e}"), file=sys.stderr)
         return 2
     finally:
         notice.cancel()

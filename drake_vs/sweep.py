@@ -28,10 +28,11 @@ from drake_vs.results.report import write_report
 from drake_vs.results.summary import summarize
 from drake_vs.results.table import append_rows, read_table, row_key, write_table
 from drake_vs.results.writing import remove_stale_staging, write_file_atomically
-from drake_vs.scenario.checks import ScenarioError, check_run_length, check_scenario, float_fields, load_scenario
+from drake_vs.scenario.checks import ScenarioError, check_magnitudes, check_run_length, check_scenario, load_scenario
 from drake_vs.scenario.schema import OcclusionConfig, Scenario
 
 MAX_DRAWS = 10_000  # rejection-sampling attempts per start
+MAX_TRIALS = 1_000_000  # random starts in one sweep
 
 
 @dataclass
@@ -114,11 +115,15 @@ def load_sweep(path) -> tuple[SweepConfig, Scenario]:
 
 
 def _check_sweep_values(sweep: SweepConfig) -> None:
-    for name, value in float_fields(sweep):
-        if not math.isfinite(value):
-            raise ScenarioError(f"{name} is not a finite number ({value})")
-    if sweep.trials < 1 or not set(sweep.laws) <= set(LAWS) or not sweep.laws:
-        raise ScenarioError(f"trials must be positive and laws among {', '.join(LAWS)}")
+    check_magnitudes(sweep)
+    if not 1 <= sweep.trials <= MAX_TRIALS or not set(sweep.laws) <= set(LAWS) or not sweep.laws:
+        raise ScenarioError(f"trials must be in 1..{MAX_TRIALS:,} and laws among {', '.join(LAWS)}")
+    if sweep.seed < 0:
+        raise ScenarioError(f"seed must be non-negative, got {sweep.seed}")
+    for name in ("laws", "intrinsics_error", "pixel_noise", "lost_points"):
+        values = getattr(sweep, name)
+        if len(set(values)) != len(values):
+            raise ScenarioError(f"{name} lists a value twice: {values}")
     if len(sweep.start.distance) != 2:
         raise ScenarioError("start.distance must be [low, high]")
     low, high = sweep.start.distance
@@ -259,15 +264,37 @@ def check_sweep(sweep_path, out_dir) -> tuple[SweepConfig, Scenario]:
             raise ScenarioError(f"{out_dir / name} is a symbolic link; use another --out")
     if out_dir.exists() and not out_dir.is_dir():
         raise ScenarioError(f"{out_dir} exists and is not a folder")
+    for name, kind in (("results.csv", "file"), (RESOLVED_SWEEP, "file"), ("report.md", "file"), ("figures", "folder")):
+        path = out_dir / name
+        if path.exists() and (path.is_dir() if kind == "file" else not path.is_dir()):
+            raise ScenarioError(f"{path} is not a {kind}; use another --out")
     table = out_dir / "results.csv"
-    read_table(table)
+    rows = read_table(table)
     resolved = out_dir / RESOLVED_SWEEP
     if table.exists():
         if not resolved.exists():
             raise ScenarioError(f"{table} has no {RESOLVED_SWEEP} beside it; use another --out")
-        if resolved.read_text() != resolved_sweep_text(sweep, base):
+        if resolved.read_bytes() != resolved_sweep_text(sweep, base).encode():
             raise ScenarioError(f"{table} holds another sweep's trials (see {resolved}); use another --out")
+    for number, row in enumerate(rows, start=2):
+        if _position(sweep, row_key(row)) is None:
+            raise ScenarioError(f"{table} line {number}: a trial that is not in this sweep")
     return sweep, base
+
+
+def _position(sweep: SweepConfig, key: tuple):
+    """Where a trial key sorts in the sweep's order (start, swept values, law), or None
+    for a key that is not one of the sweep's trials."""
+    index, law, intrinsics_error, pixel_noise, lost_points = key
+    dimensions = (
+        (sweep.intrinsics_error, intrinsics_error),
+        (sweep.pixel_noise, pixel_noise),
+        (sweep.lost_points, lost_points),
+        (sweep.laws, law),
+    )
+    if not 0 <= index < sweep.trials or any(value not in values for values, value in dimensions):
+        return None
+    return (index, *(values.index(value) for values, value in dimensions))
 
 
 @contextlib.contextmanager
@@ -317,7 +344,6 @@ def run_sweep(sweep_path, out_dir, executor, limit=None, progress=None, command=
                 f.flush()
                 if progress:
                     progress(count, len(todo))
-        order = {t.key: i for i, t in enumerate(trials(sweep))}
-        write_table(path, sorted(read_table(path), key=lambda row: order[row_key(row)]))
+        write_table(path, sorted(read_table(path), key=lambda row: _position(sweep, row_key(row))))
         write_report(path, out_dir, command or f"drake-vs-sweep {sweep_path} --out {out_dir}")
     return path

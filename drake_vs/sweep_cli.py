@@ -7,9 +7,10 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from drake_vs.scenario.checks import ScenarioError
-from drake_vs.simulate_cli import OneLineParser, positive
+from drake_vs.simulate_cli import OneLineParser, one_line, positive
 
 PROG = "drake-vs-sweep"
+MAX_WORKERS = 256  # local processes
 
 
 def parse_args(argv):
@@ -17,10 +18,15 @@ def parse_args(argv):
     parser.add_argument("sweep", help="sweep YAML, or the name of a shipped one (e.g. sweep_global)")
     parser.add_argument("--out", required=True, help="output folder: results.csv, report.md, figures/")
     parser.add_argument("--trials", type=positive(int), help="run only the first N starts (a quick look)")
-    parser.add_argument("--workers", type=positive(int), default=2, help="local worker processes (default 2)")
+    parser.add_argument(
+        "--workers", type=positive(int, at_most=MAX_WORKERS), default=2, help="local worker processes (default 2)"
+    )
     parser.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask cluster (e.g. tcp://host:8786)")
     parser.add_argument(
-        "--scheduler-timeout", type=positive(), default=5.0, help="seconds to reach the scheduler (default 5)"
+        "--scheduler-timeout",
+        type=positive(at_most=3600.0),
+        default=5.0,
+        help="seconds to reach the scheduler (default 5)",
     )
     return parser.parse_args(argv)
 
@@ -82,23 +88,25 @@ def main(argv=None) -> int:
         executor, close = _executor(args)
 
         def progress(done, total):
-            if not bars:  # made at the first row, so that an error before it is one line
-                bars.append(tqdm(unit="trial", desc="trials", file=sys.stderr))
+            if not bars:  # made at the first row; erased when closed, so that an error stays one line
+                bars.append(tqdm(unit="trial", desc="trials", file=sys.stderr, leave=False))
             bars[0].total = total
             bars[0].n = done
             bars[0].refresh()
 
         command = " ".join(["drake-vs-sweep", *(argv if argv is not None else sys.argv[1:])])
         table = run_sweep(args.sweep, args.out, executor, limit=args.trials, progress=progress, command=command)
-    except ScenarioError as e:
-        print(f"{PROG}: error: {e}", file=sys.stderr)
-        return 2
-    except OSError as e:
-        print(f"{PROG}: error: {args.out}: {e.strerror or e}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, Terminated) as e:
+    except (ScenarioError, OSError, KeyboardInterrupt, Terminated) as e:
+        for bar in bars:
+            bar.close()
+        if isinstance(e, ScenarioError):
+            print(one_line(f"{PROG}: error: {e}"), file=sys.stderr)
+            return 2
+        if isinstance(e, OSError):
+            print(one_line(f"{PROG}: error: {args.out}: {e.strerror or e}"), file=sys.stderr)
+            return 2
         what, status = ("terminated", 143) if isinstance(e, Terminated) else ("interrupted", 130)
-        print(f"{PROG}: {what}; finished trials are in {Path(args.out) / 'results.csv'}", file=sys.stderr)
+        print(one_line(f"{PROG}: {what}; finished trials are in {Path(args.out) / 'results.csv'}"), file=sys.stderr)
         return status
     finally:
         signal.signal(signal.SIGTERM, previous)

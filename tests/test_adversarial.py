@@ -262,7 +262,7 @@ def test_8_sigterm_writes_nothing_and_stale_staging_is_removed(tmp_path):
 
 @pytest.mark.parametrize(
     "change, expected",
-    [(("duration: 150 ", "duration: 1e9 "), "control ticks"), (("period: 0.05 ", "period: 1e-6 "), "control ticks")],
+    [(("duration: 150 ", "duration: 1.0e+5 "), "control ticks"), (("period: 0.05 ", "period: 1e-6 "), "control ticks")],
 )
 def test_9_runs_beyond_the_documented_bounds_are_refused(tmp_path, change, expected):
     path = tmp_path / "long.yaml"
@@ -275,7 +275,7 @@ def test_9_runs_beyond_the_documented_bounds_are_refused(tmp_path, change, expec
 
 
 RAGGED_K = EXAMPLE2.replace("K: [[320, 0, 160], [0, 200, 100], [0, 0, 1]]", "K: [[320, 0, 160], [0, 200], [0, 0, 1]]")
-HUGE_ROTATION = re.sub(r"  rotation: \[0\.31[^\]]*\]", "  rotation: [1e300, 1e300, 0]", EXAMPLE2, count=1)
+HUGE_ROTATION = re.sub(r"  rotation: \[0\.31[^\]]*\]", "  rotation: [5.0e+4, 5.0e+4, 0]", EXAMPLE2, count=1)
 
 
 @pytest.mark.parametrize(
@@ -322,3 +322,126 @@ def test_11_an_interrupt_while_the_results_are_written_leaves_nothing(tmp_path, 
     with pytest.raises(KeyboardInterrupt):
         write_results(tmp_path / "a" / "b", trajectory, summarize(trajectory, scenario), scenario, interrupted)
     assert not any(tmp_path.iterdir())
+
+
+# Found by a second, hostile round (each once a traceback, a loss, or a hang)
+
+ARM1 = (DIAGRAMS / "arm_example1.yaml").read_text()
+
+
+@pytest.mark.parametrize(
+    "text, args, expected",
+    [
+        (EXAMPLE2.replace("  pixel_noise: 0.0", "  pixel_noise: 1.0e+155"), (), "at most 1e+06"),
+        (EXAMPLE2.replace("rotation: 0.1, translation", "rotation: 1.0e+200, translation"), (), "gains.rotation"),
+        (EXAMPLE2.replace("period: 0.05 ", "period: 1.0e+300 "), (), "controller.period"),
+        (EXAMPLE2.replace("[-0.6, -0.1, 1.5]", "[0, 0, 1.0e+308]"), (), "initial_camera.position[2]"),
+        ("camera:\0\n", (), "invalid YAML"),
+        (ARM1.replace("discrete_contact_approximation: sap", "discrete_contact_approximation: bogus"), (), "bogus"),
+        (ARM1.replace("    time_step: 0.025 ", "    time_step: 1.0e-7 "), ("--duration", 0.1), "plant steps"),
+    ],
+    ids=["huge noise", "huge gain", "huge period", "huge position", "NUL byte", "contact model", "tiny plant step"],
+)
+def test_numbers_beyond_any_scenario_are_one_line(tmp_path, text, args, expected):
+    assert text not in (EXAMPLE2, ARM1)
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    start = time.monotonic()
+    assert_one_line(run(SIMULATE, path, *args, "--out", tmp_path / "out"), expected)
+    assert time.monotonic() - start < 60
+    assert not (tmp_path / "out").exists()
+
+
+def test_too_many_target_points_are_refused(tmp_path):
+    points = np.random.default_rng(0).uniform([-0.2, -0.15, 0.7], [0.2, 0.15, 1.0], (5000, 3))
+    text = re.sub(r"  points:\n(    - .*\n)+", "  points: " + str(points.tolist()) + "\n", EXAMPLE2)
+    path = tmp_path / "many.yaml"
+    path.write_text(text)
+    assert_one_line(run(SIMULATE, path, "--out", tmp_path / "out"), "at most 4096")
+
+
+def test_user_files_inside_an_earlier_results_folder_are_never_swapped_away(tmp_path):
+    out = tmp_path / "out"
+    (out / "figures").mkdir(parents=True)
+    (out / "figures" / "thesis.tex").write_text("months of work")
+    assert_one_line(run(SIMULATE, "--duration", 1, "--out", out), "figures/thesis.tex")
+    assert (out / "figures" / "thesis.tex").read_text() == "months of work"
+
+
+@pytest.mark.parametrize("where", ["the out folder", "inside it", "an unwritable place"])
+def test_a_replay_that_cannot_be_written_leaves_the_earlier_results(tmp_path, where):
+    out = tmp_path / "out"
+    assert run(SIMULATE, "--duration", 1, "--out", out).returncode == 0
+    before = files_of(out)
+    record = {"the out folder": out, "inside it": out / "rec.html", "an unwritable place": "/proc/rec.html"}[where]
+    result = run(SIMULATE, "--duration", 2, "--out", out, "--record", record)
+    assert_one_line(result, "replay")
+    assert files_of(out) == before
+
+
+def test_a_path_with_a_newline_is_one_line(tmp_path):
+    assert_one_line(run(SIMULATE, tmp_path / "no\nsuch.yaml", "--out", tmp_path / "out"), "cannot read")
+
+
+@pytest.mark.parametrize(
+    "change, expected",
+    [
+        (("seed: 3", "seed: -1"), "seed must be non-negative"),
+        (("laws: [pbvs]", "laws: [pbvs, pbvs]"), "twice"),
+        (("laws: [pbvs]", "laws: [pbvs]\npixel_noise: [0.0, 0.0]"), "twice"),
+        (("trials: 3", "trials: 1000000000"), "trials must be in"),
+        (("laws: [pbvs]", "laws: [pbvs]\npixel_noise: [1.0e+200]"), "at most 1e+06"),
+    ],
+)
+def test_sweep_values_beyond_the_sweep_are_one_line(tmp_path, change, expected):
+    path = tmp_path / "bad.yaml"
+    path.write_text(TINY_SWEEP.replace(*change))
+    assert_one_line(run(SWEEP, path, "--out", tmp_path / "out"), expected)
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    "args, expected",
+    [
+        (("--workers", 100000), "at most 256"),
+        (("--scheduler", "tcp://127.0.0.1:1", "--scheduler-timeout", 1e12), "at most"),
+    ],
+)
+def test_sweep_arguments_beyond_reason_are_one_line(tiny_sweep, tmp_path, args, expected):
+    assert_one_line(run(SWEEP, tiny_sweep, "--out", tmp_path / "out", *args), expected)
+
+
+def _replace_field(text: str, line: int, column: int, value: str) -> str:
+    lines = text.splitlines(keepends=True)
+    fields = lines[line].rstrip("\n").split(",")
+    fields[column] = value
+    lines[line] = ",".join(fields) + "\n"
+    return "".join(lines)
+
+
+@pytest.mark.parametrize(
+    "edit, expected",
+    [
+        (lambda t: _replace_field(t, 1, 0, "²"), "not an integer"),
+        (lambda t: _replace_field(t, 1, 0, "50"), "not in this sweep"),
+        (lambda t: _replace_field(t, 1, 1, "ibvs"), "not in this sweep"),
+        (lambda t: _replace_field(t, 1, 2, "inf"), "not a finite number"),
+        (lambda t: t + "x" * 200_000 + "\n", "characters"),
+        (lambda t: t + "1,pbvs," + "9" * 200_000, "characters"),
+    ],
+    ids=["superscript digit", "trial beyond the sweep", "law not swept", "infinite value", "long line", "long torn"],
+)
+def test_rows_that_do_not_belong_to_the_sweep_are_one_line(swept, tiny_sweep, edit, expected):
+    table = swept / "results.csv"
+    table.write_text(edit(table.read_text()))
+    before = table.read_bytes()
+    assert_one_line(run(SWEEP, tiny_sweep, "--out", swept), expected)
+    assert table.read_bytes() == before
+
+
+def test_an_output_folder_of_the_wrong_kinds_is_refused_before_any_trial(swept, tiny_sweep):
+    (swept / "resolved_sweep.yaml").write_bytes(b"\xff\xfe")
+    assert_one_line(run(SWEEP, tiny_sweep, "--out", swept), "another sweep's trials")
+    (swept / "report.md").unlink()
+    (swept / "report.md").mkdir()
+    assert_one_line(run(SWEEP, tiny_sweep, "--out", swept), "report.md is not a file")

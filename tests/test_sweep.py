@@ -123,7 +123,7 @@ def test_the_sweep_command_writes_the_table_and_the_report(small_sweep, tmp_path
 
 @pytest.mark.parametrize(
     "text, expected",
-    [("trials: 0\n", "trials must be positive"), ("lawz: [pbvs]\n", "unknown"), ("base: nope.yaml\n", "cannot read")],
+    [("trials: 0\n", "trials must be in"), ("lawz: [pbvs]\n", "unknown"), ("base: nope.yaml\n", "cannot read")],
 )
 def test_bad_sweeps_are_one_line_and_exit_2(tmp_path, text, expected):
     path = tmp_path / "bad.yaml"

@@ -3,8 +3,8 @@ back strictly: every row is checked against the schema, so a resumed sweep never
 a corrupt or duplicated row, and a row torn by a kill is dropped."""
 
 import csv
-import math
 import os
+import re
 from pathlib import Path
 
 from drake_vs.core.switching import LAWS, Mode
@@ -18,9 +18,13 @@ COLUMNS = (
     + [f"ticks_{mode.name}" for mode in Mode]
     + ["wall_time"]
 )
+MAX_LINE = 4096  # characters: a row is a few hundred
 _INTEGERS = {"trial", "lost_points", "switches", *(f"ticks_{mode.name}" for mode in Mode)}
 _BOOLEANS = {"fov_kept", "converged"}
 _OPTIONAL = {"time_to_converge"}  # empty when the trial did not converge
+_UNBOUNDED = {"path_ratio", "min_margin_px"}  # nan (no straight line) or -inf (behind the camera) can be true
+_INTEGER = re.compile(r"-?[0-9]+")
+_NUMBER = re.compile(r"-?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][-+]?[0-9]+)?|nan|-?inf")  # as Python's csv writes floats
 
 
 def _check_value(name: str, text: str) -> None:
@@ -34,15 +38,13 @@ def _check_value(name: str, text: str) -> None:
     elif name in _OPTIONAL and text == "":
         return
     elif name in _INTEGERS:
-        if not text.lstrip("-").isdigit():
+        if not _INTEGER.fullmatch(text):
             raise ValueError(f"{name} is {text!r}, not an integer")
     else:
-        try:
-            value = float(text)
-        except ValueError:
-            raise ValueError(f"{name} is {text!r}, not a number") from None
-        if math.isnan(value) and name not in ("path_ratio",):
-            raise ValueError(f"{name} is not a number (nan)")
+        if not _NUMBER.fullmatch(text):
+            raise ValueError(f"{name} is {text!r}, not a number")
+        if text in ("nan", "inf", "-inf") and name not in _UNBOUNDED:
+            raise ValueError(f"{name} is {text}, not a finite number")
 
 
 def row_key(row: dict) -> tuple:
@@ -101,7 +103,12 @@ def _fields(path: Path, number: int, raw: bytes) -> list:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise ScenarioError(f"{path} line {number}: not text (bytes that are not UTF-8)") from None
-    return next(csv.reader([text]), [])
+    if len(text) > MAX_LINE:
+        raise ScenarioError(f"{path} line {number}: {len(text)} characters, longer than any row")
+    try:
+        return next(csv.reader([text]), [])
+    except csv.Error as e:
+        raise ScenarioError(f"{path} line {number}: {e}") from None
 
 
 def _check_torn(path: Path, number: int, raw: bytes) -> None:

@@ -39,9 +39,22 @@ def check_out_dir(out_dir: Path) -> None:
         return
     if not out_dir.is_dir():
         raise ScenarioError(f"{out_dir} exists and is not a folder")
-    foreign = sorted(p.name for p in out_dir.iterdir() if p.name not in RESULT_NAMES or p.is_symlink())
+    foreign = sorted(str(p.relative_to(out_dir)) for p in out_dir.rglob("*") if not _is_result(out_dir, p))
     if foreign:
         raise ScenarioError(f"{out_dir} holds {foreign[0]!r}, which is not a run's result; use another --out")
+
+
+def _is_result(out_dir: Path, path: Path) -> bool:
+    """Whether path, inside out_dir, is what a run writes there: the two files, the
+    figures folder, and PNG files in it (nothing a user would lose in the swap)."""
+    relative = path.relative_to(out_dir)
+    if path.is_symlink():
+        return False
+    if relative.parts == ("figures",):
+        return path.is_dir()
+    if len(relative.parts) == 2 and relative.parts[0] == "figures":
+        return path.is_file() and path.suffix == ".png"
+    return len(relative.parts) == 1 and relative.name in RESULT_NAMES and path.is_file()
 
 
 def write_results(out_dir, trajectory: Trajectory, summary: dict, scenario: Scenario, before_commit=None) -> Path:
@@ -159,16 +172,26 @@ def _remove_if_empty(folder: Path) -> None:
         pass
 
 
-def write_file_atomically(path: Path, write, binary: bool = False) -> None:
-    """Calls write(file) on a fresh staging file beside path (mkstemp: nothing planted
-    is followed), then renames it onto path; a symlink at path is replaced, not followed."""
+def stage_file(path: Path, write, binary: bool = False) -> Path:
+    """Calls write(file) on a fresh staging file beside path (mkstemp: nothing planted is
+    followed) and returns the staging file's path, for commit_file."""
     path = Path(path)
-    fd, staging = tempfile.mkstemp(prefix=f".{path.name}.staging-{os.getpid()}-", dir=path.absolute().parent)
+    fd, staging = tempfile.mkstemp(prefix=f".{path.name[:64]}.staging-{os.getpid()}-", dir=path.absolute().parent)
     try:
         os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "wb") if binary else os.fdopen(fd, "w", newline="") as f:
             write(f)
-        os.replace(staging, path)
-    finally:
-        if os.path.exists(staging):
-            os.unlink(staging)
+    except BaseException:
+        os.unlink(staging)
+        raise
+    return Path(staging)
+
+
+def commit_file(staging: Path, path: Path) -> None:
+    """Renames a staged file onto path; a symlink at path is replaced, not followed."""
+    os.replace(staging, path)
+
+
+def write_file_atomically(path: Path, write, binary: bool = False) -> None:
+    """stage_file, then commit_file."""
+    commit_file(stage_file(path, write, binary), path)

@@ -20,6 +20,10 @@ from drake_vs.scenario.schema import IMAGE_ERRORS, GainsConfig, RobotConfig, Sce
 
 ROBOT_JOINTS = 6  # the PA10-like arm's
 MAX_ROTATION = 1e3  # rad: a longer rotation vector has lost its precision (and is a typo)
+MAX_MAGNITUDE = 1e6  # every number of a scenario (m, px, s, gains): beyond this, a typo that overflows
+MAX_POINTS = 4096  # target points
+MAX_PLANT_STEPS = 400_000  # the arm's plant steps in one run (10,000 s at 25 ms), unless asked for more
+CONTACT_APPROXIMATIONS = ("tamsi", "sap", "similar", "lagged")
 MAX_TICKS = 200_000  # control ticks in one run (10,000 s at 50 ms) unless asked for more
 MAX_TRAJECTORY_BYTES = 256 * 2**20  # the trajectory's arrays in one run, unless asked for more
 
@@ -71,7 +75,8 @@ def _raw_yaml(path: Path, text: str):
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
-        raise ScenarioError(f"{path}: invalid YAML: {where}{getattr(e, 'problem', None) or e}") from None
+        what = str(getattr(e, "problem", None) or e).splitlines()[0]
+        raise ScenarioError(f"{path}: invalid YAML: {where}{what}") from None
 
 
 def _first_bad_field(schema, data, prefix: str = ""):
@@ -129,11 +134,27 @@ def _check_rotation(name: str, theta) -> None:
         )
 
 
+def check_magnitudes(config, prefix: str = "") -> None:
+    """Raises ScenarioError for a number of a scenario (or a sweep) that is not finite
+    or beyond MAX_MAGNITUDE."""
+    for name, value in float_fields(config, prefix):
+        if not math.isfinite(value):
+            raise ScenarioError(f"{name} is not a finite number ({value})")
+        if abs(value) > MAX_MAGNITUDE:
+            raise ScenarioError(f"{name} is {value:g}; numbers of a scenario are at most {MAX_MAGNITUDE:g} in size")
+
+
 def check_run_length(s: Scenario) -> None:
-    """Raises ScenarioError for a run longer than MAX_TICKS control ticks, or whose
-    trajectory would exceed MAX_TRAJECTORY_BYTES (about 8 (3n + 48) bytes a tick)."""
+    """Raises ScenarioError for a run longer than MAX_TICKS control ticks, whose
+    trajectory would exceed MAX_TRAJECTORY_BYTES (about 8 (3n + 48) bytes a tick), or
+    with more than MAX_PLANT_STEPS steps of the arm's plant."""
     ticks = s.simulation.duration / s.controller.period
     size = ticks * 8 * (3 * len(s.target.points) + 48)
+    if s.robot is not None and s.simulation.duration / s.robot.plant.time_step > MAX_PLANT_STEPS:
+        raise ScenarioError(
+            f"the run has {s.simulation.duration / s.robot.plant.time_step:.3g} plant steps; the limit is "
+            f"{MAX_PLANT_STEPS:,} (raise robot.plant.time_step, shorten simulation.duration, or pass --allow-long)"
+        )
     if ticks > MAX_TICKS or size > MAX_TRAJECTORY_BYTES:
         raise ScenarioError(
             f"the run has {ticks:.3g} control ticks and a {size / 2**20:.3g} MiB trajectory; the limits are "
@@ -144,9 +165,7 @@ def check_run_length(s: Scenario) -> None:
 
 def check_scenario(s: Scenario) -> None:
     """Raises ScenarioError for a scenario that cannot be simulated as the paper intends."""
-    for name, value in float_fields(s):
-        if not math.isfinite(value):
-            raise ScenarioError(f"{name} is not a finite number ({value})")
+    check_magnitudes(s)
     cam, ctl = s.camera, s.controller
     if cam.width <= 0 or cam.height <= 0:
         raise ScenarioError("camera.width and camera.height must be positive")
@@ -197,8 +216,13 @@ def _check_robot(robot: RobotConfig) -> None:
         raise ScenarioError(f"robot.initial_joints must have {ROBOT_JOINTS} entries (S1 S2 E1 E2 W1 W2)")
     if robot.time_step is not None:
         raise ScenarioError("robot.time_step is now robot.plant.time_step (load_scenario moves it)")
-    if not 0 < robot.plant.time_step < math.inf:
+    if not 0 < robot.plant.time_step <= MAX_MAGNITUDE:
         raise ScenarioError(f"robot.plant.time_step must be positive (a discrete plant), got {robot.plant.time_step}")
+    if robot.plant.discrete_contact_approximation not in CONTACT_APPROXIMATIONS:
+        raise ScenarioError(
+            f"robot.plant.discrete_contact_approximation must be one of {', '.join(CONTACT_APPROXIMATIONS)}, "
+            f"got {robot.plant.discrete_contact_approximation!r}"
+        )
     for name in ("joint_stiffness", "joint_damping"):
         if getattr(robot, name) <= 0:
             raise ScenarioError(f"robot.{name} must be positive, got {getattr(robot, name)}")
@@ -208,6 +232,8 @@ def _check_points(s: Scenario) -> None:
     if any(len(p) != 3 for p in s.target.points):
         raise ScenarioError("every target point must have 3 coordinates [x, y, z]")
     p_WP = s.points()
+    if len(p_WP) > MAX_POINTS:
+        raise ScenarioError(f"target.points has {len(p_WP)} points; at most {MAX_POINTS} are supported")
     if len(p_WP) < 8:
         raise ScenarioError(f"target.points has {len(p_WP)} points; the 8-point algorithm needs at least 8")
     spread = np.linalg.svd(p_WP - p_WP.mean(axis=0), compute_uv=False)

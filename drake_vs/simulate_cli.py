@@ -161,7 +161,8 @@ def _run(argv, interrupted: threading.Event) -> int:
             scenario.controller = dataclasses.replace(scenario.controller, law=args.law)
         if args.duration:
             scenario.simulation = dataclasses.replace(scenario.simulation, duration=args.duration)
-        check_scenario(scenario)
+        if args.law or args.duration:  # load_scenario checked the file as written
+            check_scenario(scenario)
         if not args.allow_long:
             check_run_length(scenario)
         check_out_dir(Path(args.out))

@@ -27,7 +27,7 @@ from drake_vs.diagram import simulate
 from drake_vs.results.report import write_report
 from drake_vs.results.summary import summarize
 from drake_vs.results.table import append_rows, read_table, row_key, write_table
-from drake_vs.results.writing import remove_stale_staging, write_file_atomically
+from drake_vs.results.writing import write_file_atomically
 from drake_vs.scenario.checks import ScenarioError, check_magnitudes, check_run_length, check_scenario, load_scenario
 from drake_vs.scenario.schema import OcclusionConfig, Scenario
 
@@ -104,8 +104,7 @@ def load_sweep(path) -> tuple[SweepConfig, Scenario]:
         raise ScenarioError(f"{path}: lost_points exceeds the number of target points")
     # Every law and dimension value on the first start: what the overrides make of the
     # base scenario is checked here, before any worker starts.
-    first = {(t.law, t.intrinsics_error, t.pixel_noise, t.lost_points): t for t in trials(sweep, limit=1)}
-    for trial in first.values():
+    for trial in trials(sweep, limit=1):
         try:
             scenario = trial_scenario(base, sweep, trial)
             check_run_length(scenario)
@@ -327,7 +326,6 @@ def run_sweep(sweep_path, out_dir, executor, limit=None, progress=None, command=
     with sweep_lock(out_dir):
         sweep, base = check_sweep(sweep_path, out_dir)  # again, now that no other sweep can write
         path = out_dir / "results.csv"
-        remove_stale_staging(out_dir, path.name)
         write_file_atomically(out_dir / RESOLVED_SWEEP, lambda f: f.write(resolved_sweep_text(sweep, base)))
         rows = read_table(path)
         write_table(path, rows)  # drops a row torn by an interrupt, keeps every complete one

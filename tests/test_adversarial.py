@@ -126,9 +126,14 @@ def test_3_a_torn_last_row_is_dropped_and_rerun(swept, tiny_sweep):
         (("laws: [pbvs]", "laws: [pbvs]\npixel_noise: [.nan]"), "not a finite number"),
         (("laws: [pbvs]", "laws: [pbvs]\nstart: {distance: [0.01, 0.02]}"), "no feasible start"),
         (("settle_time: 0.5", "settle_time: -1"), "settle_time"),
+        (("seed: 3", "seed: -1"), "seed must be non-negative"),
+        (("laws: [pbvs]", "laws: [pbvs, pbvs]"), "twice"),
+        (("laws: [pbvs]", "laws: [pbvs]\npixel_noise: [0.0, 0.0]"), "twice"),
+        (("trials: 3", "trials: 1000000000"), "trials must be in"),
+        (("laws: [pbvs]", "laws: [pbvs]\npixel_noise: [1.0e+200]"), "at most 1e+06"),
     ],
 )
-def test_4_overrides_are_checked_before_any_worker_starts(tmp_path, change, expected):
+def test_4_sweep_values_and_overrides_are_checked_before_any_worker_starts(tmp_path, change, expected):
     path = tmp_path / "bad.yaml"
     path.write_text(TINY_SWEEP.replace(*change))
     out = tmp_path / "out"
@@ -384,23 +389,6 @@ def test_a_path_with_a_newline_is_one_line(tmp_path):
 
 
 @pytest.mark.parametrize(
-    "change, expected",
-    [
-        (("seed: 3", "seed: -1"), "seed must be non-negative"),
-        (("laws: [pbvs]", "laws: [pbvs, pbvs]"), "twice"),
-        (("laws: [pbvs]", "laws: [pbvs]\npixel_noise: [0.0, 0.0]"), "twice"),
-        (("trials: 3", "trials: 1000000000"), "trials must be in"),
-        (("laws: [pbvs]", "laws: [pbvs]\npixel_noise: [1.0e+200]"), "at most 1e+06"),
-    ],
-)
-def test_sweep_values_beyond_the_sweep_are_one_line(tmp_path, change, expected):
-    path = tmp_path / "bad.yaml"
-    path.write_text(TINY_SWEEP.replace(*change))
-    assert_one_line(run(SWEEP, path, "--out", tmp_path / "out"), expected)
-    assert not (tmp_path / "out").exists()
-
-
-@pytest.mark.parametrize(
     "args, expected",
     [
         (("--workers", 100000), "at most 256"),
@@ -445,3 +433,15 @@ def test_an_output_folder_of_the_wrong_kinds_is_refused_before_any_trial(swept, 
     (swept / "report.md").unlink()
     (swept / "report.md").mkdir()
     assert_one_line(run(SWEEP, tiny_sweep, "--out", swept), "report.md is not a file")
+
+
+def test_a_staged_file_of_a_killed_process_is_removed_by_the_next_write(tmp_path):
+    from drake_vs.results.writing import write_file_atomically
+
+    stale = tmp_path / f".report.md.staging-{_dead_pid()}-abc"
+    live = tmp_path / f".report.md.staging-{os.getpid()}-def"
+    stale.write_text("half")
+    live.write_text("being written")
+    write_file_atomically(tmp_path / "report.md", lambda f: f.write("whole"))
+    assert (tmp_path / "report.md").read_text() == "whole"
+    assert not stale.exists() and live.exists()

@@ -174,9 +174,12 @@ def _remove_if_empty(folder: Path) -> None:
 
 def stage_file(path: Path, write, binary: bool = False) -> Path:
     """Calls write(file) on a fresh staging file beside path (mkstemp: nothing planted is
-    followed) and returns the staging file's path, for commit_file."""
+    followed) and returns the staging file's path, for commit_file. Staging files for
+    path left by processes that are gone are removed first."""
     path = Path(path)
-    fd, staging = tempfile.mkstemp(prefix=f".{path.name[:64]}.staging-{os.getpid()}-", dir=path.absolute().parent)
+    name, parent = path.name[:64], path.absolute().parent
+    remove_stale_staging(parent, name)
+    fd, staging = tempfile.mkstemp(prefix=_staging_prefix(name, os.getpid()), dir=parent)
     try:
         os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "wb") if binary else os.fdopen(fd, "w", newline="") as f:

@@ -134,10 +134,10 @@ def _check_rotation(name: str, theta) -> None:
         )
 
 
-def check_magnitudes(config, prefix: str = "") -> None:
+def check_magnitudes(config) -> None:
     """Raises ScenarioError for a number of a scenario (or a sweep) that is not finite
     or beyond MAX_MAGNITUDE."""
-    for name, value in float_fields(config, prefix):
+    for name, value in float_fields(config):
         if not math.isfinite(value):
             raise ScenarioError(f"{name} is not a finite number ({value})")
         if abs(value) > MAX_MAGNITUDE:

@@ -48,6 +48,7 @@ def add_servo(builder: DiagramBuilder, scenario: Scenario, spec: ServoSpec):
     builder.Connect(projection.GetOutputPort("measurement"), controller.GetInputPort("measurement"))
     builder.Connect(estimator.GetOutputPort("estimate"), controller.GetInputPort("estimate"))
     builder.Connect(controller.GetOutputPort("twist"), estimator.GetInputPort("twist"))
+    builder.Connect(controller.GetOutputPort("estimate"), estimator.GetInputPort("prior"))
     return projection, estimator, controller
 
 
@@ -120,10 +121,11 @@ def _settled(servo: ServoDiagram, scenario: Scenario, context, should_stop):
     last_occlusion = max((o.end for o in scenario.camera.occlusions), default=0.0)
     window = scenario.controller.settle_time + 2.0 * servo.spec.period
     since = [None]
+    settled = (float(Mode.CONVERGED), float(Mode.HOLD))
 
     def stop():
         t = context.get_time()
-        if mode_port.Eval(context)[0] in (Mode.CONVERGED, Mode.HOLD) and t >= last_occlusion:
+        if mode_port.Eval(context)[0] in settled and t >= last_occlusion:
             since[0] = t if since[0] is None else since[0]
         else:
             since[0] = None
@@ -148,11 +150,12 @@ def simulate(
     if until_settled:
         stop = _settled(servo, scenario, context, stop)
     status_port = servo.diagram.GetOutputPort("carrier_status")
+    ok, nothing = float(CarrierStatus.OK), EventStatus.DidNothing()
 
     def monitor(_):
-        if stop() or status_port.Eval(context)[0] != CarrierStatus.OK:
+        if stop() or status_port.Eval(context)[0] != ok:
             return EventStatus.ReachedTermination(None, "stopped")
-        return EventStatus.DidNothing()
+        return nothing
 
     simulator.set_monitor(monitor)
     start = time.perf_counter()

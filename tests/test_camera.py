@@ -6,7 +6,9 @@ from pydrake.math import RigidTransform, RotationMatrix
 from drake_vs.core.camera import (
     border_distance,
     interaction_matrix,
+    measure,
     normalize,
+    normalize_visible,
     point_velocity_rotation,
     point_velocity_translation,
     project,
@@ -38,6 +40,23 @@ def test_projection_from_a_moved_camera():
 def test_normalize_inverts_the_intrinsics():
     pixels = np.array([[160.0, 100.0], [480.0, 300.0]])
     np.testing.assert_allclose(normalize(pixels, np.linalg.inv(K_PAPER)), [[0, 0], [1, 1]], atol=1e-12)
+
+
+def test_a_measurement_flags_what_the_camera_cannot_see():
+    """Visible: in front of the camera and inside the image, edges included; a point in the
+    camera plane (depth 0) is not visible and is no error."""
+    p_WP = np.array([[0.0, 0.0, 1.0], [0.5, 0.0, 1.0], [0.0, 0.0, -1.0], [2.0, 0.0, 1.0], [0.1, 0.1, 0.0]])
+    X = RigidTransform().GetAsMatrix34()
+    x = measure(p_WP, X, K_PAPER, 320.0, 200.0)
+    pixels, depths = project(p_WP[:4], RigidTransform(), K_PAPER)
+    np.testing.assert_array_equal(x[:8].reshape(4, 2), pixels)
+    np.testing.assert_array_equal(x[10:], [1, 1, 0, 0, 0])  # u = 320 is on the edge; behind; outside; plane
+
+
+def test_normalize_visible_keeps_the_visible_points_in_order():
+    pixels = np.array([[160.0, 100.0], [1e9, -1e9], [480.0, 300.0]])
+    m = normalize_visible(pixels, np.array([True, False, True]), np.linalg.inv(K_PAPER))
+    np.testing.assert_allclose(m, [[0, 0], [1, 1]], atol=1e-12)
 
 
 def test_border_distance_is_negative_outside():

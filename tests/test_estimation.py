@@ -9,9 +9,10 @@ from drake_vs.core.camera import normalize, project
 from drake_vs.core.estimation import (
     EssentialFit,
     EstimateStatus,
-    _focal_blocks,
+    NoiseModel,
     _reprojection,
     _sampson,
+    _solve_damped,
     _tangent_basis,
     decompose_essential,
     essential_matrix,
@@ -236,7 +237,8 @@ def test_the_sampson_and_reprojection_jacobians_match_finite_differences(rng):
     views = random_two_views(rng, 8, max_angle=0.5)
     m = views.m + rng.normal(scale=0.003, size=views.m.shape)
     R, t = _linear_8_point(m, views.m_desired)
-    K2, A = _focal_blocks(K_PAPER)
+    noise = NoiseModel.of(K_PAPER, 0.0)
+    K2, A = noise.K2, noise.A
     e, J = np.empty(8), np.empty((8, 5))
     B = _tangent_basis(t)
     _sampson(R, t, B, m, views.m_desired, A, e, J)
@@ -263,7 +265,8 @@ def test_the_sampson_residual_is_the_pixel_distance_to_the_epipolar_line(rng):
     views = random_two_views(rng, 8)
     R, t = _rotation(views.r), views.t_dir
     E = np.array([[0, -t[2], t[1]], [t[2], 0, -t[0]], [-t[1], t[0], 0]]) @ R
-    K2, A = _focal_blocks(K_PAPER)
+    noise = NoiseModel.of(K_PAPER, 0.0)
+    A = noise.A
     for i in range(8):
         line = E @ np.append(views.m_desired[i], 1.0)  # in normalised coordinates of the current view
         normal_px = A.T @ line[:2]  # the line's normal in pixels
@@ -325,3 +328,12 @@ def test_with_a_wrong_k_hat_the_estimate_stays_physical():
     assert pose.status == EstimateStatus.OK
     assert signed_parallax(pose.essential.R_CW, pose.t_dir, m, spec.m_desired)[1] > 0  # every point in front
     assert _angle_between(_rotation(pose.r), X_WC.rotation().inverse().matrix()) < np.radians(30)
+
+
+def test_the_damped_solve_is_the_linear_solve_it_replaces(rng):
+    for k in (3, 5):
+        J = rng.normal(size=(8, k))
+        H, g = J.T @ J, rng.normal(size=k)
+        for damping, ridge in ((0.0, 1e-12), (1e-3, 1e-15), (10.0, 1e-11)):
+            expected = np.linalg.solve(H + damping * np.diag(np.diag(H)) + ridge * np.eye(k), g)
+            np.testing.assert_allclose(_solve_damped(H, g, damping, ridge), expected, rtol=1e-10)

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from conftest import DIAGRAMS, K_PAPER
 
-from drake_vs.core.camera import normalize
-from drake_vs.core.estimation import EstimateStatus, RelativePose
+from drake_vs.core.estimation import EssentialFit, EstimateStatus, RelativePose
+from drake_vs.core.rotation import rotation_exp
 from drake_vs.core.servo import Estimate, Memory, ServoCore, control, noise_image_error
 from drake_vs.core.switching import Mode
 from drake_vs.scenario import load_scenario, servo_spec
@@ -22,15 +22,19 @@ def spec():
     return servo_spec(load_scenario(DIAGRAMS / "example2.yaml"))
 
 
-def _estimate(pixels, visible, r=(0.0, -0.5, 0.0), t_dir=(-1.0, 0.0, 0.0), error=0.2, status=EstimateStatus.OK):
+def _estimate(r=(0.0, -0.5, 0.0), t_dir=(-1.0, 0.0, 0.0), error=0.2, status=EstimateStatus.OK):
     pose = RelativePose(status, np.asarray(r, float), np.asarray(t_dir, float), parallax=1.0)
-    return Estimate(pose, error, normalize(pixels[visible], K_INV), None)
+    return Estimate(pose, error, None).as_vector()
+
+
+def _measurement(pixels, visible):
+    return np.concatenate((pixels.ravel(), visible)).astype(float)
 
 
 def _tick(spec, memory, extra_pixel, visible=None, **estimate):
     pixels = np.vstack((INTERIOR, extra_pixel))
     visible = np.ones(8, bool) if visible is None else np.asarray(visible)
-    return control(spec, memory, pixels, visible, _estimate(pixels, visible, **estimate))
+    return control(spec, memory, _measurement(pixels, visible), _estimate(**estimate))
 
 
 def _run(spec, memory, extra_pixels, **estimate):
@@ -87,18 +91,19 @@ def test_a_retreat_for_a_missing_point_is_bounded(spec):
     ticks = round(spec.max_retreat / spec.period)
     assert modes[:ticks] == [Mode.S3] * ticks
     assert modes[-1] == Mode.HOLD  # given up: too few points left, reported as a hold
-    assert memory.given_up[7]
+    assert Memory.from_vector(memory).given_up[7]
     # When it comes back it counts again.
     memory = _tick(spec, memory, [40, 100])[2]
-    assert not memory.given_up[7]
+    assert not Memory.from_vector(memory).given_up[7]
 
 
 def test_with_more_than_eight_points_an_occluded_one_does_not_stop_the_servo(spec):
     spec = dataclasses.replace(spec, m_desired=np.vstack((spec.m_desired, spec.m_desired[:2])))
     pixels = np.vstack((INTERIOR, [[160, 50], [150, 120], [170, 80]]))
-    memory = control(spec, Memory.initial(10), pixels, np.ones(10, bool), _estimate(pixels, np.ones(10, bool)))[2]
+    spec = dataclasses.replace(spec, depths_desired=np.append(spec.depths_desired, spec.depths_desired[:2]))
+    memory = control(spec, Memory.initial(10), _measurement(pixels, np.ones(10, bool)), _estimate())[2]
     visible = np.array([True] * 9 + [False])
-    mode, twist, _ = control(spec, memory, pixels, visible, _estimate(pixels, visible))
+    mode, twist, _ = control(spec, memory, _measurement(pixels, visible), _estimate())
     assert mode == Mode.S1
     assert np.linalg.norm(twist) > 0
 
@@ -154,6 +159,19 @@ def test_the_memory_survives_its_vector():
     np.testing.assert_array_equal(back.last_margin, memory.last_margin)
     np.testing.assert_array_equal(back.zones, memory.zones)
     np.testing.assert_array_equal(back.given_up, memory.given_up)
+
+
+def test_the_estimate_survives_its_vector():
+    fit = EssentialFit(rotation_exp(np.array([0.1, -0.2, 0.3])), np.array([0.0, 0.6, 0.8]), 0.25)
+    pose = RelativePose(EstimateStatus.OK, np.array([0.1, -0.2, 0.3]), fit.t_dir, 0.04, 0.3, fit)
+    back = Estimate.from_vector(Estimate(pose, 0.07, fit).as_vector())
+    assert back.pose.status == EstimateStatus.OK and back.image_error == 0.07
+    assert (back.pose.parallax, back.pose.residual_px) == (0.04, 0.3)
+    np.testing.assert_array_equal(back.pose.r, pose.r)
+    np.testing.assert_array_equal(back.warm_start.R_CW, fit.R_CW)
+    np.testing.assert_array_equal(back.warm_start.t_dir, fit.t_dir)
+    assert back.warm_start.cost == 0.25
+    assert Estimate.from_vector(Estimate(pose, 0.07, None).as_vector()).warm_start is None
 
 
 def test_the_core_is_deterministic(spec):

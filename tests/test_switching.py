@@ -3,7 +3,6 @@ import pytest
 from conftest import K_PAPER
 
 from drake_vs.core.camera import normalize
-from drake_vs.core.estimation import EstimateStatus, RelativePose
 from drake_vs.core.switching import (
     Gains,
     ImageBands,
@@ -22,14 +21,11 @@ GAINS = Gains(rotation=0.5, translation=0.2, backward=0.3, image=0.4)
 INTERIOR = np.array([[100, 60], [220, 60], [160, 100], [100, 140], [220, 140], [130, 90], [190, 110]], float)
 
 
-def _pose(r, t_dir=(0.0, 0.0, 1.0), parallax=1.0):
-    return RelativePose(EstimateStatus.OK, np.asarray(r, float), np.asarray(t_dir, float), parallax)
-
-
 def _mode(extra_pixel, r, t_dir=(0.0, 0.0, 1.0)):
     pixels = np.vstack((INTERIOR, extra_pixel))
     zones = point_zones(BANDS.distances(pixels), np.zeros(8, int), BANDS, hysteresis=0.0)
-    return switching_mode(pixels, normalize(pixels, K_INV), zones, _pose(r, t_dir), BANDS, K_PAPER, 0.1)
+    m = normalize(pixels, K_INV)
+    return switching_mode(pixels, m, zones, np.asarray(r, float), np.asarray(t_dir, float), BANDS, K_PAPER, 0.1)
 
 
 def test_s1_when_every_point_is_in_a0():
@@ -97,7 +93,9 @@ def test_points_enter_a_band_at_its_edge_and_leave_it_past_the_hysteresis(hyster
 )
 def test_each_state_commands_its_law(pixel, r, t_dir, mode, expected):
     assert _mode(pixel, r, t_dir) == mode
-    np.testing.assert_allclose(pose_twist(mode, _pose(r, t_dir), 0.2, GAINS), expected, atol=1e-12)
+    np.testing.assert_allclose(
+        pose_twist(mode, np.asarray(r, float), np.asarray(t_dir, float), 1.0, 0.2, GAINS), expected, atol=1e-12
+    )
 
 
 def test_the_translation_speed_vanishes_with_the_parallax_while_rotation_remains():
@@ -105,10 +103,10 @@ def test_the_translation_speed_vanishes_with_the_parallax_while_rotation_remains
     that goes to zero with t (the parallax) even when the image error, dominated by the
     remaining rotation, does not."""
     error = 0.3
-    far = pose_twist(Mode.S1, _pose([0.0, 0.8, 0.0], [1.0, 0.0, 0.0], parallax=0.9), error, GAINS)
+    far = pose_twist(Mode.S1, np.array([0.0, 0.8, 0.0]), np.array([1.0, 0.0, 0.0]), 0.9, error, GAINS)
     np.testing.assert_allclose(far[3:], [GAINS.translation * error, 0, 0])
     for parallax in (1e-2, 1e-4, 0.0):
-        twist = pose_twist(Mode.S1, _pose([0.0, 0.8, 0.0], [1.0, 0.0, 0.0], parallax), error, GAINS)
+        twist = pose_twist(Mode.S1, np.array([0.0, 0.8, 0.0]), np.array([1.0, 0.0, 0.0]), parallax, error, GAINS)
         np.testing.assert_allclose(twist[3:], [GAINS.translation * parallax, 0, 0])
         np.testing.assert_allclose(twist[:3], [0, 0.4, 0])  # the rotation goes on
 

@@ -8,14 +8,14 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.analysis import Simulator
 
 from drake_vs.carriers.free_flying import FreeFlyingCamera
-from drake_vs.core.camera import normalize, project
+from drake_vs.core.camera import normalize, project, split_measurement
 from drake_vs.core.estimation import EstimateStatus
 from drake_vs.core.motion import integrate_body_twist
-from drake_vs.core.servo import ServoCore
+from drake_vs.core.servo import Estimate, ServoCore
 from drake_vs.core.switching import Mode
 from drake_vs.diagram import build_diagram, simulate
 from drake_vs.scenario import load_scenario, servo_spec
-from drake_vs.systems.servo_systems import CameraProjection, PoseEstimator, split_measurement
+from drake_vs.systems.servo_systems import CameraProjection, PoseEstimator
 
 DATA = ROOT / "tests" / "data"
 
@@ -107,32 +107,37 @@ def test_pose_estimator_uses_only_the_visible_points(example2):
     corrupted = pixels.copy()
     corrupted[[3, 7]] = [[1e4, -1e4], [0.0, 0.0]]  # garbage on the two missing points
     estimator.GetInputPort("twist").FixValue(context, np.zeros(6))
+    estimator.GetInputPort("prior").FixValue(context, np.zeros(Estimate.SIZE))  # none
     visible = np.ones(10)
     visible[[3, 7]] = 0
     estimator.GetInputPort("measurement").FixValue(context, np.concatenate((corrupted.ravel(), visible)))
-    est = estimator.GetOutputPort("estimate").Eval(context)
+    est = Estimate.from_vector(estimator.GetOutputPort("estimate").Eval(context))
     assert est.pose.status == EstimateStatus.OK
     np.testing.assert_allclose(est.pose.r, [0.0, -0.2, 0.0], atol=1e-9)
     visible[[0, 1]] = 0  # seven left
     estimator.GetInputPort("measurement").FixValue(context, np.concatenate((corrupted.ravel(), visible)))
-    assert estimator.GetOutputPort("estimate").Eval(context).pose.status == EstimateStatus.TOO_FEW_POINTS
+    est = Estimate.from_vector(estimator.GetOutputPort("estimate").Eval(context))
+    assert est.pose.status == EstimateStatus.TOO_FEW_POINTS
 
 
-def test_pose_estimator_keeps_its_last_fit_as_the_next_warm_start(example2):
-    spec = servo_spec(example2)
-    estimator = PoseEstimator(spec)
-    context = estimator.CreateDefaultContext()
-    pixels = project(example2.points(), example2.X_WC_initial(), example2.K())[0]
-    estimator.GetInputPort("measurement").FixValue(context, np.concatenate((pixels.ravel(), np.ones(8))))
-    estimator.GetInputPort("twist").FixValue(context, np.zeros(6))
-    assert context.get_discrete_state_vector().value()[0] == 0.0  # no fit yet
-    fit = estimator.GetOutputPort("estimate").Eval(context).warm_start
-    Simulator(estimator, context).AdvanceTo(0.01)  # the update at t = 0
-    x = context.get_discrete_state_vector().value()
-    assert x[0] == 1.0
-    np.testing.assert_allclose(x[1:10].reshape(3, 3), fit.R_CW)
-    np.testing.assert_allclose(x[10:13], fit.t_dir)
-    assert x[13] == fit.cost
+def test_the_controller_keeps_the_estimate_as_the_estimators_next_prior(example2):
+    """The estimator has no state: its prior is the controller's ``estimate`` state, the
+    estimate of the last tick, which its warm start is taken from."""
+    example2.simulation.duration = 0.2
+    servo = build_diagram(example2)
+    simulator = Simulator(servo.diagram)
+    context = simulator.get_context()
+    estimator = servo.diagram.GetSubsystemByName("pose_estimator")
+    controller = servo.diagram.GetSubsystemByName("controller")
+    for t in (0.05, 0.1, 0.15):  # at each tick, before its update, then just after it
+        simulator.AdvanceTo(t)
+        computed = estimator.GetOutputPort("estimate").Eval(estimator.GetMyContextFromRoot(context))
+        simulator.AdvanceTo(t + 0.01)
+        kept = controller.GetOutputPort("estimate").Eval(controller.GetMyContextFromRoot(context))
+        np.testing.assert_allclose(kept, computed, rtol=0, atol=1e-12)  # AdvanceTo(t) may stop a hair off t
+        prior = estimator.GetInputPort("prior").Eval(estimator.GetMyContextFromRoot(context))
+        np.testing.assert_array_equal(prior, kept)
+        assert Estimate.from_vector(kept).warm_start is not None
 
 
 def test_modes_are_logged_as_integers(example2):

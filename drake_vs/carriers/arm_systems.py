@@ -12,7 +12,6 @@ from pydrake.multibody.inverse_kinematics import (
     DifferentialInverseKinematicsStatus,
     DoDifferentialInverseKinematics,
 )
-from pydrake.multibody.math import SpatialVelocity
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from drake_vs.results.trajectory import CarrierStatus
@@ -71,9 +70,9 @@ class ArmCamera(LeafSystem):
     def _calc_twist(self, context, output):
         X_WB = self.get_input_port(0).Eval(context)[self._body_index]
         V_WB = self.get_input_port(1).Eval(context)[self._body_index]
-        V_WC = V_WB.Shift(X_WB.rotation() @ self._X_BC.translation())
-        R_CW = (X_WB.rotation() @ self._X_BC.rotation()).inverse()
-        output.SetFromVector(np.concatenate((R_CW @ V_WC.rotational(), R_CW @ V_WC.translational())))
+        V_WC = V_WB.Shift(X_WB.rotation() @ self._X_BC.translation()).get_coeffs()  # [w; v] in W
+        R_WC = (X_WB.rotation() @ self._X_BC.rotation()).matrix()
+        output.SetFromVector((V_WC.reshape(2, 3) @ R_WC).ravel())  # each part by R_CW
 
 
 def diff_ik_parameters(plant, period: float) -> DifferentialInverseKinematicsParameters:
@@ -122,9 +121,8 @@ class CameraTwistToJoints(LeafSystem):
         if status != CarrierStatus.OK:
             return np.zeros(self._plant.num_velocities()), status
         self._plant.SetPositions(self._plant_context, context.get_discrete_state(self._tick).value()[1:])
-        R_WC = self._frame.CalcRotationMatrixInWorld(self._plant_context)
-        twist_C = self.get_input_port().Eval(context)
-        V_WC = SpatialVelocity(R_WC @ twist_C[:3], R_WC @ twist_C[3:]).get_coeffs()
+        R_WC = self._frame.CalcRotationMatrixInWorld(self._plant_context).matrix()
+        V_WC = (self.get_input_port().Eval(context).reshape(2, 3) @ R_WC.T).ravel()  # [w; v] in W
         result = DoDifferentialInverseKinematics(self._plant, self._plant_context, V_WC, self._frame, self._params)
         status = _STATUS[result.status]
         if status != CarrierStatus.OK:

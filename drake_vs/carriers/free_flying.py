@@ -7,7 +7,7 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_vs.carriers import Carrier
-from drake_vs.core.motion import integrate_body_twist
+from drake_vs.core.motion import moved_matrix34
 from drake_vs.results.trajectory import CarrierStatus
 from drake_vs.scenario.schema import Scenario
 
@@ -20,7 +20,7 @@ class FreeFlyingCamera(LeafSystem):
 
     Input ``twist`` (6), [omega; v] in frame C, piecewise constant with the controller's
     period. Output ``X_WC`` at any time: the pose at the last update, moved by the
-    held twist since then. Discrete state: [t_last, p_WC (3), R_WC (9, column-major)].
+    held twist since then. Discrete state: [t_last, [R_WC | p_WC] (12, row-major)].
     """
 
     def __init__(self, X_WC_initial: RigidTransform, period: float):
@@ -34,12 +34,12 @@ class FreeFlyingCamera(LeafSystem):
 
     @staticmethod
     def _pack(t: float, X_WC: RigidTransform) -> np.ndarray:
-        return np.concatenate(([t], X_WC.translation(), X_WC.rotation().matrix().ravel(order="F")))
+        return np.concatenate(([t], X_WC.GetAsMatrix34().ravel()))
 
     def _calc_pose(self, context, output):
         x = context.get_discrete_state_vector().value()
-        X_last = RigidTransform(RotationMatrix(x[4:].reshape(3, 3, order="F")), x[1:4])
-        output.set_value(integrate_body_twist(X_last, self._twist.Eval(context), context.get_time() - x[0]))
+        X_WC = moved_matrix34(x[1:].reshape(3, 4), self._twist.Eval(context), context.get_time() - x[0])
+        output.set_value(RigidTransform(X_WC))
 
     def _update(self, context, state):
         X_WC = self._X_WC.Eval(context)

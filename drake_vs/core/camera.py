@@ -6,8 +6,12 @@ desired camera frame C*; C is the current camera frame (+z along the optical axi
 [0, width] x [0, height].
 """
 
+import numba
 import numpy as np
 from pydrake.math import RigidTransform
+
+# The functions that run at every control tick are compiled with numba (cache=True: once
+# per machine), so that a tick is a few compiled calls and not dozens of numpy ones.
 
 
 def project(p_WP: np.ndarray, X_WC: RigidTransform, K: np.ndarray):
@@ -16,10 +20,47 @@ def project(p_WP: np.ndarray, X_WC: RigidTransform, K: np.ndarray):
     Returns (pixels (n, 2) [px], depths (n,) [m]); depth is z in the camera frame,
     and pixels of points with depth <= 0 are meaningless.
     """
-    X = X_WC.GetAsMatrix34()  # [R_WC | p_WC]
-    p_CP = (p_WP - X[:, 3]) @ X[:, :3]  # rows: R_CW (p_WP - p_WC)
-    uvw = p_CP @ K.T
-    return uvw[:, :2] / uvw[:, 2:3], p_CP[:, 2]
+    return project_matrix34(p_WP, X_WC.GetAsMatrix34(), K)
+
+
+@numba.njit(cache=True, error_model="numpy")  # a point in the camera plane: inf, not an exception
+def project_matrix34(p_WP: np.ndarray, X: np.ndarray, K: np.ndarray):
+    """`project` for a camera pose given as X = [R_WC | p_WC] (3, 4)."""
+    n = p_WP.shape[0]
+    pixels, depths = np.empty((n, 2)), np.empty(n)
+    for i in range(n):
+        d0, d1, d2 = p_WP[i, 0] - X[0, 3], p_WP[i, 1] - X[1, 3], p_WP[i, 2] - X[2, 3]
+        # p_CP = R_CW (p_WP - p_WC): the columns of R_WC dotted with the offset
+        x = X[0, 0] * d0 + X[1, 0] * d1 + X[2, 0] * d2
+        y = X[0, 1] * d0 + X[1, 1] * d1 + X[2, 1] * d2
+        z = X[0, 2] * d0 + X[1, 2] * d1 + X[2, 2] * d2
+        w = K[2, 0] * x + K[2, 1] * y + K[2, 2] * z
+        pixels[i, 0] = (K[0, 0] * x + K[0, 1] * y + K[0, 2] * z) / w
+        pixels[i, 1] = (K[1, 0] * x + K[1, 1] * y + K[1, 2] * z) / w
+        depths[i] = z
+    return pixels, depths
+
+
+@numba.njit(cache=True)
+def measure(p_WP: np.ndarray, X: np.ndarray, K: np.ndarray, width: float, height: float) -> np.ndarray:
+    """The exact measurement (3n) of points p_WP (n, 3) [m] by a camera at X = [R_WC | p_WC]
+    (3, 4) with intrinsics K and an image of width x height [px]: the pixels (u, v) of
+    every point, then 1 for each point in front of the camera and inside the image, else 0."""
+    n = p_WP.shape[0]
+    pixels, depths = project_matrix34(p_WP, X, K)
+    x = np.empty(3 * n)
+    for i in range(n):
+        u, v = pixels[i, 0], pixels[i, 1]
+        x[2 * i], x[2 * i + 1] = u, v
+        x[2 * n + i] = 1.0 if depths[i] > 0 and 0 <= u <= width and 0 <= v <= height else 0.0
+    return x
+
+
+@numba.njit(cache=True)
+def split_measurement(x: np.ndarray):
+    """A measurement vector (3n) as (pixels (n, 2) [px], visible (n,) bool)."""
+    n = x.shape[0] // 3
+    return x[: 2 * n].reshape(n, 2), x[2 * n :] > 0.5
 
 
 def project_poses(p_WP: np.ndarray, R_WC: np.ndarray, p_WC: np.ndarray, K: np.ndarray):
@@ -38,29 +79,54 @@ def normalize(pixels: np.ndarray, K_inv: np.ndarray) -> np.ndarray:
     return pixels @ K_inv[:2, :2].T + K_inv[:2, 2]
 
 
+@numba.njit(cache=True)
+def normalize_visible(pixels: np.ndarray, visible: np.ndarray, K_inv: np.ndarray) -> np.ndarray:
+    """`normalize` for the visible pixels only (visible (n,) bool), in their order."""
+    m = np.empty((visible.sum(), 2))
+    k = 0
+    for i in range(pixels.shape[0]):
+        if visible[i]:
+            u, v = pixels[i, 0], pixels[i, 1]
+            m[k, 0] = K_inv[0, 0] * u + K_inv[0, 1] * v + K_inv[0, 2]
+            m[k, 1] = K_inv[1, 0] * u + K_inv[1, 1] * v + K_inv[1, 2]
+            k += 1
+    return m
+
+
+@numba.njit(cache=True)
 def border_distance(pixels: np.ndarray, width: float, height: float) -> np.ndarray:
     """Distance [px] of each pixel (n, 2) to the nearest image side; negative outside."""
     u, v = pixels[:, 0], pixels[:, 1]
     return np.minimum(np.minimum(u, width - u), np.minimum(v, height - v))
 
 
+@numba.njit(cache=True)
 def point_velocity_rotation(m: np.ndarray, omega: np.ndarray) -> np.ndarray:
     """Velocity (n, 2) of normalised points m (n, 2) under a camera angular velocity omega.
 
     The rotational part of the interaction matrix: it does not depend on depth.
     """
-    x, y = m[:, 0], m[:, 1]
-    wx, wy, wz = omega
-    return np.column_stack((x * y * wx - (1.0 + x * x) * wy + y * wz, (1.0 + y * y) * wx - x * y * wy - x * wz))
+    velocity = np.empty_like(m)
+    for i in range(m.shape[0]):
+        x, y = m[i, 0], m[i, 1]
+        velocity[i, 0] = x * y * omega[0] - (1.0 + x * x) * omega[1] + y * omega[2]
+        velocity[i, 1] = (1.0 + y * y) * omega[0] - x * y * omega[1] - x * omega[2]
+    return velocity
 
 
+@numba.njit(cache=True)
 def point_velocity_translation(m: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Velocity (n, 2) of normalised points m (n, 2) times their depth, under a camera
     linear velocity v: the true velocity is this divided by each point's depth Z > 0,
     so its direction is known without depth."""
-    return np.column_stack((m[:, 0] * v[2] - v[0], m[:, 1] * v[2] - v[1]))
+    velocity = np.empty_like(m)
+    for i in range(m.shape[0]):
+        velocity[i, 0] = m[i, 0] * v[2] - v[0]
+        velocity[i, 1] = m[i, 1] * v[2] - v[1]
+    return velocity
 
 
+@numba.njit(cache=True)
 def interaction_matrix(m: np.ndarray, depths: np.ndarray) -> np.ndarray:
     """Stacked interaction matrix (2n, 6) of normalised points m (n, 2) at depths (n,) [m].
 

@@ -251,6 +251,33 @@ def _sampson(R: np.ndarray, t: np.ndarray, B: np.ndarray, m: np.ndarray, m_desir
 
 
 @numba.njit(cache=True)
+def _solve_damped(H: np.ndarray, g: np.ndarray, damping: float, ridge: float) -> np.ndarray:
+    """x with (H + damping diag(H) + ridge I) x = g, for a symmetric positive semi-definite
+    H (k, k) and ridge > 0: a Cholesky solve, which at k = 3 or 5 costs a fraction of a
+    LAPACK call."""
+    k = H.shape[0]
+    L = np.zeros((k, k))
+    for i in range(k):
+        for j in range(i + 1):
+            a = H[i, j] + (damping * H[i, i] + ridge if i == j else 0.0)
+            for p in range(j):
+                a -= L[i, p] * L[j, p]
+            L[i, j] = math.sqrt(a) if i == j else a / L[j, j]
+    x = np.empty(k)
+    for i in range(k):  # L y = g
+        a = g[i]
+        for p in range(i):
+            a -= L[i, p] * x[p]
+        x[i] = a / L[i, i]
+    for i in range(k - 1, -1, -1):  # L^T x = y
+        a = x[i]
+        for p in range(i + 1, k):
+            a -= L[p, i] * x[p]
+        x[i] = a / L[i, i]
+    return x
+
+
+@numba.njit(cache=True)
 def refine_essential(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.ndarray, A: np.ndarray, iterations):
     """Levenberg-Marquardt on the Sampson error over (R_CW, t_dir), from a start (R, t).
 
@@ -268,7 +295,7 @@ def refine_essential(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.
             break  # at a minimum
         accepted = False
         for _ in range(6):
-            step = -np.linalg.solve(H + damping * np.diag(np.diag(H) + 1e-12), gradient)
+            step = -_solve_damped(H, gradient, damping, damping * 1e-12)
             R_new = rotation_exp(step[:3]) @ R
             t_new = t + step[3] * B[0] + step[4] * B[1]
             t_new /= math.sqrt(t_new @ t_new)
@@ -313,7 +340,7 @@ def fit_rotation(m: np.ndarray, m_desired: np.ndarray, K2: np.ndarray, iteration
     for _ in range(iterations):
         if not cost < np.inf:
             break
-        step = -np.linalg.solve(J.T @ J + 1e-12 * np.eye(3), J.T @ r)
+        step = -_solve_damped(J.T @ J, J.T @ r, 0.0, 1e-12)
         R_new = rotation_exp(step) @ R
         cost_new = _reprojection(R_new, m, m_desired, K2, r_new, J_new)
         if not cost_new < cost:
@@ -383,61 +410,125 @@ def signed_parallax(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.n
 
 
 @functools.cache
-def _chi2(dof: int, significance: float = SIGNIFICANCE) -> float:
+def chi2_quantile(dof: int, significance: float = SIGNIFICANCE) -> float:
     """The (1 - significance) quantile of chi-squared with dof degrees of freedom."""
     return float(chdtri(dof, 1.0 - (1.0 - significance)))  # chi2.ppf's own arithmetic, without scipy.stats
 
 
-def _focal_blocks(K_hat: np.ndarray):
-    """(K2, A): the focal block K_hat[:2, :2] [px] and its inverse, pixel to normalised."""
-    fx, s, fy = float(K_hat[0, 0]), float(K_hat[0, 1]), float(K_hat[1, 1])
-    return np.array(((fx, s), (0.0, fy))), np.array(((1.0 / fx, -s / (fx * fy)), (0.0, 1.0 / fy)))
+def chi2_thresholds(n: int) -> np.ndarray:
+    """The three quantiles `relative_pose` tests with, for n points: [translation
+    significant (n + 2 dof), warm start abandoned (n - 5 dof, at RESTART_SIGNIFICANCE),
+    rotation-only fit within the noise (2n - 3 dof)]; zeros below MIN_POINTS (unused)."""
+    if n < MIN_POINTS:
+        return np.zeros(3)
+    return np.array((chi2_quantile(n + 2), chi2_quantile(n - 5, RESTART_SIGNIFICANCE), chi2_quantile(2 * n - 3)))
+
+
+@dataclass(frozen=True)
+class NoiseModel:
+    """The pixel noise an estimate assumes, in the forms the kernels use: K2 (2, 2), the
+    focal block of K_hat [px]; A (2, 2), its inverse (pixel to normalised); variance
+    [px^2] (at least NOISE_FLOOR_PX squared); angle_noise [rad], the noise of a ray's angle."""
+
+    K2: np.ndarray
+    A: np.ndarray
+    variance: float
+    angle_noise: float
+
+    @staticmethod
+    def of(K_hat: np.ndarray, pixel_noise: float) -> "NoiseModel":
+        fx, s, fy = float(K_hat[0, 0]), float(K_hat[0, 1]), float(K_hat[1, 1])
+        K2, A = np.array(((fx, s), (0.0, fy))), np.array(((1.0 / fx, -s / (fx * fy)), (0.0, 1.0 / fy)))
+        noise = max(pixel_noise, NOISE_FLOOR_PX)
+        return NoiseModel(K2, A, noise**2, noise * max(A[0, 0], A[1, 1]))
 
 
 # Starting directions of t for a restart: with few points the Sampson error has local
 # minima, and the 8-point solution alone is often in the wrong basin.
 _START_DIRECTIONS = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1], [1, -1, 1], [-1, 1, 1], [1, 1, -1]], float)
 _START_DIRECTIONS /= np.linalg.norm(_START_DIRECTIONS, axis=1, keepdims=True)
+_OK, _NO_TRANSLATION = int(EstimateStatus.OK), int(EstimateStatus.NO_TRANSLATION)
+_DEGENERATE, _TOO_FEW_POINTS = int(EstimateStatus.DEGENERATE), int(EstimateStatus.TOO_FEW_POINTS)
 
 
-def _restarts(m: np.ndarray, m_desired: np.ndarray, R_rotation: np.ndarray | None) -> list:
-    """Starts (R_CW, t_dir) for a refinement from scratch: the 8-point solution, then its
-    rotation and the rotation-only fit's, each with every starting direction (the sign
-    of t does not change the Sampson error). None when the 8-point system is
-    rank-deficient: the views are then a rotation, or no essential matrix is determined."""
-    full_rank, U, Vt = essential_matrix(m, m_desired, RANK_TOLERANCE)
-    if not full_rank:
-        return []
-    R, t = decompose_essential(U, Vt, m, m_desired)
-    rotations = [R] if R_rotation is None else [R, R_rotation]
-    return [(R, t)] + [(R_start, t_start) for R_start in rotations for t_start in _START_DIRECTIONS]
-
-
-def _refined(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.ndarray, A: np.ndarray) -> EssentialFit:
-    """The refinement from (R_CW, t_dir), resolved by cheirality."""
+@numba.njit(cache=True)
+def _refined(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.ndarray, A: np.ndarray):
+    """The refinement from (R_CW, t_dir), resolved by cheirality: (R_CW, t_dir, cost [px^2])."""
     R, t, cost = refine_essential(np.ascontiguousarray(R), np.ascontiguousarray(t), m, m_desired, A, REFINE_ITERATIONS)
-    return EssentialFit(*resolve_cheirality(R, t, m, m_desired), cost)
+    R, t = resolve_cheirality(R, t, m, m_desired)
+    return R, t, cost
 
 
-def _physical(fit: EssentialFit, m: np.ndarray, m_desired: np.ndarray, angle_noise: float) -> bool:
+@numba.njit(cache=True)
+def _physical(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.ndarray, angle_noise: float) -> bool:
     """Whether no point lies behind a camera by more than the noise can explain: for the
     sign of t that the mean parallax favours, no parallax angle below -RESOLVED_PARALLAX
     times angle_noise (the noise of a ray's angle [rad]). The Sampson error is blind to
     cheirality, and with few points or a wrong K_hat its lowest minimum can explain the
     views with a point behind a camera."""
-    parallax, lowest, highest = signed_parallax(fit.R_CW, fit.t_dir, m, m_desired)
+    parallax, lowest, highest = signed_parallax(R, t, m, m_desired)
     worst = lowest if parallax >= 0.0 else -highest
     return worst >= -RESOLVED_PARALLAX * angle_noise
 
 
-def _best_restart(m: np.ndarray, m_desired: np.ndarray, A: np.ndarray, R_rotation: np.ndarray | None, angle_noise):
-    """The physical refinement of lowest cost from every restart (or the lowest cost of
-    all, if none is physical); None for a rank-deficient system."""
-    fits = [_refined(R, t, m, m_desired, A) for R, t in _restarts(m, m_desired, R_rotation)]
-    if not fits:
-        return None
-    physical = [fit for fit in fits if _physical(fit, m, m_desired, angle_noise)]
-    return min(physical or fits, key=lambda fit: fit.cost)
+@numba.njit(cache=True)
+def _best_restart(m, m_desired, A, R_rotation, use_rotation: bool, angle_noise: float):
+    """A refinement from scratch: (found, R_CW, t_dir, cost). The starts are the 8-point
+    solution, then its rotation and (if use_rotation) the rotation-only fit's, each with
+    every starting direction (the sign of t does not change the Sampson error). The
+    result is the physical refinement of lowest cost (the first, among equals), or the
+    lowest of all if none is physical. Not found when the 8-point system is
+    rank-deficient: the views are then a rotation, or no essential matrix is determined."""
+    full_rank, U, Vt = essential_matrix(m, m_desired, RANK_TOLERANCE)
+    if not full_rank:
+        return False, np.eye(3), np.zeros(3), np.inf
+    R_8, t_8 = decompose_essential(U, Vt, m, m_desired)
+    directions = _START_DIRECTIONS.shape[0]
+    best_R, best_t, best_cost = _refined(R_8, t_8, m, m_desired, A)
+    any_physical = _physical(best_R, best_t, m, m_desired, angle_noise)
+    for k in range((2 if use_rotation else 1) * directions):
+        R_start = R_8 if k < directions else R_rotation
+        R, t, cost = _refined(R_start, _START_DIRECTIONS[k % directions], m, m_desired, A)
+        physical = _physical(R, t, m, m_desired, angle_noise)
+        if (physical and (cost < best_cost or not any_physical)) or (not any_physical and cost < best_cost):
+            best_R, best_t, best_cost = R, t, cost
+            any_physical = any_physical or physical
+    return True, best_R, best_t, best_cost
+
+
+@numba.njit(cache=True)
+def relative_pose(m, m_desired, K2, A, variance, angle_noise, chi2, has_prior, R_prior, t_prior, cost_prior):
+    """The compiled estimate_relative_pose, on the noise model's arrays and scalars and the
+    chi2_thresholds for n = len(m). Returns (status, r, t_dir, parallax, residual_px,
+    has_fit, R_CW, t_dir of the fit, cost): the fit meaningful only when has_fit."""
+    n = m.shape[0]
+    zero = np.zeros(3)
+    if n < MIN_POINTS:
+        return _TOO_FEW_POINTS, zero, zero, 0.0, 0.0, False, np.eye(3), zero, 0.0
+    R_rotation, rotation_cost = fit_rotation(m, m_desired, K2, 2)
+    significant = variance * chi2[0]  # the translation explains the data better than chance would with a rotation
+    found, follows = has_prior, False
+    R, t, cost = np.eye(3), zero, 0.0
+    if has_prior:
+        R, t, cost = _refined(R_prior, t_prior, m, m_desired, A)
+        # The tracked fit still explains the views: its cost did not jump, and it is physical.
+        if not cost > cost_prior + variance * chi2[1]:
+            follows = not rotation_cost - cost > significant or _physical(R, t, m, m_desired, angle_noise)
+    if not follows:
+        restarted, R_best, t_best, cost_best = _best_restart(
+            m, m_desired, A, R_rotation, rotation_cost < np.inf, angle_noise
+        )
+        if restarted:
+            found, R, t, cost = True, R_best, t_best, cost_best
+    if found and rotation_cost - cost > significant:
+        parallax = signed_parallax(R, t, m, m_desired)[0]
+        if parallax < 0.0:  # near the goal, where the depths are noise, the parallax is the better vote
+            t, parallax = -t, -parallax
+        return _OK, rotation_log(R), t, parallax, math.sqrt(cost / n), True, R, t, cost
+    if not found and not rotation_cost <= variance * chi2[2]:
+        return _DEGENERATE, zero, zero, 0.0, 0.0, False, R, t, cost
+    residual = math.sqrt(rotation_cost / (2 * n))
+    return _NO_TRANSLATION, rotation_log(R_rotation), zero, 0.0, residual, found, R, t, cost
 
 
 def estimate_relative_pose(
@@ -456,7 +547,7 @@ def estimate_relative_pose(
     grows by no more than the noise could make it (at RESTART_SIGNIFICANCE) and, where
     the translation is significant, it stays physical (_physical). Otherwise, or without
     a prior, it restarts from the 8-point solution and from spread directions
-    (_restarts), and keeps the physical fit of lowest cost.
+    (_best_restart), and keeps the physical fit of lowest cost.
 
     The translation is reported (OK) only when the essential model lowers the cost by
     more than chance would with a pure rotation: the SIGNIFICANCE quantile of
@@ -465,56 +556,33 @@ def estimate_relative_pose(
     (NO_TRANSLATION). A rank-deficient 8-point system with no prior and no rotation that
     fits within the noise is DEGENERATE (coplanar or symmetric points).
     """
-    n = len(m)
-    if n < MIN_POINTS:
-        return RelativePose(EstimateStatus.TOO_FEW_POINTS, _ZERO, _ZERO)
-    K2, A = _focal_blocks(K_hat)
-    noise = max(pixel_noise, NOISE_FLOOR_PX)
-    variance, angle_noise = noise**2, noise * max(A[0, 0], A[1, 1])
-    R_rotation, rotation_cost = fit_rotation(m, m_desired, K2, 2)
-
-    def significant(fit):  # the translation explains the data better than chance would with a rotation
-        return rotation_cost - fit.cost > variance * _chi2(n + 2)
-
-    def follows(fit):  # the tracked fit still explains the views: its cost did not jump, and it is physical
-        if fit.cost > prior.cost + variance * _chi2(n - 5, RESTART_SIGNIFICANCE):
-            return False
-        return not significant(fit) or _physical(fit, m, m_desired, angle_noise)
-
-    tracked = None if prior is None else _refined(prior.R_CW, prior.t_dir, m, m_desired, A)
-    essential = tracked
-    if tracked is None or not follows(tracked):
-        rotation = R_rotation if rotation_cost < np.inf else None
-        essential = _best_restart(m, m_desired, A, rotation, angle_noise) or tracked
-    if essential is not None and significant(essential):
-        R, t = essential.R_CW, essential.t_dir
-        parallax = signed_parallax(R, t, m, m_desired)[0]
-        if parallax < 0.0:  # near the goal, where the depths are noise, the parallax is the better vote
-            t, parallax = -t, -parallax
-        essential = EssentialFit(R, t, essential.cost)
-        return RelativePose(
-            EstimateStatus.OK,
-            rotation_log(essential.R_CW),
-            essential.t_dir,
-            parallax,
-            math.sqrt(essential.cost / n),
-            essential,
-        )
-    if essential is None and not rotation_cost <= variance * _chi2(2 * n - 3):
-        return RelativePose(EstimateStatus.DEGENERATE, _ZERO, _ZERO)
-    return RelativePose(
-        EstimateStatus.NO_TRANSLATION,
-        rotation_log(R_rotation),
-        _ZERO,
-        0.0,
-        math.sqrt(rotation_cost / (2 * n)),
-        essential,
+    noise = NoiseModel.of(K_hat, pixel_noise)
+    m, m_desired = np.ascontiguousarray(m, dtype=float), np.ascontiguousarray(m_desired, dtype=float)
+    fit = prior or EssentialFit(np.eye(3), np.zeros(3), 0.0)
+    status, r, t_dir, parallax, residual, has_fit, R, t, cost = relative_pose(
+        m,
+        m_desired,
+        noise.K2,
+        noise.A,
+        noise.variance,
+        noise.angle_noise,
+        chi2_thresholds(len(m)),
+        prior is not None,
+        np.ascontiguousarray(fit.R_CW),
+        np.ascontiguousarray(fit.t_dir),
+        fit.cost,
     )
+    essential = EssentialFit(R, t, cost) if has_fit else None
+    return RelativePose(EstimateStatus(status), r, t_dir, parallax, residual, essential)
 
 
+@numba.njit(cache=True)
 def image_error(m: np.ndarray, m_desired: np.ndarray, squared: bool = False) -> float:
     """The paper's eq. (2): the mean over points of |m_i - m_i*| (normalised units),
     or of its square when `squared` (the literal reading)."""
-    d = m - m_desired
-    norms2 = (d * d).sum(axis=1)
-    return float((norms2 if squared else np.sqrt(norms2)).sum()) / len(d)
+    total = 0.0
+    for i in range(m.shape[0]):
+        dx, dy = m[i, 0] - m_desired[i, 0], m[i, 1] - m_desired[i, 1]
+        norm2 = dx * dx + dy * dy
+        total += norm2 if squared else math.sqrt(norm2)
+    return total / m.shape[0]

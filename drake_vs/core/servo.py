@@ -1,26 +1,43 @@
 """The servo core: one control tick, from measured pixels to a commanded twist.
 
-A tick has two halves, each a plain function of the spec, its own memory and the
-measurements, so that the LeafSystems, plain loops and tests all run the same tick:
+A tick has two halves, each a compiled function of the spec, its own memory and the
+measurement, so that the LeafSystems, plain loops and tests all run the same tick:
 
 - `estimate`: the relative pose (r, t/|t|, parallax, quality) and the image error from
   the visible points, the essential fit of the previous tick moved by the commanded
-  twist (`predict`) as a warm start;
+  twist as a warm start;
 - `control`: the mode and the twist, from where the points lie, where the missing ones
   were last seen, and the estimate.
 
-`ServoCore` steps both for loops outside a Diagram.
+Everything a tick carries is a flat vector, the form a Diagram's ports and discrete
+state hold: the measurement (3n: the pixels (u, v) [px] of every point, then 1 for
+each visible point, else 0), the estimate (Estimate.SIZE), the controller's memory
+(Memory.size(n)) and the twist [omega; v] (frame C) [rad/s; m/s]. `Estimate` and
+`Memory` name their parts. `ServoCore` steps both halves for loops outside a Diagram.
 """
 
+import functools
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from drake_vs.core.camera import normalize
-from drake_vs.core.estimation import EssentialFit, EstimateStatus, RelativePose, estimate_relative_pose, image_error
+from drake_vs.core.camera import border_distance, normalize_visible, split_measurement
+from drake_vs.core.estimation import (
+    EssentialFit,
+    EstimateStatus,
+    NoiseModel,
+    RelativePose,
+    chi2_thresholds,
+    image_error,
+    relative_pose,
+)
 from drake_vs.core.rotation import rotation_exp
 from drake_vs.core.switching import (
+    LAWS,
+    S1,
+    S3,
     Gains,
     ImageBands,
     Mode,
@@ -57,6 +74,34 @@ class ServoSpec:
         """A duration [s] as a number of control ticks."""
         return round(duration / self.period)
 
+    @functools.cached_property
+    def _estimator_constants(self) -> tuple:
+        """The spec as the compiled estimate takes it: the noise model, and the chi-squared
+        thresholds for every number of visible points (rows n = 0 .. len(m_desired))."""
+        noise = NoiseModel.of(self.K_hat, self.pixel_noise)
+        chi2 = np.array([chi2_thresholds(n) for n in range(len(self.m_desired) + 1)])
+        arrays = (self.K_hat_inv, self.m_desired)
+        K_hat_inv, m_desired = (np.ascontiguousarray(a, dtype=float) for a in arrays)
+        noise_terms = (noise.K2, noise.A, noise.variance, noise.angle_noise, chi2)
+        return (self.period, K_hat_inv, m_desired, self.squared_error, *noise_terms)
+
+    @functools.cached_property
+    def _controller_constants(self) -> tuple:
+        """The spec as the compiled control takes it."""
+        arrays = (self.K_hat, self.K_hat_inv, self.m_desired, self.depths_desired)
+        bands, gains = ImageBands(*map(float, self.bands)), Gains(*map(float, self.gains))
+        thresholds = (self.rotation_threshold, self.stop_threshold, self.hysteresis)
+        ticks = (self.ticks(self.dwell), self.ticks(self.max_retreat))
+        return (
+            LAWS.index(self.law),
+            bands,
+            gains,
+            *(np.ascontiguousarray(a, dtype=float) for a in arrays),
+            *map(float, thresholds),
+            *ticks,
+            float(self.terminal_error),
+        )
+
 
 def noise_image_error(K_hat_inv: np.ndarray, pixel_noise: float, squared: bool = False) -> float:
     """The expected image error [normalised units] of noise alone: the mean of |A n| (or
@@ -73,23 +118,35 @@ def noise_image_error(K_hat_inv: np.ndarray, pixel_noise: float, squared: bool =
 
 @dataclass(frozen=True)
 class Estimate:
-    """What the estimator hands the controller at a tick."""
+    """What the estimator hands the controller at a tick, named.
+
+    As a vector (SIZE): [status, r (3), t_dir (3), parallax, residual_px, image_error],
+    then the warm start [has_fit, R_CW (9, row-major), t_dir (3), cost]. image_error is
+    eq. (2) over the visible points [normalised units], inf if none. warm_start: where
+    the next tick's fit starts (this tick's fit, or the prior if none).
+    """
 
     pose: RelativePose
-    image_error: float  # eq. (2) over the visible points [normalised units]; inf if none
-    m: np.ndarray  # (v, 2) the visible points, normalised through K_hat
-    warm_start: EssentialFit | None  # where the next tick's fit starts: this one's, or the prior if none
+    image_error: float
+    warm_start: EssentialFit | None
 
-    VECTOR_SIZE = 10
+    SIZE = 24
 
     def as_vector(self) -> np.ndarray:
-        """[status, r (3), t_dir (3), parallax, residual_px, image_error], for logs."""
-        p = self.pose
-        return np.concatenate(([float(p.status)], p.r, p.t_dir, [p.parallax, p.residual_px, self.image_error]))
+        p, fit = self.pose, self.warm_start
+        warm = np.zeros(14) if fit is None else np.concatenate(([1.0], np.ravel(fit.R_CW), fit.t_dir, [fit.cost]))
+        head = np.concatenate(([float(p.status)], p.r, p.t_dir, [p.parallax, p.residual_px, self.image_error]))
+        return np.concatenate((head, warm))
+
+    @staticmethod
+    def from_vector(x: np.ndarray) -> "Estimate":
+        fit = EssentialFit(x[11:20].reshape(3, 3).copy(), x[20:23].copy(), float(x[23])) if x[10] > 0.5 else None
+        pose = RelativePose(EstimateStatus(int(x[0])), x[1:4].copy(), x[4:7].copy(), float(x[7]), float(x[8]), fit)
+        return Estimate(pose, float(x[9]), fit)
 
     @staticmethod
     def unpack(rows: np.ndarray) -> dict:
-        """The logged vectors (N, VECTOR_SIZE) as named arrays (the Trajectory's fields)."""
+        """The logged vectors (N, SIZE) as named arrays (the Trajectory's fields)."""
         return {
             "image_error": rows[:, 9].copy(),
             "estimate_status": rows[:, 0].astype(int),
@@ -100,34 +157,61 @@ class Estimate:
         }
 
 
-def estimate(spec: ServoSpec, pixels: np.ndarray, visible: np.ndarray, prior: EssentialFit | None) -> Estimate:
-    """The estimate from measured pixels (n, 2) [px] and the visibility mask (n,)."""
-    m = normalize(pixels[visible], spec.K_hat_inv)
-    m_desired = spec.m_desired[visible]
-    error = image_error(m, m_desired, spec.squared_error) if visible.any() else math.inf
-    pose = estimate_relative_pose(m, m_desired, spec.K_hat, spec.pixel_noise, prior)
-    return Estimate(pose, error, m, pose.essential if pose.essential is not None else prior)
+ESTIMATE_SIZE = Estimate.SIZE
 
 
-def predict(fit: EssentialFit | None, twist: np.ndarray, dt: float) -> EssentialFit | None:
-    """An essential fit moved by holding the body twist [omega; v] for dt [s]: frame C
-    turns by exp(omega dt), so R_CW and t_dir turn by its inverse. The translation's own
-    effect on t_dir needs |t|, which is not observed, and is left to the refinement."""
-    if fit is None:
-        return None
-    R_turn = rotation_exp(-dt * np.asarray(twist[:3], dtype=float))
-    return EssentialFit(R_turn @ fit.R_CW, R_turn @ fit.t_dir, fit.cost)
+def estimate(spec: ServoSpec, measurement: np.ndarray, prior: np.ndarray, twist: np.ndarray) -> np.ndarray:
+    """The estimate (Estimate.SIZE) from a measurement (3n), the previous tick's estimate
+    `prior` (its warm start is used; zeros: none) and the twist [omega; v] held since."""
+    return _estimate(measurement, prior, twist, *spec._estimator_constants)
+
+
+@numba.njit(cache=True)
+def _estimate(measurement, prior, twist, period, K_hat_inv, m_desired, squared, K2, A, variance, angle_noise, chi2):
+    pixels, visible = split_measurement(measurement)
+    m = normalize_visible(pixels, visible, K_hat_inv)
+    m_desired = m_desired[visible]
+    n = m.shape[0]
+    error = image_error(m, m_desired, squared) if n > 0 else np.inf
+    # The prior fit moved by the held twist: frame C turns by exp(omega dt), so R_CW and
+    # t_dir turn by its inverse. The translation's own effect on t_dir needs |t|, which
+    # is not observed, and is left to the refinement.
+    has_prior = prior[10] > 0.5
+    R_turn = rotation_exp(-period * twist[:3])
+    R_prior = R_turn @ np.ascontiguousarray(prior[11:20]).reshape(3, 3)
+    t_prior = R_turn @ np.ascontiguousarray(prior[20:23])
+    status, r, t_dir, parallax, residual, has_fit, R, t, cost = relative_pose(
+        m,
+        m_desired,
+        K2,
+        A,
+        variance,
+        angle_noise,
+        chi2[n],
+        has_prior,
+        R_prior,
+        t_prior,
+        prior[23],
+    )
+    x = np.zeros(ESTIMATE_SIZE)
+    x[0], x[1:4], x[4:7], x[7], x[8], x[9] = status, r, t_dir, parallax, residual, error
+    if has_fit:
+        x[10], x[11:20], x[20:23], x[23] = 1.0, R.ravel(), t, cost
+    elif has_prior:
+        x[10], x[11:20], x[20:23], x[23] = 1.0, R_prior.ravel(), t_prior, prior[23]
+    return x
 
 
 @dataclass(frozen=True)
 class Memory:
-    """The controller's memory between ticks.
+    """The controller's memory between ticks, named.
 
     state: the last state of Table I (S1, S2R, S2T, S3), held for how many ticks before
     the last; last_margin (n,) [px]: each point's distance to the border when last seen
     (inf: not seen yet); zones (n,): each point's zone of Table I when last seen
     (switching.point_zones); given_up (n,): missing points no longer waited for;
-    retreat: ticks spent backing off for missing points.
+    retreat: ticks spent backing off for missing points. As a vector (size(n)):
+    [state, held, retreat, last_margin (n), zones (n), given_up (n)].
     """
 
     state: Mode
@@ -138,12 +222,17 @@ class Memory:
     retreat: int
 
     @staticmethod
-    def initial(n: int) -> "Memory":
-        return Memory(Mode.S1, 0, np.full(n, np.inf), np.zeros(n, int), np.zeros(n, bool), 0)
+    def size(n: int) -> int:
+        return 3 + 3 * n
+
+    @staticmethod
+    def initial(n: int) -> np.ndarray:
+        """The memory vector before the first tick."""
+        return Memory(Mode.S1, 0, np.full(n, np.inf), np.zeros(n, int), np.zeros(n, bool), 0).as_vector()
 
     def as_vector(self) -> np.ndarray:
         head = [float(self.state), self.held, self.retreat]
-        return np.concatenate((head, self.last_margin, self.zones, self.given_up))
+        return np.concatenate((head, self.last_margin, self.zones, self.given_up)).astype(float)
 
     @staticmethod
     def from_vector(x: np.ndarray) -> "Memory":
@@ -152,11 +241,9 @@ class Memory:
         return Memory(Mode(int(x[0])), int(x[1]), last_margin, zones, given_up, int(x[2]))
 
 
-def control(
-    spec: ServoSpec, memory: Memory, pixels: np.ndarray, visible: np.ndarray, est: Estimate
-) -> tuple[Mode, np.ndarray, Memory]:
-    """One control decision: (mode, twist [omega; v], next memory) from the measured pixels
-    (n, 2) [px], the visibility mask (n,) and the tick's estimate.
+def control(spec: ServoSpec, memory: np.ndarray, measurement: np.ndarray, estimate: np.ndarray):
+    """One control decision: (mode, twist [omega; v], next memory) from the memory vector,
+    the measurement (3n) and the tick's estimate vector.
 
     A missing point last seen in the bands is escaping: the switching law backs off (S3,
     which needs no pose estimate) until it returns, for at most max_retreat seconds, after
@@ -164,49 +251,83 @@ def control(
     it is left out, and the servo goes on with the visible points (holding if fewer than
     8 remain). The baselines leave every missing point out.
     """
-    margins = spec.bands.distances(pixels)
-    zones = point_zones(margins, memory.zones, spec.bands, spec.hysteresis)
-    if not visible.all():  # the memory of a missing point is where it was last seen
-        zones = np.where(visible, zones, memory.zones)
-        margins = np.where(visible, margins, memory.last_margin)
-    escaping = ~visible & (memory.last_margin < spec.bands.a0_edge) & ~memory.given_up
-    given_up = memory.given_up & ~visible
-    if spec.law == "switching" and escaping.any() and memory.retreat >= spec.ticks(spec.max_retreat):
+    mode, twist, memory = _control(memory, measurement, estimate, *spec._controller_constants)
+    return Mode(mode), twist, memory
+
+
+_SWITCHING, _PBVS, _IBVS = (LAWS.index(law) for law in ("switching", "pbvs", "ibvs"))
+_CONVERGED, _HOLD, _TERMINAL = int(Mode.CONVERGED), int(Mode.HOLD), int(Mode.TERMINAL)
+_UNUSABLE = (int(EstimateStatus.TOO_FEW_POINTS), int(EstimateStatus.DEGENERATE))
+
+
+@numba.njit(cache=True)
+def _control(
+    memory,
+    measurement,
+    estimate,
+    law,
+    bands,
+    gains,
+    K_hat,
+    K_hat_inv,
+    m_desired,
+    depths_desired,
+    rotation_threshold,
+    stop_threshold,
+    hysteresis,
+    dwell_ticks,
+    retreat_ticks,
+    terminal_error,
+):
+    pixels, visible = split_measurement(measurement)
+    n = visible.shape[0]
+    last_state, held, retreat = int(memory[0]), int(memory[1]), int(memory[2])
+    last_margin, last_zones = memory[3 : 3 + n], memory[3 + n : 3 + 2 * n].astype(np.int64)
+    given_up = memory[3 + 2 * n :] > 0.5
+    status, r, t_dir, parallax, error = int(estimate[0]), estimate[1:4], estimate[4:7], estimate[7], estimate[9]
+    # The memory of a missing point is where it was last seen.
+    margins = np.where(visible, border_distance(pixels, bands.width, bands.height), last_margin)
+    zones = np.where(visible, point_zones(margins, last_zones, bands, hysteresis), last_zones)
+    escaping = ~visible & (last_margin < bands.inner + bands.outer) & ~given_up
+    given_up = given_up & ~visible
+    if law == _SWITCHING and escaping.any() and retreat >= retreat_ticks:
         given_up |= escaping
         escaping[:] = False
-    pose, error = est.pose, est.image_error
-    if spec.law == "switching" and escaping.any() and visible.any():
-        state = mode = Mode.S3
-        twist = pose_twist(Mode.S3, pose, error, spec.gains)
-    elif pose.status in (EstimateStatus.TOO_FEW_POINTS, EstimateStatus.DEGENERATE):
-        state, mode, twist = Mode.S1, Mode.HOLD, np.zeros(6)
+    if law == _SWITCHING and escaping.any() and visible.any():
+        state = mode = S3
+        twist = pose_twist(S3, r, t_dir, parallax, error, gains)
+    elif status == _UNUSABLE[0] or status == _UNUSABLE[1]:
+        state, mode, twist = S1, _HOLD, np.zeros(6)
     else:
-        state, mode, twist = _law(spec, memory, pixels[visible], zones[visible], visible, est)
-    retreat = memory.retreat + 1 if escaping.any() else 0
-    held = memory.held + 1 if state == memory.state else 0
-    if mode in (Mode.S1, Mode.TERMINAL) and error < spec.stop_threshold:
-        mode = Mode.CONVERGED
-    return mode, twist, Memory(state, held, margins, zones, given_up, retreat)
-
-
-def _law(spec: ServoSpec, memory: Memory, pixels: np.ndarray, zones: np.ndarray, visible: np.ndarray, est: Estimate):
-    """(state of Table I, mode, twist) of the law for the visible points' pixels and zones,
-    with a usable estimate. The switching law keeps its last state for at least the
-    dwell, unless Table I asks for a more restrictive one (S3 is never delayed)."""
-    pose, error, m = est.pose, est.image_error, est.m
-    if spec.law == "ibvs":
-        twist = ibvs_twist(m, spec.m_desired[visible], spec.depths_desired[visible], spec.gains.image)
-        return Mode.S1, Mode.S1, twist
-    if spec.law == "pbvs":
-        return Mode.S1, Mode.S1, pose_twist(Mode.S1, pose, error, spec.gains)
-    state = switching_mode(pixels, m, zones, pose, spec.bands, spec.K_hat, spec.rotation_threshold, spec.hysteresis)
-    relaxes = restriction(state) <= restriction(memory.state)
-    if state != memory.state and relaxes and memory.held < spec.ticks(spec.dwell):
-        state = memory.state
-    if state == Mode.S1 and (zones == 0).all() and error < spec.terminal_error:
-        twist = ibvs_twist(m, spec.m_desired[visible], spec.depths_desired[visible], spec.gains.image)
-        return state, Mode.TERMINAL, twist
-    return state, state, pose_twist(state, pose, error, spec.gains)
+        m = normalize_visible(pixels, visible, K_hat_inv)
+        m_desired, depths_desired = m_desired[visible], depths_desired[visible]
+        state = mode = S1
+        if law == _IBVS:
+            twist = ibvs_twist(m, m_desired, depths_desired, gains.image)
+        elif law == _PBVS:
+            twist = pose_twist(S1, r, t_dir, parallax, error, gains)
+        else:
+            # Table I, keeping the last state for at least the dwell unless Table I asks
+            # for a more restrictive one (S3 is never delayed).
+            near = zones[visible]
+            state = switching_mode(pixels[visible], m, near, r, t_dir, bands, K_hat, rotation_threshold, hysteresis)
+            relaxes = restriction(state) <= restriction(last_state)
+            if state != last_state and relaxes and held < dwell_ticks:
+                state = last_state
+            mode = state
+            if state == S1 and (near == 0).all() and error < terminal_error:
+                mode = _TERMINAL
+                twist = ibvs_twist(m, m_desired, depths_desired, gains.image)
+            else:
+                twist = pose_twist(state, r, t_dir, parallax, error, gains)
+    retreat = retreat + 1 if escaping.any() else 0
+    held = held + 1 if state == last_state else 0
+    if (mode == S1 or mode == _TERMINAL) and error < stop_threshold:
+        mode = _CONVERGED
+    next_memory = np.empty_like(memory)
+    next_memory[0], next_memory[1], next_memory[2] = state, held, retreat
+    next_memory[3 : 3 + n], next_memory[3 + n : 3 + 2 * n], next_memory[3 + 2 * n :] = margins, zones, given_up
+    return mode, twist, next_memory
 
 
 class ServoCore:
@@ -215,15 +336,14 @@ class ServoCore:
 
     def __init__(self, spec: ServoSpec):
         self.spec = spec
-        self.prior: EssentialFit | None = None
+        self.estimate = np.zeros(Estimate.SIZE)
         self.memory = Memory.initial(len(spec.m_desired))
         self.twist = np.zeros(6)
 
     def step(self, pixels: np.ndarray, visible: np.ndarray) -> tuple[Mode, np.ndarray, Estimate]:
         """One tick on measured pixels (n, 2) [px] and the visibility mask (n,), the
         previous twist having been held for one period."""
-        prior = predict(self.prior, self.twist, self.spec.period)
-        est = estimate(self.spec, pixels, visible, prior)
-        mode, self.twist, self.memory = control(self.spec, self.memory, pixels, visible, est)
-        self.prior = est.warm_start
-        return mode, self.twist, est
+        measurement = np.concatenate((np.ravel(pixels), visible)).astype(float)
+        self.estimate = estimate(self.spec, measurement, self.estimate, self.twist)
+        mode, self.twist, self.memory = control(self.spec, self.memory, measurement, self.estimate)
+        return mode, self.twist, Estimate.from_vector(self.estimate)

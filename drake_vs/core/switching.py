@@ -5,8 +5,9 @@ normalised points use the controller's intrinsics estimate K_hat.
 """
 
 import enum
-from dataclasses import dataclass
+from typing import NamedTuple
 
+import numba
 import numpy as np
 
 from drake_vs.core.camera import (
@@ -15,7 +16,6 @@ from drake_vs.core.camera import (
     point_velocity_rotation,
     point_velocity_translation,
 )
-from drake_vs.core.estimation import RelativePose
 
 LAWS = ("switching", "pbvs", "ibvs")
 
@@ -32,18 +32,19 @@ class Mode(enum.IntEnum):
     TERMINAL = 6  # image-based terminal phase (IBVS), every point inside A0 (optional)
 
 
-# How much each state of Table I restricts the motion; a dwell delays only switches that
-# do not restrict it more.
-_RESTRICTION = {Mode.S2R: 1, Mode.S2T: 1, Mode.S3: 2}
+# The modes as the compiled functions see them (plain ints).
+S1, S2R, S2T, S3 = int(Mode.S1), int(Mode.S2R), int(Mode.S2T), int(Mode.S3)
 
 
-def restriction(mode: Mode) -> int:
-    """0 for S1 (and the modes beside Table I), 1 for S2R and S2T, 2 for S3."""
-    return _RESTRICTION.get(mode, 0)
+@numba.njit(cache=True)
+def restriction(mode: int) -> int:
+    """How much a state of Table I restricts the motion: 0 for S1 (and the modes beside
+    Table I), 1 for S2R and S2T, 2 for S3. A dwell delays only switches that do not
+    restrict it more."""
+    return 2 if mode == S3 else (1 if mode == S2R or mode == S2T else 0)
 
 
-@dataclass(frozen=True)
-class Gains:
+class Gains(NamedTuple):
     """Positive gains: rotation lambda_r [1/s], translation lambda_t and backward
     lambda_b [m/s per unit image error], image (IBVS) lambda [1/s]."""
 
@@ -53,8 +54,7 @@ class Gains:
     image: float
 
 
-@dataclass(frozen=True)
-class ImageBands:
+class ImageBands(NamedTuple):
     """The image partition of Fig. 1: A2 is the outer band along the border, A1 the
     inner band inside it, A0 the rest. Sizes in pixels."""
 
@@ -65,7 +65,7 @@ class ImageBands:
 
     @property
     def a0_edge(self) -> float:
-        """Distance [px] from the border at which A0 begins."""
+        """Distance [px] from the border at which A0 begins (inner + outer)."""
         return self.inner + self.outer
 
     def distances(self, pixels: np.ndarray) -> np.ndarray:
@@ -73,20 +73,21 @@ class ImageBands:
         return border_distance(pixels, self.width, self.height)
 
 
+@numba.njit(cache=True)
 def moves_inward(pixels: np.ndarray, pixel_velocity: np.ndarray, bands: ImageBands, margin: float) -> bool:
     """True when every point moves, for each image side it is closer than `margin` [px]
     to, away from that side."""
-    u, v = pixels[:, 0], pixels[:, 1]
-    du, dv = pixel_velocity[:, 0], pixel_velocity[:, 1]
-    wrong = (
-        ((u < margin) & (du <= 0.0))
-        | ((u > bands.width - margin) & (du >= 0.0))
-        | ((v < margin) & (dv <= 0.0))
-        | ((v > bands.height - margin) & (dv >= 0.0))
-    )
-    return not wrong.any()
+    for i in range(pixels.shape[0]):
+        u, v = pixels[i, 0], pixels[i, 1]
+        du, dv = pixel_velocity[i, 0], pixel_velocity[i, 1]
+        if (u < margin and du <= 0.0) or (u > bands.width - margin and du >= 0.0):
+            return False
+        if (v < margin and dv <= 0.0) or (v > bands.height - margin and dv >= 0.0):
+            return False
+    return True
 
 
+@numba.njit(cache=True)
 def point_zones(margins: np.ndarray, previous: np.ndarray, bands: ImageBands, hysteresis: float) -> np.ndarray:
     """Where each point lies, with hysteresis: 0 in A0, 1 in A1, 2 in A2 (or beyond).
 
@@ -96,65 +97,62 @@ def point_zones(margins: np.ndarray, previous: np.ndarray, bands: ImageBands, hy
     across an edge does not switch the state at every tick. Entering is never delayed:
     a point in A2 is always in zone 2.
     """
-    in_a2 = (margins < bands.outer) | ((previous == 2) & (margins < bands.outer + hysteresis))
-    outside_a0 = (margins < bands.a0_edge) | ((previous >= 1) & (margins < bands.a0_edge + hysteresis))
-    return outside_a0.astype(int) + in_a2  # a point in zone 2 is outside A0 too
+    a0_edge = bands.inner + bands.outer
+    zones = np.empty(margins.shape[0], np.int64)
+    for i in range(margins.shape[0]):
+        in_a2 = margins[i] < bands.outer or (previous[i] == 2 and margins[i] < bands.outer + hysteresis)
+        outside_a0 = margins[i] < a0_edge or (previous[i] >= 1 and margins[i] < a0_edge + hysteresis)
+        zones[i] = int(outside_a0) + int(in_a2)  # a point in zone 2 is outside A0 too
+    return zones
 
 
-def switching_mode(
-    pixels: np.ndarray,
-    m: np.ndarray,
-    zones: np.ndarray,
-    pose: RelativePose,
-    bands: ImageBands,
-    K_hat: np.ndarray,
-    rotation_threshold: float,
-    hysteresis: float = 0.0,
-) -> Mode:
+@numba.njit(cache=True)
+def switching_mode(pixels, m, zones, r, t_dir, bands: ImageBands, K_hat, rotation_threshold, hysteresis=0.0) -> int:
     """Table I: the state S1, S2R, S2T or S3 for the measured pixels (n, 2) of the points
     that count, their normalised coordinates m (n, 2), their zones (point_zones) and the
-    pose estimate. CR and CT ask the points outside A0 to move away from every side they
-    are within the A0 edge (plus the hysteresis) of."""
+    pose estimate's r and t_dir. CR and CT ask the points outside A0 to move away from
+    every side they are within the A0 edge (plus the hysteresis) of."""
     if (zones == 0).all():
-        return Mode.S1
+        return S1
     if (zones == 2).any():
-        return Mode.S3
-    if pose.r @ pose.r <= rotation_threshold**2:
-        return Mode.S1
-    J = K_hat[:2, :2]  # pixel velocity = J @ normalised velocity
+        return S3
+    if r @ r <= rotation_threshold**2:
+        return S1
+    J_T = np.ascontiguousarray(K_hat[:2, :2].T)  # pixel velocity = normalised velocity @ J_T
     near = zones > 0
-    margin = bands.a0_edge + hysteresis
-    if moves_inward(pixels[near], point_velocity_rotation(m[near], pose.r) @ J.T, bands, margin):
-        return Mode.S2R
-    if moves_inward(pixels[near], point_velocity_translation(m[near], pose.t_dir) @ J.T, bands, margin):
-        return Mode.S2T
-    return Mode.S3
+    pixels_near, m_near = pixels[near], m[near]
+    margin = bands.inner + bands.outer + hysteresis
+    if moves_inward(pixels_near, point_velocity_rotation(m_near, r) @ J_T, bands, margin):
+        return S2R
+    if moves_inward(pixels_near, point_velocity_translation(m_near, t_dir) @ J_T, bands, margin):
+        return S2T
+    return S3
 
 
-def pose_twist(mode: Mode, pose: RelativePose, error: float, gains: Gains) -> np.ndarray:
-    """The twist [omega; v] of laws (1), (3), (4), (5) for a mode of Table I.
+@numba.njit(cache=True)
+def pose_twist(mode: int, r: np.ndarray, t_dir: np.ndarray, parallax: float, error: float, gains: Gains):
+    """The twist [omega; v] of laws (1), (3), (4), (5) for a mode of Table I, from the
+    estimate's r, t_dir and parallax and the image error.
 
     The translational speed is the paper's lambda_t epsilon, but never more than
     lambda_t times the parallax, the part of the image error due to translation: it
     vanishes as t -> 0 even while rotation remains, so the camera centre stops at the goal
     instead of overshooting it while the rotation finishes.
     """
-    omega = gains.rotation * pose.r
-    v = gains.translation * min(error, pose.parallax) * pose.t_dir
-    zero = np.zeros(3)
-    if mode == Mode.S1:
-        return np.concatenate((omega, v))
-    if mode == Mode.S2R:
-        return np.concatenate((omega, zero))
-    if mode == Mode.S2T:
-        return np.concatenate((zero, v))
-    if mode == Mode.S3:
-        return np.array([0.0, 0.0, 0.0, 0.0, 0.0, -gains.backward * error])
-    return np.zeros(6)
+    twist = np.zeros(6)
+    if mode == S1 or mode == S2R:
+        twist[:3] = gains.rotation * r
+    if mode == S1 or mode == S2T:
+        twist[3:] = gains.translation * min(error, parallax) * t_dir
+    if mode == S3:
+        twist[5] = -gains.backward * error
+    return twist
 
 
+@numba.njit(cache=True)
 def ibvs_twist(m: np.ndarray, m_desired: np.ndarray, depths_desired: np.ndarray, gain: float):
     """Classic IBVS: [omega; v] = -gain L^+ (m - m*), with the interaction matrix at the
     current points and the desired depths [m] (the depths are not measured)."""
     L = interaction_matrix(m, depths_desired)
-    return -gain * np.linalg.lstsq(L, (m - m_desired).ravel(), rcond=None)[0]
+    rcond = np.finfo(np.float64).eps * max(L.shape)  # numpy's default
+    return -gain * np.linalg.lstsq(L, (m - m_desired).ravel(), rcond=rcond)[0]

@@ -47,11 +47,14 @@ def first_tick_shift(s: Scenario) -> float:
     _, twist, est = ServoCore(spec).step(pixels, visible)
     twists = [twist]
     if spec.law != "ibvs":
+        pose = est.pose
         twists += [
-            pose_twist(mode, est.pose, est.image_error, spec.gains) for mode in (Mode.S1, Mode.S2R, Mode.S2T, Mode.S3)
+            pose_twist(mode, pose.r, pose.t_dir, pose.parallax, est.image_error, spec.gains)
+            for mode in (Mode.S1, Mode.S2R, Mode.S2T, Mode.S3)
         ]
     if spec.terminal_error > 0:
-        twists.append(ibvs_twist(est.m, spec.m_desired, spec.depths_desired, spec.gains.image))
+        m = normalize(pixels, spec.K_hat_inv)
+        twists.append(ibvs_twist(m, spec.m_desired, spec.depths_desired, spec.gains.image))
     shifts = [
         np.max(np.linalg.norm(project(p_WP, integrate_body_twist(X_WC, w, spec.period), s.K())[0] - pixels, axis=1))
         for w in twists

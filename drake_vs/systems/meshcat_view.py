@@ -12,9 +12,8 @@ from pydrake.geometry import Meshcat, Rgba, Sphere
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
-from drake_vs.core.camera import normalize
+from drake_vs.core.camera import normalize, split_measurement
 from drake_vs.scenario.schema import Scenario
-from drake_vs.systems.servo_systems import split_measurement
 
 ROOT = "/drake/servo"
 CAMERA = f"{ROOT}/camera"

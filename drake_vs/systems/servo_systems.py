@@ -12,16 +12,9 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from drake_vs.core.camera import project
-from drake_vs.core.estimation import EssentialFit
-from drake_vs.core.servo import Estimate, Memory, ServoSpec, control, estimate, predict
+from drake_vs.core.camera import measure
+from drake_vs.core.servo import Estimate, Memory, ServoSpec, control, estimate
 from drake_vs.core.switching import Mode
-
-
-def split_measurement(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A ``measurement`` vector (3n) as (pixels (n, 2) [px], visible (n,) bool)."""
-    n = len(x) // 3
-    return x[: 2 * n].reshape(n, 2), x[2 * n :] > 0.5
 
 
 class CameraProjection(LeafSystem):
@@ -29,7 +22,7 @@ class CameraProjection(LeafSystem):
 
     Input ``X_WC`` (RigidTransform). Output ``measurement`` (3n): the measured (u, v) [px]
     of each point, with optional Gaussian noise, then 1 for each point in front of the
-    camera, inside the image and not occluded, else 0 (see split_measurement). The
+    camera, inside the image and not occluded, else 0 (camera.split_measurement). The
     noise is a deterministic function of (seed, time), so runs are reproducible.
     `occlusions` are (start [s], end [s], point indices) hiding those points over
     [start, end).
@@ -39,8 +32,8 @@ class CameraProjection(LeafSystem):
         self, p_WP: np.ndarray, K: np.ndarray, width: float, height: float, pixel_noise=0.0, seed=0, occlusions=()
     ):
         super().__init__()
-        self._p_WP = np.asarray(p_WP, dtype=float)
-        self._K = np.asarray(K, dtype=float)
+        self._p_WP = np.ascontiguousarray(p_WP, dtype=float)
+        self._K = np.ascontiguousarray(K, dtype=float)
         self._size = (float(width), float(height))
         self._noise = float(pixel_noise)
         self._seed = int(seed)
@@ -49,27 +42,24 @@ class CameraProjection(LeafSystem):
         self.DeclareVectorOutputPort("measurement", 3 * len(self._p_WP), self._measure)
 
     def _measure(self, context, output):
-        pixels, depths = project(self._p_WP, self._X_WC.Eval(context), self._K)
-        width, height = self._size
-        u, v = pixels[:, 0], pixels[:, 1]
-        visible = (depths > 0) & (u >= 0) & (u <= width) & (v >= 0) & (v <= height)
+        x = measure(self._p_WP, self._X_WC.Eval(context).GetAsMatrix34(), self._K, *self._size)
+        n = len(self._p_WP)
         for start, end, points in self._occlusions:
             if start <= context.get_time() < end:
-                visible[points] = False
+                x[2 * n + np.asarray(points, int)] = 0.0
         if self._noise > 0:
             rng = np.random.default_rng((self._seed, round(context.get_time() * 1e6)))
-            pixels = pixels + rng.normal(scale=self._noise, size=pixels.shape)
-        output.SetFromVector(np.concatenate((pixels.ravel(), visible)))
+            x[: 2 * n] += rng.normal(scale=self._noise, size=2 * n)
+        output.SetFromVector(x)
 
 
 class PoseEstimator(LeafSystem):
     """Relative pose from the measured and the desired image points (servo.estimate).
 
-    Inputs ``measurement`` (3n) and ``twist`` (6), the command held since the last tick.
-    Output ``estimate`` (a servo.Estimate).
-    Discrete state, updated every `period`: the essential fit of the last tick, [valid,
-    R_CW (9, row-major), t_dir (3), cost], which the held twist moves into the warm start
-    of the next.
+    Inputs ``measurement`` (3n); ``twist`` (6), the command held since the last tick;
+    ``prior`` (servo.Estimate.SIZE), the last tick's estimate, whose warm start the held
+    twist moves into this one's. Output ``estimate`` (servo.Estimate.SIZE). No state: the
+    controller holds the last estimate and the twist.
     """
 
     def __init__(self, spec: ServoSpec):
@@ -78,35 +68,26 @@ class PoseEstimator(LeafSystem):
         self._spec = spec
         self._measurement = self.DeclareVectorInputPort("measurement", 3 * n)
         self._twist = self.DeclareVectorInputPort("twist", 6)
-        self._prior = self.DeclareDiscreteState(14)
-        self._estimate = self.DeclareAbstractOutputPort(
-            "estimate",
-            lambda: AbstractValue.Make(object()),
-            self._calc,
-            prerequisites_of_calc={self.all_input_ports_ticket(), self.xd_ticket()},
+        self._prior = self.DeclareVectorInputPort("prior", Estimate.SIZE)
+        self.DeclareVectorOutputPort("estimate", Estimate.SIZE, self._calc)
+
+    def _calc(self, context, output):
+        measurement, prior, twist = (
+            self._measurement.Eval(context),
+            self._prior.Eval(context),
+            self._twist.Eval(context),
         )
-        self.DeclarePeriodicDiscreteUpdateEvent(spec.period, 0.0, self._update)
-
-    def _calc(self, context, value):
-        x = context.get_discrete_state(self._prior).value()
-        stored = EssentialFit(x[1:10].reshape(3, 3), x[10:13], x[13]) if x[0] > 0.5 else None
-        prior = predict(stored, self._twist.Eval(context), self._spec.period)
-        pixels, visible = split_measurement(self._measurement.Eval(context))
-        value.set_value(estimate(self._spec, pixels, visible, prior))
-
-    def _update(self, context, state):
-        fit = self._estimate.Eval(context).warm_start
-        x = np.zeros(14) if fit is None else np.concatenate(([1.0], fit.R_CW.ravel(), fit.t_dir, [fit.cost]))
-        state.get_mutable_vector(self._prior).SetFromVector(x)
+        output.SetFromVector(estimate(self._spec, measurement, prior, twist))
 
 
 class ServoController(LeafSystem):
     """The switching visual servo (or a baseline), sampled every `period` seconds (servo.control).
 
-    Inputs ``measurement`` (3n) and ``estimate``. State outputs ``twist`` (6), [omega; v]
-    in frame C [rad/s; m/s], held between updates; ``mode`` (1), a Mode; ``estimate``
-    (10), the estimate the twist was computed from (as servo.Estimate.as_vector). The
-    memory of servo.control is discrete state too.
+    Inputs ``measurement`` (3n) and ``estimate`` (servo.Estimate.SIZE). State outputs
+    ``twist`` (6), [omega; v] in frame C [rad/s; m/s], held between updates; ``mode``
+    (1), a Mode; ``estimate`` (servo.Estimate.SIZE), the estimate the twist was
+    computed from (the estimator's next prior). The memory of servo.control is discrete
+    state too.
     """
 
     def __init__(self, spec: ServoSpec):
@@ -114,25 +95,24 @@ class ServoController(LeafSystem):
         n = len(spec.m_desired)
         self._spec = spec
         self._measurement = self.DeclareVectorInputPort("measurement", 3 * n)
-        self._estimate = self.DeclareAbstractInputPort("estimate", AbstractValue.Make(object()))
+        self._estimate = self.DeclareVectorInputPort("estimate", Estimate.SIZE)
         self._twist = self.DeclareDiscreteState(6)
         self._mode = self.DeclareDiscreteState(BasicVector([float(Mode.S1)]))
-        self._used = self.DeclareDiscreteState(Estimate.VECTOR_SIZE)
-        self._memory = self.DeclareDiscreteState(Memory.initial(n).as_vector())
+        self._used = self.DeclareDiscreteState(Estimate.SIZE)
+        self._memory = self.DeclareDiscreteState(Memory.initial(n))
         self.DeclareStateOutputPort("twist", self._twist)
         self.DeclareStateOutputPort("mode", self._mode)
         self.DeclareStateOutputPort("estimate", self._used)
         self.DeclarePeriodicDiscreteUpdateEvent(spec.period, 0.0, self._update)
 
     def _update(self, context, state):
-        pixels, visible = split_measurement(self._measurement.Eval(context))
         est = self._estimate.Eval(context)
-        memory = Memory.from_vector(context.get_discrete_state(self._memory).value())
-        mode, twist, memory = control(self._spec, memory, pixels, visible, est)
+        memory = context.get_discrete_state(self._memory).value()
+        mode, twist, memory = control(self._spec, memory, self._measurement.Eval(context), est)
         state.get_mutable_vector(self._twist).SetFromVector(twist)
         state.get_mutable_vector(self._mode).SetAtIndex(0, float(mode))
-        state.get_mutable_vector(self._used).SetFromVector(est.as_vector())
-        state.get_mutable_vector(self._memory).SetFromVector(memory.as_vector())
+        state.get_mutable_vector(self._used).SetFromVector(est)
+        state.get_mutable_vector(self._memory).SetFromVector(memory)
 
 
 class PoseToVector(LeafSystem):

@@ -3,6 +3,7 @@ import dataclasses
 import numpy as np
 import pytest
 from conftest import DIAGRAMS, K_PAPER, ROOT
+from pin_runs import EXAMPLES, pinned_run
 from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.analysis import Simulator
@@ -146,14 +147,14 @@ def test_modes_are_logged_as_integers(example2):
     assert set(np.unique(tr.state)) <= {int(m) for m in Mode}
 
 
-@pytest.mark.parametrize("name", ["example1", "example2", "example2_khat"])
+@pytest.mark.parametrize("name", EXAMPLES)
 def test_the_examples_run_as_pinned(name):
-    """The paper's examples give the pinned mode sequence and trajectory (every 10th tick)
-    to 1e-9. tests/data/pinned_runs.npz was written by tests/pin_runs.py; rewrite it only
-    for a change of behaviour that is meant, and say so."""
+    """The paper's examples, free-flying and on the arm, give the pinned mode sequence and
+    trajectory (every 10th tick; on the arm, the joints too) to 1e-9. The pins are
+    tests/data/pinned_runs.npz, written by tests/pin_runs.py; rewrite one only for a
+    change of behaviour that is meant, and say so."""
     pinned = np.load(DATA / "pinned_runs.npz")
-    tr = simulate(load_scenario(DIAGRAMS / f"{name}.yaml"))
-    np.testing.assert_array_equal(tr.state, pinned[f"{name}_state"])
-    pose = np.hstack((tr.camera_position, tr.camera_rotation.reshape(-1, 9)))[::10]
-    np.testing.assert_allclose(pose, pinned[f"{name}_pose"], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(np.hstack((tr.omega, tr.v))[::10], pinned[f"{name}_twist"], rtol=0, atol=1e-9)
+    run = pinned_run(name)
+    np.testing.assert_array_equal(run[f"{name}_state"], pinned[f"{name}_state"])
+    for key in {"pose", "twist", "q"} & {k.removeprefix(f"{name}_") for k in run}:
+        np.testing.assert_allclose(run[f"{name}_{key}"], pinned[f"{name}_{key}"], rtol=0, atol=1e-9, err_msg=key)

@@ -43,10 +43,24 @@ simulation:
   duration: 150               # s
   seed: 0
 robot:
-  # The arm's base 0.5 m below the scene (image +y is down) and 0.35 m to its right, its
-  # +z up: R_WB = [[0, -1, 0], [0, 0, -1], [1, 0, 0]] (W = the desired camera frame).
-  base_position: [0.35, 0.5, 0.22]                                             # m
-  base_rotation: [1.2091995761561454, -1.2091995761561454, 1.2091995761561454]  # exp. coords, rad
+  # The robot in Drake's own vocabulary: model directives build the scene (the world
+  # frame is W, the desired camera frame), the servo moves model_instance, and
+  # camera_frame is its camera (+z the optical axis).
+  directives:
+    - add_model:
+        name: pa10
+        file: package://drake_vs_models/pa10/pa10.urdf   # the shipped PA10-like arm
+    # Its base 0.5 m below the scene (image +y is down) and 0.35 m to its right, its
+    # +z up: R_WB = [[0, -1, 0], [0, 0, -1], [1, 0, 0]], 120 deg about [1, -1, 1].
+    - add_weld:
+        parent: world
+        child: pa10::base
+        X_PC:
+          translation: [0.35, 0.5, 0.22]                  # m
+          rotation: !AngleAxis {angle_deg: 120.0, axis: [1.0, -1.0, 1.0]}
+  model_instance: pa10
+  camera_frame: pa10::camera  # 0.05 m beyond the flange
+  gravity: [0.0, 9.81, 0.0]   # m/s^2 in W: down is the image's +y
   # initial_joints absent: inverse kinematics places the camera at initial_camera.
   plant:                      # Drake's MultibodyPlantConfig
     time_step: 0.025          # s (the control period is a multiple)

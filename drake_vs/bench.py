@@ -2,10 +2,9 @@
 
 Reports the median cost of one control tick's math (projection, pose estimation and
 the switching law) for several point counts; the realtime factor of the free-flying
-diagram on Example 2 and of the arm diagram on the arm examples, beside the same core
-stepped in a plain loop on Example 2; and the sweep throughput in trials per minute.
-Medians over repeats, because this is meant
-for noisy machines.
+diagram on Example 2 and of the arm diagrams on the arm examples (6 and 7 joints),
+beside the same core stepped in a plain loop on Example 2; and the sweep throughput in
+trials per minute. Medians over repeats, because this is meant for noisy machines.
 """
 
 import argparse
@@ -29,7 +28,7 @@ from drake_vs.scenario.shipped import shipped_files
 
 DIAGRAMS = shipped_files()
 EXAMPLE2 = DIAGRAMS / "example2.yaml"
-REALTIME_SCENARIOS = ("example2.yaml", "arm_example1.yaml", "arm_example2.yaml")
+REALTIME_SCENARIOS = ("example2.yaml", "arm_example1.yaml", "arm_example2.yaml", "arm7_example2.yaml")
 POINT_COUNTS = (8, 32, 128, 512)
 
 

@@ -76,7 +76,9 @@ def test_a_joint_limit_stops_the_arm_safely():
     np.testing.assert_array_equal(body.GetOutputPort("achieved_twist").Eval(context).shape, [6])
 
 
-@pytest.mark.parametrize("name", ["arm_example1.yaml", "arm_example2.yaml", "arm_experiment.yaml"])
+@pytest.mark.parametrize(
+    "name", ["arm_example1.yaml", "arm_example2.yaml", "arm_experiment.yaml", "arm7_example2.yaml"]
+)
 def test_arm_examples_keep_every_point_and_converge(name):
     scenario = load_scenario(DIAGRAMS / name)
     trajectory = simulate(scenario)
@@ -87,7 +89,9 @@ def test_arm_examples_keep_every_point_and_converge(name):
     assert summary["assumption_1_held"]
     assert summary["final_position_error"] < 2e-3
     assert isinstance(trajectory.arm, ArmRecord)
-    assert trajectory.arm.q.shape == (len(trajectory.time), 6)
+    joints = 7 if name.startswith("arm7") else 6
+    assert trajectory.arm.q.shape == (len(trajectory.time), joints)
+    assert len(trajectory.arm.joint_names) == joints
     # The arm follows the servo: after each tick the achieved twist is the one commanded.
     commanded = np.hstack((trajectory.omega, trajectory.v))[:-1]
     achieved = np.hstack((trajectory.arm.omega_achieved, trajectory.arm.v_achieved))[1:]
@@ -116,8 +120,8 @@ def _seconds(duration):
 
 def test_a_run_driven_into_a_joint_limit_ends_with_the_safe_status():
     scenario = load_scenario(DIAGRAMS / "arm_example2.yaml")
-    control_plant, _, _ = make_arm_plant(scenario)
-    q0 = initial_joints(scenario, control_plant)
+    control_plant, _, robot = make_arm_plant(scenario)
+    q0 = initial_joints(scenario, control_plant, robot)
     # The same start, with the last joint turned a full turn back: the servo's rotation then
     # drives it into its lower limit.
     q0[5] -= 2 * np.pi
@@ -133,12 +137,12 @@ def test_a_run_driven_into_a_joint_limit_ends_with_the_safe_status():
 
 def test_initial_joints_that_miss_initial_camera_are_rejected():
     scenario = load_scenario(DIAGRAMS / "arm_example2.yaml")
-    control_plant, _, _ = make_arm_plant(scenario)
-    q0 = initial_joints(scenario, control_plant)
+    control_plant, _, robot = make_arm_plant(scenario)
+    q0 = initial_joints(scenario, control_plant, robot)
     q0[0] += 0.1  # another camera pose than initial_camera
     scenario.robot.initial_joints = q0.tolist()
     with pytest.raises(ScenarioError, match="initial_camera"):
-        initial_joints(scenario, control_plant)
+        initial_joints(scenario, control_plant, robot)
 
 
 def _blue_pixels(image):

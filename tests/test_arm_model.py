@@ -1,96 +1,112 @@
+"""The shipped robot models: the PA10-like 6-DOF arm and the 7-DOF arm, each loaded as a
+scenario describes it (model directives) and needing nothing from the network."""
+
 import re
 
 import numpy as np
 import pytest
+from pydrake.common.schema import Transform
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.parsing import Parser
+from pydrake.multibody.parsing import AddModel, AddWeld, ModelDirective, Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_vs.carriers.pa10 import CAMERA_FRAME, JOINTS, MODELS, add_pa10
+from drake_vs.carriers.robot import MODELS, add_robot, check_robot, joint_names
+from drake_vs.scenario.schema import RobotConfig
 
-SHOULDER_HEIGHT = 0.317  # [m] base to the S2 axis
-REACH = 0.450 + 0.480 + 0.070 + 0.05  # [m] S2 axis to the camera: upper arm, forearm, wrist, camera offset
 X_WB = RigidTransform(RotationMatrix.MakeZRotation(0.3), [0.5, -0.2, 0.1])
+# name: (joints base to flange, pitch joint nearest the base, base to that axis [m],
+#        that axis to the camera at q = 0 [m], flange height at q = 0 [m])
+MODELS_SHIPPED = {
+    "pa10": (("S1", "S2", "E1", "E2", "W1", "W2"), "S2", 0.317, 0.450 + 0.480 + 0.070 + 0.05, 1.317),
+    "arm7": (("A1", "A2", "A3", "A4", "A5", "A6", "A7"), "A2", 0.35, 0.40 + 0.39 + 0.08 + 0.05, 1.22),
+}
+CAMERA_OFFSET = 0.05  # m beyond the flange
 
 
-def _arm():
+def _robot(name):
+    """The model welded at X_WB, as a robot section describes it: (plant, robot, context)."""
+    config = RobotConfig(
+        directives=[
+            ModelDirective(add_model=AddModel(name=name, file=f"package://drake_vs_models/{name}/{name}.urdf")),
+            ModelDirective(add_weld=AddWeld(parent="world", child=f"{name}::base", X_PC=Transform(X_WB))),
+        ]
+    )
     plant = MultibodyPlant(time_step=0.001)
-    model = add_pa10(plant, X_WB)
+    robot = add_robot(plant, config)
     plant.Finalize()
-    return plant, model, plant.CreateDefaultContext()
+    check_robot(plant, robot)
+    return plant, robot, plant.CreateDefaultContext()
 
 
-def _pose_in_base(plant, model, context, frame_name, q=None):
-    """Pose [m] of the named frame in the base frame B at joint angles q [rad] (default zero)."""
-    plant.SetPositions(context, model, np.zeros(6) if q is None else q)
-    return plant.GetFrameByName(frame_name, model).CalcPose(context, plant.GetFrameByName("base", model))
+def _pose_in_base(plant, robot, context, q=None):
+    """Pose [m] of the camera frame in the base frame at joint angles q [rad] (default zero)."""
+    plant.SetPositions(context, robot.model, np.zeros(plant.num_positions()) if q is None else q)
+    return robot.camera.CalcPose(context, plant.GetFrameByName("base", robot.model))
 
 
-def test_model_needs_nothing_from_the_network():
-    # Drake's own models (package drake_models) are downloaded on first use; the arm must
-    # need none of them: it loads with that package removed from the parser's map, and
+@pytest.mark.parametrize("name", MODELS_SHIPPED)
+def test_model_needs_nothing_from_the_network(name):
+    # Drake's own models (package drake_models) are downloaded on first use; the arms must
+    # need none of them: each loads with that package removed from the parser's map, and
     # every package:// URL in it names the shipped package.
-    urdf = (MODELS / "pa10" / "pa10.urdf").read_text()
+    urdf = (MODELS / name / f"{name}.urdf").read_text()
     assert set(re.findall(r"package://([^/]+)/", urdf)) <= {"drake_vs_models"}
     plant, _ = AddMultibodyPlantSceneGraph(DiagramBuilder(), 0.001)
     parser = Parser(plant)
     parser.package_map().Remove("drake_models")
     parser.package_map().AddPackageXml(str(MODELS / "package.xml"))
-    (model,) = parser.AddModelsFromUrl("package://drake_vs_models/pa10/pa10.urdf")
+    (model,) = parser.AddModelsFromUrl(f"package://drake_vs_models/{name}/{name}.urdf")
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base", model))
     plant.Finalize()
-    assert plant.num_positions(model) == 6
+    assert plant.num_positions(model) == len(MODELS_SHIPPED[name][0])
 
 
-def test_six_actuated_revolute_joints_with_finite_limits():
-    plant, model, _ = _arm()
-    joints = [plant.get_joint(i) for i in plant.GetJointIndices(model) if plant.get_joint(i).num_velocities() > 0]
-    assert [j.name() for j in joints] == list(JOINTS)
-    assert plant.num_positions(model) == 6
-    for joint in joints:
+@pytest.mark.parametrize("name", MODELS_SHIPPED)
+def test_actuated_revolute_joints_with_finite_limits(name):
+    plant, robot, _ = _robot(name)
+    names = MODELS_SHIPPED[name][0]
+    assert joint_names(plant, robot.model) == list(names)
+    for joint in (plant.GetJointByName(j, robot.model) for j in names):
         assert joint.type_name() == "revolute"
         limits = [joint.position_lower_limits(), joint.position_upper_limits()]
         limits += [joint.velocity_lower_limits(), joint.velocity_upper_limits()]
         assert np.all(np.isfinite(limits)), joint.name()
         assert joint.position_lower_limits()[0] < 0 < joint.position_upper_limits()[0], joint.name()
-    actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices(model)]
-    assert sorted(a.joint().name() for a in actuators) == sorted(JOINTS)
+    actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices(robot.model)]
+    assert sorted(a.joint().name() for a in actuators) == sorted(names)
     assert all(0 < a.effort_limit() < np.inf for a in actuators)
 
 
-def test_base_is_welded_at_X_WB():
-    plant, model, context = _arm()
-    X_WBase = plant.GetFrameByName("base", model).CalcPoseInWorld(context)
+@pytest.mark.parametrize("name", MODELS_SHIPPED)
+def test_base_is_welded_where_the_directives_say(name):
+    plant, robot, context = _robot(name)
+    X_WBase = plant.GetFrameByName("base", robot.model).CalcPoseInWorld(context)
     np.testing.assert_allclose(X_WBase.GetAsMatrix4(), X_WB.GetAsMatrix4(), atol=1e-12)
 
 
-def test_camera_at_zero_configuration_points_straight_up():
-    plant, model, context = _arm()
-    X_BC = _pose_in_base(plant, model, context, CAMERA_FRAME)
-    np.testing.assert_allclose(X_BC.translation(), [0, 0, 1.317 + 0.05], atol=1e-9)
+@pytest.mark.parametrize("name", MODELS_SHIPPED)
+def test_camera_at_zero_configuration_points_straight_up(name):
+    plant, robot, context = _robot(name)
+    X_BC = _pose_in_base(plant, robot, context)
+    np.testing.assert_allclose(X_BC.translation(), [0, 0, MODELS_SHIPPED[name][4] + CAMERA_OFFSET], atol=1e-9)
     np.testing.assert_allclose(X_BC.rotation().matrix(), np.eye(3), atol=1e-9)
 
 
-def test_positive_S2_tips_the_arm_toward_base_x():
-    plant, model, context = _arm()
-    q = np.zeros(6)
-    q[JOINTS.index("S2")] = np.pi / 2
-    X_BC = _pose_in_base(plant, model, context, CAMERA_FRAME, q)
+@pytest.mark.parametrize("name", MODELS_SHIPPED)
+def test_the_first_pitch_joint_tips_the_arm_toward_base_x(name):
+    names, pitch, shoulder_height, reach, _ = MODELS_SHIPPED[name]
+    plant, robot, context = _robot(name)
+    q = np.zeros(len(names))
+    q[names.index(pitch)] = np.pi / 2
+    X_BC = _pose_in_base(plant, robot, context, q)
     # Turning +90 deg about the base y axis at the shoulder lays the arm along +x at shoulder height,
     # the optical axis (camera z) along base +x.
-    np.testing.assert_allclose(X_BC.translation(), [REACH, 0, SHOULDER_HEIGHT], atol=1e-9)
+    np.testing.assert_allclose(X_BC.translation(), [reach, 0, shoulder_height], atol=1e-9)
     np.testing.assert_allclose(X_BC.rotation().matrix(), RotationMatrix.MakeYRotation(np.pi / 2).matrix(), atol=1e-9)
 
 
-def test_total_mass_is_plausible():
-    plant, model, context = _arm()
-    assert 20 < plant.CalcTotalMass(context, [model]) < 60
-
-
-def test_reach_from_shoulder_to_camera():
-    plant, model, context = _arm()
-    X_BC = _pose_in_base(plant, model, context, CAMERA_FRAME)
-    X_BS = plant.GetJointByName("S2", model).frame_on_child().CalcPose(context, plant.GetFrameByName("base", model))
-    np.testing.assert_allclose(X_BS.translation(), [0, 0, SHOULDER_HEIGHT], atol=1e-9)
-    assert np.linalg.norm(X_BC.translation() - X_BS.translation()) == pytest.approx(REACH, abs=1e-9)
+@pytest.mark.parametrize("name", MODELS_SHIPPED)
+def test_total_mass_is_plausible(name):
+    plant, robot, context = _robot(name)
+    assert 15 < plant.CalcTotalMass(context, [robot.model]) < 60

@@ -15,7 +15,7 @@ def test_the_wheel_runs_the_main_command_from_a_fresh_venv(tmp_path):
     (wheel,) = wheels.glob("drake_vs-*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
     assert {"drake_vs/diagrams/example2.yaml", "drake_vs/diagrams/sweep_global.yaml"} <= names
-    assert "drake_vs/carriers/models/pa10/pa10.urdf" in names
+    assert {"drake_vs/carriers/models/pa10/pa10.urdf", "drake_vs/carriers/models/arm7/arm7.urdf"} <= names
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", venv], check=True)
     (site,) = (venv / "lib").glob("python*/site-packages")
@@ -39,7 +39,7 @@ def test_the_wheel_runs_the_main_command_from_a_fresh_venv(tmp_path):
     assert run.stdout.startswith("example2.yaml -> out/")
     assert json.loads((tmp_path / "out" / "summary.json").read_text())["fov_kept"]
     arm = subprocess.run(
-        [python, "-m", "drake_vs.simulate_cli", "arm_example1", "--out", "arm", "--duration", "0.5"],
+        [python, "-m", "drake_vs.simulate_cli", "arm7_example2", "--out", "arm", "--duration", "0.5"],
         cwd=tmp_path,
         capture_output=True,
         text=True,

@@ -150,11 +150,13 @@ def test_modes_are_logged_as_integers(example2):
 @pytest.mark.parametrize("name", EXAMPLES)
 def test_the_examples_run_as_pinned(name):
     """The paper's examples, free-flying and on the arm, give the pinned mode sequence and
-    trajectory (every 10th tick; on the arm, the joints too) to 1e-9. The pins are
+    trajectory (every 10th tick) to 1e-9, and on the arm the joints to 1e-8 rad (the
+    inverse kinematics of the start solves to about that). The pins are
     tests/data/pinned_runs.npz, written by tests/pin_runs.py; rewrite one only for a
     change of behaviour that is meant, and say so."""
     pinned = np.load(DATA / "pinned_runs.npz")
     run = pinned_run(name)
     np.testing.assert_array_equal(run[f"{name}_state"], pinned[f"{name}_state"])
-    for key in {"pose", "twist", "q"} & {k.removeprefix(f"{name}_") for k in run}:
-        np.testing.assert_allclose(run[f"{name}_{key}"], pinned[f"{name}_{key}"], rtol=0, atol=1e-9, err_msg=key)
+    for key, atol in {"pose": 1e-9, "twist": 1e-9, "q": 1e-8}.items():
+        if f"{name}_{key}" in run:
+            np.testing.assert_allclose(run[f"{name}_{key}"], pinned[f"{name}_{key}"], rtol=0, atol=atol, err_msg=key)

@@ -18,7 +18,8 @@ Adding a carrier (a user's robot, a mobile base) means writing one function
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from pydrake.math import RigidTransform
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import Diagram
 
 from drake_vs.results.trajectory import ArmRecord
@@ -38,6 +39,17 @@ class Carrier:
     logged: tuple[str, ...]
     record: Callable[[dict, int], ArmRecord | None]
     X_UW: RigidTransform
+
+
+def upright(gravity_W) -> RigidTransform:
+    """X_UW: the world W as Meshcat shows it, +z up (against gravity_W, in W) and +x along
+    W's z axis (the desired optical axis) made horizontal."""
+    z = -np.asarray(gravity_W, dtype=float) / np.linalg.norm(gravity_W)
+    x = np.array([0.0, 0.0, 1.0]) - z[2] * z
+    if np.linalg.norm(x) < 1e-6:  # gravity along the optical axis: W's x made horizontal instead
+        x = np.array([1.0, 0.0, 0.0]) - z[0] * z
+    x /= np.linalg.norm(x)
+    return RigidTransform(RotationMatrix(np.vstack((x, np.cross(z, x), z))))
 
 
 def build_carrier(scenario: Scenario, *, period: float) -> Carrier:

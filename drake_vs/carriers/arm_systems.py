@@ -75,13 +75,32 @@ class ArmCamera(LeafSystem):
         output.SetFromVector((V_WC.reshape(2, 3) @ R_WC).ravel())  # each part by R_CW
 
 
+REDUNDANT_CENTERING_GAIN = 1.0  # 1/s: how fast a redundant robot's extra freedom recentres its joints
+
+
+def redundant(plant) -> bool:
+    """Whether the robot has more joints than the camera's 6 degrees of freedom need."""
+    return plant.num_positions() > 6
+
+
+def joint_middle(plant) -> np.ndarray:
+    """The middle of each joint's range [rad]; 0 for a joint without limits."""
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    return np.where(np.isfinite(lower) & np.isfinite(upper), 0.5 * (lower + upper), 0.0)
+
+
 def diff_ik_parameters(plant, period: float) -> DifferentialInverseKinematicsParameters:
-    """Drake's differential IK parameters with the arm's joint position and velocity limits."""
-    params = DifferentialInverseKinematicsParameters(plant.num_positions(), plant.num_velocities())
+    """Drake's differential IK parameters with the robot's joint position and velocity
+    limits. A redundant robot (more than 6 joints) uses its extra freedom, in the null
+    space of the camera's motion, to draw its joints toward the middle of their ranges."""
+    nq = plant.num_positions()
+    params = DifferentialInverseKinematicsParameters(nq, plant.num_velocities())
     params.set_time_step(period)
     params.set_joint_position_limits((plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()))
     params.set_joint_velocity_limits((plant.GetVelocityLowerLimits(), plant.GetVelocityUpperLimits()))
-    params.set_joint_centering_gain(np.zeros((plant.num_positions(), plant.num_positions())))
+    gain = REDUNDANT_CENTERING_GAIN if redundant(plant) else 0.0
+    params.set_nominal_joint_position(joint_middle(plant))
+    params.set_joint_centering_gain(gain * np.eye(nq))
     return params
 
 

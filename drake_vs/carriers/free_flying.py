@@ -2,17 +2,14 @@
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource
 
-from drake_vs.carriers import Carrier
+from drake_vs.carriers import Carrier, upright
 from drake_vs.core.motion import moved_matrix34
 from drake_vs.results.trajectory import CarrierStatus
-from drake_vs.scenario.schema import Scenario
-
-# Meshcat shows the free-flying scene with the desired camera's -y (image up) as +z.
-UPRIGHT = RotationMatrix(np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]]))
+from drake_vs.scenario.schema import DEFAULT_GRAVITY, Scenario
 
 
 class FreeFlyingCamera(LeafSystem):
@@ -56,4 +53,4 @@ def free_flying_carrier(scenario: Scenario, *, period: float) -> Carrier:
     builder.ExportOutput(status.get_output_port(), "status")
     diagram = builder.Build()
     diagram.set_name("free_flying_camera")
-    return Carrier(diagram, logged=(), record=lambda rows, status: None, X_UW=RigidTransform(UPRIGHT))
+    return Carrier(diagram, logged=(), record=lambda rows, status: None, X_UW=upright(DEFAULT_GRAVITY))

@@ -139,7 +139,10 @@ def draw_path_3d(ax, trajectory, scenario) -> None:
             ax.quiver(*origin, *d, color=color, lw=1.5)
         # the label beside the frame, away from its arrows: opposite their mean direction
         ax.text(*(origin - 0.6 * scale * R.sum(axis=1) / np.sqrt(3)), label, ha="center", fontsize="small")
-    ax.set_box_aspect(np.maximum(np.ptp(np.vstack((p, points, np.zeros((1, 3)))), axis=0), 1e-3))
+    # True proportions, except that no axis is drawn shorter than half the longest
+    # (where its ticks and label would run together).
+    extent = np.maximum(np.ptp(np.vstack((p, points, np.zeros((1, 3)))), axis=0), 1e-3)
+    ax.set_box_aspect(np.maximum(extent, 0.5 * extent.max()))
     for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
         axis.set_major_locator(MaxNLocator(4))
     ax.set_xlabel("x [m]")
@@ -148,7 +151,7 @@ def draw_path_3d(ax, trajectory, scenario) -> None:
     axes_names = ("x", "y", "z (optical axis)")
     arrows = [Line2D([], [], color=c, lw=1.5, label=f"camera {a}") for c, a in zip("rgb", axes_names, strict=True)]
     handles, _ = ax.get_legend_handles_labels()
-    ax.legend(handles=handles + arrows, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=3, fontsize="small")
+    ax.legend(handles=handles + arrows, loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=3, fontsize="small")
     ax.set_title("camera-centre path in the desired camera frame W", fontsize="medium")
 
 

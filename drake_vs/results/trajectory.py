@@ -25,7 +25,8 @@ class ArmRecord:
     omega_achieved: np.ndarray  # (N, 3) achieved angular velocity of frame C, in C [rad/s]
     v_achieved: np.ndarray  # (N, 3) achieved linear velocity of frame C, in C [m/s]
     robot_status: int  # CarrierStatus at the end of the run
-    base_position: np.ndarray  # (3,) p_WB [m]
+    joint_names: np.ndarray  # (nq,) str, the joints of q in order
+    base_position: np.ndarray  # (3,) p_WB [m], B the robot model's first (root) body
     base_rotation: np.ndarray  # (3, 3) R_WB
 
 

@@ -5,20 +5,23 @@ Every problem is a ScenarioError whose message names it in one line.
 
 import dataclasses
 import math
+import typing
 from dataclasses import field
 from pathlib import Path
 
 import numpy as np
 import yaml
+from pydrake.common.schema import Transform
 from pydrake.common.yaml import yaml_dump, yaml_load, yaml_load_typed
 from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import AddModel, AddWeld, ModelDirective
 
 from drake_vs.core.camera import normalize, project
 from drake_vs.core.estimation import EstimateStatus, estimate_relative_pose
+from drake_vs.core.rotation import rotation_from_exponential
 from drake_vs.core.switching import LAWS
-from drake_vs.scenario.schema import IMAGE_ERRORS, GainsConfig, RobotConfig, Scenario
+from drake_vs.scenario.schema import IMAGE_ERRORS, PA10_URL, STANDARD_GRAVITY, GainsConfig, RobotConfig, Scenario
 
-ROBOT_JOINTS = 6  # the PA10-like arm's
 MAX_ROTATION = 1e3  # rad: a longer rotation vector has lost its precision (and is a typo)
 MAX_MAGNITUDE = 1e6  # every number of a scenario (m, px, s, gains): beyond this, a typo that overflows
 MAX_POINTS = 4096  # target points
@@ -49,23 +52,50 @@ def load_scenario(path) -> Scenario:
     except Exception as e:  # the loader raises many types; each means the file does not fit the schema
         lines = ["expected a mapping of fields"] if isinstance(e, AssertionError) else str(e).strip().splitlines()
         lines = lines or [type(e).__name__]
+        if "incompatible function arguments" in lines[0]:  # a Drake type's field, from its Python binding
+            lines = ["a value of the wrong type or size"]
         field_name = _first_bad_field(Scenario, raw)
         where = f"{field_name}: " if field_name else ""
         raise ScenarioError(f"{path}: invalid scenario: {where}{lines[0]}") from None
-    _migrate(scenario)
     try:
+        if scenario.robot is not None:
+            _migrate_robot(scenario.robot)
+            scenario.robot.packages = [str((path.parent / p).resolve()) for p in scenario.robot.packages]
         check_scenario(scenario)
     except ScenarioError as e:
         raise ScenarioError(f"{path}: {e}") from None
     return scenario
 
 
-def _migrate(scenario: Scenario) -> None:
+def _migrate_robot(robot: RobotConfig) -> None:
     """Moves the fields of earlier scenario files to where they are read now:
-    robot.time_step to robot.plant.time_step."""
-    robot = scenario.robot
-    if robot is not None and robot.time_step is not None:
+    robot.time_step to robot.plant.time_step, and the PA10-like arm at base_position and
+    base_rotation to the directives that add it and weld its base there (with gravity
+    along the base's -z)."""
+    if robot.time_step is not None:
         robot.plant.time_step, robot.time_step = robot.time_step, None
+    legacy = robot.base_position is not None or robot.base_rotation is not None
+    if robot.directives:
+        if legacy:
+            raise ScenarioError(
+                "robot.base_position and base_rotation are the earlier form of robot.directives: "
+                "with directives, weld the base in an add_weld"
+            )
+        return
+    position = [0.0, 0.0, 0.0] if robot.base_position is None else robot.base_position
+    rotation = [0.0, 0.0, 0.0] if robot.base_rotation is None else robot.base_rotation
+    if len(position) != 3 or len(rotation) != 3:
+        raise ScenarioError("robot.base_position and robot.base_rotation must have 3 entries")
+    check_magnitudes(robot)
+    _check_rotation("robot.base_rotation", rotation)
+    X_WB = RigidTransform(rotation_from_exponential(rotation), position)
+    robot.directives = [
+        ModelDirective(add_model=AddModel(name="pa10", file=PA10_URL)),
+        ModelDirective(add_weld=AddWeld(parent="world", child="pa10::base", X_PC=Transform(X_WB))),
+    ]
+    robot.gravity = (X_WB.rotation() @ np.array([0.0, 0.0, -STANDARD_GRAVITY])).tolist()
+    robot.model_instance = "pa10"
+    robot.base_position = robot.base_rotation = None
 
 
 def _raw_yaml(path: Path, text: str):
@@ -90,10 +120,16 @@ def _first_bad_field(schema, data, prefix: str = ""):
         if f.name not in data:
             continue
         name = prefix + f.name
-        if dataclasses.is_dataclass(f.type):
-            found = _first_bad_field(f.type, data[f.name], name + ".") if isinstance(data[f.name], dict) else name
+        # X | None: X
+        kind = next((t for t in typing.get_args(f.type) if dataclasses.is_dataclass(t)), f.type)
+        if dataclasses.is_dataclass(kind):
+            found = _first_bad_field(kind, data[f.name], name + ".") if isinstance(data[f.name], dict) else name
         else:
-            single = dataclasses.make_dataclass("Field", [(f.name, f.type, field(default=None))])
+            if f.default_factory is not dataclasses.MISSING:  # the field alone, with its own default
+                default = field(default_factory=f.default_factory)
+            else:
+                default = field(default=None if f.default is dataclasses.MISSING else f.default)
+            single = dataclasses.make_dataclass("Field", [(f.name, f.type, default)])
             try:
                 yaml_load_typed(schema=single, data=yaml_dump({f.name: data[f.name]}))
                 found = None
@@ -209,13 +245,16 @@ def check_scenario(s: Scenario) -> None:
 
 
 def _check_robot(robot: RobotConfig) -> None:
-    if len(robot.base_position) != 3 or len(robot.base_rotation) != 3:
-        raise ScenarioError("robot.base_position and robot.base_rotation must have 3 entries")
-    _check_rotation("robot.base_rotation", robot.base_rotation)
-    if robot.initial_joints is not None and len(robot.initial_joints) != ROBOT_JOINTS:
-        raise ScenarioError(f"robot.initial_joints must have {ROBOT_JOINTS} entries (S1 S2 E1 E2 W1 W2)")
-    if robot.time_step is not None:
-        raise ScenarioError("robot.time_step is now robot.plant.time_step (load_scenario moves it)")
+    """The robot section's own numbers; what needs the model (frames, joints, reach) is
+    checked when the carrier is built (drake_vs.carriers.arm)."""
+    if robot.time_step is not None or robot.base_position is not None or robot.base_rotation is not None:
+        raise ScenarioError(
+            "robot.time_step, base_position and base_rotation are earlier fields (load_scenario moves them)"
+        )
+    if not any(d.add_model is not None for d in robot.directives):
+        raise ScenarioError("robot.directives add no model (add_model)")
+    if len(robot.gravity) != 3:
+        raise ScenarioError("robot.gravity must have 3 entries [m/s^2]")
     if not 0 < robot.plant.time_step <= MAX_MAGNITUDE:
         raise ScenarioError(f"robot.plant.time_step must be positive (a discrete plant), got {robot.plant.time_step}")
     if robot.plant.discrete_contact_approximation not in CONTACT_APPROXIMATIONS:

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import ModelDirective
 from pydrake.multibody.plant import MultibodyPlantConfig
 
 from drake_vs.core.camera import project
@@ -86,18 +87,45 @@ def default_plant_config() -> MultibodyPlantConfig:
     return MultibodyPlantConfig(time_step=0.025, discrete_contact_approximation="sap")
 
 
+# The package of the shipped robot models, and the PA10-like arm in it (which the
+# earlier form of the robot section always meant).
+SHIPPED_MODELS = "drake_vs_models"
+PA10_URL = f"package://{SHIPPED_MODELS}/pa10/pa10.urdf"
+STANDARD_GRAVITY = 9.81  # m/s^2
+# Gravity in W for a desired camera that looks horizontally: along the image's +y (down).
+DEFAULT_GRAVITY = (0.0, STANDARD_GRAVITY, 0.0)
+
+
 @dataclass
 class RobotConfig:
-    """The eye-in-hand arm (PA10-like) carrying the camera; absent: a free-flying camera."""
+    """The robot carrying the camera, described as Drake describes robots; absent: a
+    free-flying camera.
 
-    base_position: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # p_WB [m], W = desired camera frame
-    base_rotation: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # exp. coords of R_WB [rad]
-    initial_joints: list[float] | None = None  # q [rad], S1..W2, placing the camera at initial_camera; default: IK
+    The plant's world frame is W, the desired camera frame. `directives` (Drake's model
+    directives: add_model, add_weld, add_frame, ...) build the scene, and
+    `model_instance` names the model the servo moves: every joint of it actuated, and
+    no other model with degrees of freedom. `camera_frame` is the camera's frame C on
+    that model (+z the optical axis, +x and +y the image axes): a frame of the model
+    (``camera``, or scoped, ``pa10::camera``), or one that add_frame mounts on it.
+    """
+
+    directives: list[ModelDirective] = field(default_factory=list)
+    # package.xml files (paths relative to the scenario file) for the package:// URLs of
+    # one's own models; package://drake_vs_models/ holds the shipped ones.
+    packages: list[str] = field(default_factory=list)
+    model_instance: str | None = None  # default: the one model that add_model adds
+    camera_frame: str = "camera"
+    gravity: list[float] = field(default_factory=lambda: list(DEFAULT_GRAVITY))  # in W [m/s^2]
+    initial_joints: list[float] | None = None  # q [rad], placing the camera at initial_camera; default: IK
     plant: MultibodyPlantConfig = field(default_factory=default_plant_config)  # Drake's plant config
-    # Earlier files set plant.time_step here; checks.load_scenario moves it into plant.
-    time_step: float | None = None
     joint_stiffness: float = 4000.0  # PD position gain of every joint [N m/rad]
     joint_damping: float = 400.0  # PD velocity gain of every joint [N m s/rad]
+    # The earlier form, which checks.load_scenario turns into directives: the PA10-like
+    # arm with its base B at p_WB [m] and R_WB (exponential coordinates [rad]), +z up;
+    # and robot.time_step, now robot.plant.time_step.
+    base_position: list[float] | None = None
+    base_rotation: list[float] | None = None
+    time_step: float | None = None
 
 
 @dataclass
@@ -122,10 +150,6 @@ class Scenario:
 
     def X_WC_initial(self) -> RigidTransform:
         return RigidTransform(rotation_from_exponential(self.initial_camera.rotation), self.initial_camera.position)
-
-    def X_WB(self) -> RigidTransform:
-        """The arm's base pose in the desired camera frame."""
-        return RigidTransform(rotation_from_exponential(self.robot.base_rotation), self.robot.base_position)
 
     def bands(self) -> ImageBands:
         c = self.controller

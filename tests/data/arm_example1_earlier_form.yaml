@@ -1,0 +1,55 @@
+# Example 1 of Chesi et al. on the PA10-like arm: the paper's relative poses scaled by
+# 0.3 (points and camera positions) to fit the arm's reach, and the translation and
+# backward gains scaled alike, which leaves every image and the switching unchanged.
+camera:
+  width: 320                  # px
+  height: 200                 # px
+  K: [[320, 0, 160], [0, 200, 100], [0, 0, 1]]   # true intrinsics (the paper's)
+  pixel_noise: 0.0            # px
+target:
+  # The points of the free-flying examples, scaled by 0.3. They were drawn (seeded) in a
+  # 0.4 x 0.4 x 0.3 m box 0.8 m ahead of the desired camera and kept because they are
+  # non-coplanar, in general position (full-rank 8-point system), inside A0 in the
+  # desired view (>= 25 px from the border) and >= 15 px inside both initial views of
+  # Examples 1 and 2.
+  points:
+    - [0.015, -0.027, 0.198]
+    - [-0.057, 0.039, 0.276]
+    - [0.012, 0.027, 0.243]
+    - [0.051, 0.039, 0.195]
+    - [0.042, -0.057, 0.261]
+    - [-0.039, 0.045, 0.243]
+    - [-0.024, -0.009, 0.198]
+    - [-0.045, 0.021, 0.252]
+initial_camera:
+  rotation: [0.2617993877991494, 0.5235987755982988, -0.39269908169872414]  # [pi/12, pi/6, -pi/8] rad
+  position: [-0.3, 0.072, -0.03]   # the paper's c, times 0.3
+controller:
+  law: switching
+  period: 0.05                # s
+  inner_band: 5               # A1 thickness, px
+  outer_band: 5               # A2 thickness, px
+  rotation_threshold: 0.1     # rad
+  # Gains of the free-flying examples (translation and backward times 0.3), for which
+  # assumption 1 holds (the outer band, 5 px, is never less than the
+  # largest per-tick image shift): at the start of Example 2 (|r| = 2.55 rad) a rotation
+  # gain of 0.1 /s turns the camera 0.0128 rad per tick, about 4.1 px at f = 320 px; the
+  # translation and backward gains move the points by less. Measured largest shifts:
+  # on the arm, 0.85 px in Example 1 and 4.10 px in Example 2.
+  gains: {rotation: 0.1, translation: 0.045, backward: 0.060, image: 0.1}
+  image_error: mean_norm      # eq. (2) without the square: exponential convergence
+  stop_error: 0.001           # normalised units, about 0.3 px of mean image error
+simulation:
+  duration: 120               # s
+  seed: 0
+robot:
+  # The arm's base 0.5 m below the scene (image +y is down) and 0.35 m to its right, its
+  # +z up: R_WB = [[0, -1, 0], [0, 0, -1], [1, 0, 0]] (W = the desired camera frame).
+  base_position: [0.35, 0.5, 0.22]                                             # m
+  base_rotation: [1.2091995761561454, -1.2091995761561454, 1.2091995761561454]  # exp. coords, rad
+  # initial_joints absent: inverse kinematics places the camera at initial_camera.
+  plant:                      # Drake's MultibodyPlantConfig
+    time_step: 0.025          # s (the control period is a multiple)
+    discrete_contact_approximation: sap
+  joint_stiffness: 4000.0     # PD gains of the position-controlled joints
+  joint_damping: 400.0

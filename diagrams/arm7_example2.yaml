@@ -7,6 +7,7 @@ camera:
   height: 200                 # px
   K: [[320, 0, 160], [0, 200, 100], [0, 0, 1]]   # true intrinsics (the paper's)
   pixel_noise: 0.0            # px
+  marker_radius: 0.003        # m: the spheres that mark the target points in Meshcat
 target:
   # The points of the free-flying examples, scaled by 0.3. They were drawn (seeded) in a
   # 0.4 x 0.4 x 0.3 m box 0.8 m ahead of the desired camera and kept because they are

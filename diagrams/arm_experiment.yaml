@@ -7,6 +7,7 @@ camera:
   K: [[600, 0, 252.5], [0, 600, 229.5], [0, 0, 1]]         # true intrinsics (a plausible 505 x 459 camera)
   K_estimate: [[630, 0, 245], [0, 580, 236], [0, 0, 1]]   # about 5 % off: "only approximately known"
   pixel_noise: 0.0            # px
+  marker_radius: 0.003        # m: the spheres that mark the target points in Meshcat
 target:
   # The points of the free-flying examples, scaled by 0.3. They were drawn (seeded) in a
   # 0.4 x 0.4 x 0.3 m box 0.8 m ahead of the desired camera and kept because they are

@@ -3,11 +3,14 @@
 Reports the median cost of one control tick's math (projection, pose estimation and
 the switching law) for several point counts; the realtime factor of the free-flying
 diagram on Example 2 and of the arm diagrams on the arm examples (6 and 7 joints),
-beside the same core stepped in a plain loop on Example 2; and the sweep throughput in
-trials per minute. Medians over repeats, because this is meant for noisy machines.
+beside the same core stepped in a plain loop on Example 2; the sweep throughput in
+trials per minute; and, for the rendered camera, its realtime factor and the marker
+detector's error against the exact projection. Medians over repeats, because this is
+meant for noisy machines.
 """
 
 import argparse
+import copy
 import dataclasses
 import itertools
 import json
@@ -17,18 +20,21 @@ import timeit
 
 import numpy as np
 from pydrake.math import RigidTransform
+from pydrake.systems.framework import DiagramBuilder
 
-from drake_vs.core.camera import normalize, project
+from drake_vs.carriers import build_carrier
+from drake_vs.core.camera import normalize, project, project_matrix34, split_measurement
 from drake_vs.core.motion import integrate_body_twist
 from drake_vs.core.rotation import rotation_from_exponential
 from drake_vs.core.servo import ServoCore
-from drake_vs.diagram import simulate
+from drake_vs.diagram import add_camera, simulate
 from drake_vs.scenario import load_scenario, servo_spec
 from drake_vs.scenario.shipped import shipped_files
 
 DIAGRAMS = shipped_files()
 EXAMPLE2 = DIAGRAMS / "example2.yaml"
 REALTIME_SCENARIOS = ("example2.yaml", "arm_example1.yaml", "arm_example2.yaml", "arm7_example2.yaml")
+RENDERED_SCENARIOS = ("example2_rendered.yaml",)
 POINT_COUNTS = (8, 32, 128, 512)
 
 
@@ -111,6 +117,50 @@ def sweep_trials_per_minute(trials: int, workers: int = 2) -> float:
         return 60.0 * trials / (timeit.default_timer() - start)
 
 
+def detector_accuracy(name: str = "example2.yaml", every: int = 10) -> dict:
+    """The rendered camera's marker detector against the exact projection, on the same
+    poses: every `every`-th camera pose of the analytic run of a shipped scenario,
+    rendered. Returns the bias and standard deviation [px] of detected minus exact
+    pixels (u and v), over the points whose marker lies wholly inside the image (at
+    least its image radius and 1 px from the border); the detection rate of those
+    points; and the median wall time of a frame (render and detection) [ms]."""
+    scenario = load_scenario(DIAGRAMS / name)
+    run = simulate(scenario)
+    rendered = copy.deepcopy(scenario)
+    rendered.camera.measurement = "rendered"
+    builder = DiagramBuilder()
+    carrier = build_carrier(rendered, period=rendered.controller.period)
+    body = builder.AddSystem(carrier.diagram)
+    measurement, _ = add_camera(builder, rendered, carrier, body, rendered.controller.period)
+    builder.ExportOutput(measurement, "measurement")
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    body.GetInputPort("twist").FixValue(body.GetMyContextFromRoot(context), np.zeros(6))
+    camera = carrier.diagram.GetSubsystemByName("camera")
+    camera_context = camera.GetMyContextFromRoot(context)
+    K, p_WP, bands = scenario.K(), scenario.points(), scenario.bands()
+    errors, inside_seen, times = [], [], []
+    for R_WC, p_WC in zip(run.camera_rotation[::every], run.camera_position[::every], strict=True):
+        X_WC = np.hstack((R_WC, p_WC[:, None]))
+        camera_context.SetDiscreteState(np.concatenate(([0.0], X_WC.ravel())))
+        start = timeit.default_timer()
+        pixels, seen = split_measurement(diagram.GetOutputPort("measurement").Eval(context))
+        times.append(timeit.default_timer() - start)
+        exact, depths = project_matrix34(p_WP, X_WC, K)
+        radius = K[0, 0] * rendered.camera.marker_radius / depths
+        inside = (depths > 0) & (bands.distances(exact) >= radius + 1.0)
+        errors.append((pixels - exact)[inside & seen])
+        inside_seen += list(seen[inside])
+    errors = np.vstack(errors)
+    return {
+        "bias_px": errors.mean(axis=0).tolist(),
+        "std_px": errors.std(axis=0).tolist(),
+        "detection_rate": float(np.mean(inside_seen)),
+        "frame_ms": 1e3 * statistics.median(times),
+        "frames": len(times),
+    }
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m drake_vs.bench", description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -121,6 +171,9 @@ def main(argv=None) -> int:
         "realtime_factor": {name: realtime_factor(name, max(3, args.repeats // 2)) for name in REALTIME_SCENARIOS},
         "plain_loop_realtime_factor": {"example2.yaml": plain_loop_factor("example2.yaml", max(3, args.repeats // 2))},
         "sweep_trials_per_minute": sweep_trials_per_minute(trials=8 * args.repeats),
+        # One run each: a rendered run takes tens of seconds, nearly all of it rendering.
+        "rendered_realtime_factor": {name: realtime_factor(name, 1) for name in RENDERED_SCENARIOS},
+        "detector": detector_accuracy(),
     }
     if args.json:
         print(json.dumps(results, indent=2))
@@ -135,6 +188,15 @@ def main(argv=None) -> int:
     for name, factor in results["plain_loop_realtime_factor"].items():
         print(f"  {name}: {factor:.0f}x")
     print(f"sweep throughput (sweep_global.yaml, 2 workers): {results['sweep_trials_per_minute']:.0f} trials/minute")
+    print("rendered camera, one run:")
+    for name, factor in results["rendered_realtime_factor"].items():
+        print(f"  {name}: {factor:.1f}x")
+    d = results["detector"]
+    print(
+        f"marker detector against the exact projection ({d['frames']} frames of example2.yaml): bias "
+        f"{d['bias_px'][0]:+.3f} / {d['bias_px'][1]:+.3f} px, std {d['std_px'][0]:.3f} / {d['std_px'][1]:.3f} px "
+        f"(u / v), detection rate {100 * d['detection_rate']:.1f} %, {d['frame_ms']:.1f} ms a frame"
+    )
     return 0
 
 

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatVisualizer
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
+from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus, OutputPort
 from pydrake.systems.primitives import LogVectorOutput
 
 from drake_vs.carriers import Carrier, build_carrier
@@ -17,39 +17,45 @@ from drake_vs.results.trajectory import CarrierStatus, Trajectory
 from drake_vs.scenario.schema import Scenario
 from drake_vs.scenario.spec import servo_spec
 from drake_vs.systems.meshcat_view import ServoView
+from drake_vs.systems.rendered_camera import FrameKeeper, add_rendered_camera
 from drake_vs.systems.servo_systems import CameraProjection, PoseEstimator, PoseToVector, ServoController
 
 CONTROLLER_LOGS = ("twist", "mode", "estimate")
+FRAMES_KEPT = 6  # images a rendered camera keeps of a run, for figures/camera_frames.png
 
 
-def add_servo(builder: DiagramBuilder, scenario: Scenario, spec: ServoSpec):
-    """Adds projection, estimation and control for a scenario and its servo spec; returns
-    the three systems.
-
-    The caller connects a camera pose source to projection's ``X_WC`` input and the
-    controller's ``twist`` output to whatever moves the camera.
-    """
-    s = scenario
-    projection = builder.AddNamedSystem(
-        "projection",
-        CameraProjection(
-            s.points(),
-            s.K(),
-            s.camera.width,
-            s.camera.height,
-            s.camera.pixel_noise,
-            s.simulation.seed,
-            [(o.start, o.end, o.points) for o in s.camera.occlusions],
-        ),
-    )
+def add_servo(builder: DiagramBuilder, spec: ServoSpec, measurement: OutputPort):
+    """Adds estimation and control, fed by a ``measurement`` port (3n); returns the two
+    systems. The caller connects the controller's ``twist`` output to whatever moves the
+    camera."""
     estimator = builder.AddNamedSystem("pose_estimator", PoseEstimator(spec))
     controller = builder.AddNamedSystem("controller", ServoController(spec))
-    builder.Connect(projection.GetOutputPort("measurement"), estimator.GetInputPort("measurement"))
-    builder.Connect(projection.GetOutputPort("measurement"), controller.GetInputPort("measurement"))
+    builder.Connect(measurement, estimator.GetInputPort("measurement"))
+    builder.Connect(measurement, controller.GetInputPort("measurement"))
     builder.Connect(estimator.GetOutputPort("estimate"), controller.GetInputPort("estimate"))
     builder.Connect(controller.GetOutputPort("twist"), estimator.GetInputPort("twist"))
     builder.Connect(controller.GetOutputPort("estimate"), estimator.GetInputPort("prior"))
-    return projection, estimator, controller
+    return estimator, controller
+
+
+def add_camera(builder: DiagramBuilder, scenario: Scenario, carrier: Carrier, body, period: float):
+    """The camera on the carrier (added to builder as `body`): the analytic projection of
+    the points from its ``X_WC``, or, for camera.measurement rendered, the images
+    rendered at its camera mount and the markers found in them. Returns the
+    ``measurement`` port and, for a rendered camera, the FrameKeeper of a few images
+    (FRAMES_KEPT, spread over the run), else None."""
+    s = scenario
+    if s.camera.measurement == "rendered":
+        keep_times = np.linspace(0.0, s.simulation.duration, FRAMES_KEPT)
+        query_object = body.GetOutputPort("query_object")
+        return add_rendered_camera(builder, s, carrier.camera_mount, query_object, keep_times, period)
+    occlusions = [(o.start, o.end, o.points) for o in s.camera.occlusions]
+    projection = CameraProjection(
+        s.points(), s.K(), s.camera.width, s.camera.height, s.camera.pixel_noise, s.simulation.seed, occlusions
+    )
+    projection = builder.AddNamedSystem("projection", projection)
+    builder.Connect(body.GetOutputPort("X_WC"), projection.GetInputPort("X_WC"))
+    return projection.GetOutputPort("measurement"), None
 
 
 @dataclass
@@ -61,6 +67,7 @@ class ServoDiagram:
     logs: dict
     carrier: Carrier
     spec: ServoSpec
+    frame_keeper: FrameKeeper | None  # a rendered camera's kept images
 
 
 def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> ServoDiagram:
@@ -68,19 +75,19 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> ServoDi
     one is given."""
     builder = DiagramBuilder()
     spec = servo_spec(scenario)
-    projection, _, controller = add_servo(builder, scenario, spec)
     carrier = build_carrier(scenario, period=spec.period)
     name = f"drake_vs_{carrier.diagram.get_name()}"
     body = builder.AddNamedSystem("carrier", carrier.diagram)
+    measurement, keeper = add_camera(builder, scenario, carrier, body, spec.period)
+    _, controller = add_servo(builder, spec, measurement)
     builder.Connect(controller.GetOutputPort("twist"), body.GetInputPort("twist"))
-    builder.Connect(body.GetOutputPort("X_WC"), projection.GetInputPort("X_WC"))
     pose = builder.AddNamedSystem("camera_pose", PoseToVector())
     builder.Connect(body.GetOutputPort("X_WC"), pose.get_input_port())
     logged = {name: controller.GetOutputPort(name) for name in CONTROLLER_LOGS}
     logged["pose"] = pose.get_output_port()
     logged.update({name: body.GetOutputPort(name) for name in carrier.logged})
     if meshcat is not None:
-        _add_view(builder, scenario, meshcat, carrier, body, projection, spec.period)
+        _add_view(builder, scenario, meshcat, carrier, body, measurement, spec.period)
     logs = {}
     for key, port in logged.items():
         logs[key] = LogVectorOutput(port, builder, spec.period)
@@ -91,12 +98,13 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> ServoDi
     builder.ExportOutput(controller.GetOutputPort("mode"), "mode")
     diagram = builder.Build()
     diagram.set_name(name)
-    return ServoDiagram(diagram, logs, carrier, spec)
+    return ServoDiagram(diagram, logs, carrier, spec, keeper)
 
 
-def _add_view(builder, scenario: Scenario, meshcat: Meshcat, carrier: Carrier, body, projection, period) -> None:
+def _add_view(builder, scenario: Scenario, meshcat: Meshcat, carrier: Carrier, body, measurement, period) -> None:
     """Meshcat: the carrier's geometry (when it has a scene graph) or the target, the
-    camera's frustum and image, and its trail, shown upright (carrier.X_UW)."""
+    camera's frustum and image with the measured points, and its trail, shown upright
+    (carrier.X_UW)."""
     has_geometry = body.HasOutputPort("query_object")
     if has_geometry:
         MeshcatVisualizer.AddToBuilder(builder, body.GetOutputPort("query_object"), meshcat)
@@ -110,7 +118,7 @@ def _add_view(builder, scenario: Scenario, meshcat: Meshcat, carrier: Carrier, b
     image_depth = 0.5 * float(scenario.points()[:, 2].min())
     view = builder.AddNamedSystem("servo_view", ServoView(meshcat, scenario, image_depth, not has_geometry, period))
     builder.Connect(body.GetOutputPort("X_WC"), view.GetInputPort("X_WC"))
-    builder.Connect(projection.GetOutputPort("measurement"), view.GetInputPort("measurement"))
+    builder.Connect(measurement, view.GetInputPort("measurement"))
 
 
 def _settled(servo: ServoDiagram, scenario: Scenario, context, should_stop):
@@ -181,4 +189,5 @@ def simulate(
         **Estimate.unpack(rows["estimate"]),
         wall_time=wall_time,
         arm=servo.carrier.record(rows, int(status_port.Eval(context)[0])),
+        camera_frames=servo.frame_keeper.frames if servo.frame_keeper else [],
     )

@@ -120,6 +120,7 @@ PLANE = [
     for x, y in [(-0.2, -0.1), (0.1, 0.2), (0.15, -0.15), (-0.1, 0.1), (0, 0), (0.2, 0.05), (-0.05, -0.2), (0.05, 0.12)]
 ]
 EXAMPLE2_TEXT = (DIAGRAMS / "example2.yaml").read_text()
+RENDERED_TEXT = (DIAGRAMS / "example2_rendered.yaml").read_text()
 
 BAD_SCENARIOS = {
     "unknown key": (EXAMPLE2_TEXT.replace("  pixel_noise: 0.0", "  pixel_nosie: 0.0"), "unknown"),
@@ -162,6 +163,27 @@ BAD_SCENARIOS = {
     "negative terminal error": (_with(_set("controller.terminal_error", -0.02)), "controller.terminal_error"),
     "negative settle time": (_with(_set("controller.settle_time", -1.0)), "controller.settle_time"),
     "infinite dwell": (_with(_set("controller.dwell", float("inf"))), "controller.dwell"),
+    "unknown measurement": (_with(_set("camera.measurement", "psychic")), "camera.measurement"),
+    "rendered with pixel noise": (
+        RENDERED_TEXT.replace("  measurement: rendered", "  measurement: rendered\n  pixel_noise: 0.5"),
+        "for the analytic camera",
+    ),
+    "rendered with its own image size": (
+        RENDERED_TEXT.replace("    renderer_name: vtk", "    renderer_name: vtk\n    width: 640"),
+        "camera.render.width",
+    ),
+    "rendered with another renderer": (
+        RENDERED_TEXT.replace("    renderer_name: vtk", "    renderer_name: vtk\n    renderer_class: RenderEngineGl"),
+        "renderer_class",
+    ),
+    "zero marker radius": (
+        RENDERED_TEXT.replace("  marker_radius: 0.01 ", "  marker_radius: 0.0 "),
+        "camera.marker_radius",
+    ),
+    "rendered with a skewed K": (
+        RENDERED_TEXT.replace("K: [[320, 0, 160]", "K: [[320, 3, 160]"),
+        "skew",
+    ),
 }
 
 

@@ -8,8 +8,9 @@ without knowing which one it is:
 - output ``X_WC`` (RigidTransform): the camera's true pose in the world W (the desired
   camera frame);
 - output ``status`` (1): a CarrierStatus; the run ends once it is not OK;
-- optionally ``query_object``, the scene graph's, when the carrier has geometry to draw,
-  and the vector outputs it names in `Carrier.logged`, logged once per tick for its record.
+- optionally ``query_object``, the scene graph's, when the carrier has geometry to draw
+  or a rendered camera (the arm always; the free-flying camera when rendered), and the
+  vector outputs it names in `Carrier.logged`, logged once per tick for its record.
 
 Adding a carrier (a user's robot, a mobile base) means writing one function
 (scenario, *, period) -> Carrier and choosing it in `build_carrier`.
@@ -19,6 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.geometry import FrameId
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import Diagram
 
@@ -33,12 +35,15 @@ class Carrier:
     record(rows, status): the carrier's part of the results, from the logged rows
     {name: (N, size)} and the final CarrierStatus; None when it adds nothing.
     X_UW: the world as Meshcat shows it upright (+z up).
+    camera_mount: for a rendered camera, the scene-graph frame P that carries the camera
+    and the camera's pose X_PC in it; None for the analytic camera.
     """
 
     diagram: Diagram
     logged: tuple[str, ...]
     record: Callable[[dict, int], ArmRecord | None]
     X_UW: RigidTransform
+    camera_mount: tuple[FrameId, RigidTransform] | None = None
 
 
 def upright(gravity_W) -> RigidTransform:

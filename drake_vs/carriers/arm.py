@@ -7,7 +7,6 @@ camera pose it outputs is the one measured from the plant's state. Any number of
 """
 
 import numpy as np
-from pydrake.geometry import Sphere
 from pydrake.math import RigidTransform
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
@@ -18,17 +17,18 @@ from pydrake.systems.framework import DiagramBuilder
 
 from drake_vs.carriers import Carrier, upright
 from drake_vs.carriers.arm_systems import ArmCamera, CameraTwistToJoints, joint_middle, redundant
+from drake_vs.carriers.rendering import add_renderer, markers
 from drake_vs.carriers.robot import Robot, add_robot, check_robot, joint_names
 from drake_vs.results.trajectory import ArmRecord
 from drake_vs.scenario.checks import ScenarioError
 from drake_vs.scenario.schema import Scenario
 
-TARGET_SPHERE_RADIUS = 0.006  # m
 IK_ATTEMPTS = 30
 
 
 def make_arm_plant(scenario: Scenario, builder: DiagramBuilder = None):
-    """The robot (and, in a diagram, the target points as small spheres) in a finalized plant.
+    """The robot (and, in a diagram, the target's markers, and a renderer for a rendered
+    camera) in a finalized plant.
 
     With a builder: (plant, scene_graph, robot) added to it; without: a standalone
     control plant (plant, None, robot), the scene without the target, for inverse
@@ -46,14 +46,10 @@ def make_arm_plant(scenario: Scenario, builder: DiagramBuilder = None):
             actuator = plant.get_mutable_joint_actuator(JointActuatorIndex(i))
             if actuator.model_instance() == robot.model:
                 actuator.set_controller_gains(gains)
-        for i, p_WP in enumerate(scenario.points()):
-            plant.RegisterVisualGeometry(
-                plant.world_body(),
-                RigidTransform(p_WP),
-                Sphere(TARGET_SPHERE_RADIUS),
-                f"target_point_{i}",
-                np.array([0.9, 0.1, 0.1, 1.0]),
-            )
+        for name, X_WP, shape, rgba in markers(scenario):
+            plant.RegisterVisualGeometry(plant.world_body(), X_WP, shape, name, rgba)
+        if scenario.camera.measurement == "rendered":
+            add_renderer(scene_graph, scenario)
     plant.Finalize()
     check_robot(plant, robot)
     return plant, scene_graph, robot
@@ -145,4 +141,13 @@ def arm_carrier(scenario: Scenario, *, period: float) -> Carrier:
             base_rotation=X_WB.rotation().matrix().copy(),
         )
 
-    return Carrier(diagram, logged=("state", "achieved_twist"), record=record, X_UW=upright(scenario.robot.gravity))
+    mount = None
+    if scenario.camera.measurement == "rendered":
+        mount = (plant.GetBodyFrameIdOrThrow(robot.camera.body().index()), robot.camera.GetFixedPoseInBodyFrame())
+    return Carrier(
+        diagram,
+        logged=("state", "achieved_twist"),
+        record=record,
+        X_UW=upright(scenario.robot.gravity),
+        camera_mount=mount,
+    )

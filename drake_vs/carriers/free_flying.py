@@ -2,11 +2,13 @@
 
 import numpy as np
 from pydrake.common.value import AbstractValue
+from pydrake.geometry import FrameId, FramePoseVector, GeometryFrame, SceneGraph
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_vs.carriers import Carrier, upright
+from drake_vs.carriers.rendering import add_renderer, marker_instance, markers
 from drake_vs.core.motion import moved_matrix34
 from drake_vs.results.trajectory import CarrierStatus
 from drake_vs.scenario.schema import DEFAULT_GRAVITY, Scenario
@@ -43,14 +45,47 @@ class FreeFlyingCamera(LeafSystem):
         state.get_mutable_vector().SetFromVector(self._pack(context.get_time(), X_WC))
 
 
+class CameraFramePose(LeafSystem):
+    """Input ``X_WC`` (RigidTransform); output ``frame_pose``: a scene graph's FramePoseVector
+    placing its camera frame there."""
+
+    def __init__(self, frame: FrameId):
+        super().__init__()
+        self._frame = frame
+        self._X_WC = self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
+        self.DeclareAbstractOutputPort("frame_pose", lambda: AbstractValue.Make(FramePoseVector()), self._calc)
+
+    def _calc(self, context, output):
+        poses = FramePoseVector()
+        poses.set_value(self._frame, self._X_WC.Eval(context))
+        output.set_value(poses)
+
+
 def free_flying_carrier(scenario: Scenario, *, period: float) -> Carrier:
-    """The free-flying camera at the scenario's initial_camera, updated every `period` [s]; always OK."""
+    """The free-flying camera at the scenario's initial_camera, updated every `period` [s];
+    always OK. For a rendered camera it carries a scene graph: the target's markers, and
+    a frame at the camera to mount the sensor on."""
     builder = DiagramBuilder()
     camera = builder.AddNamedSystem("camera", FreeFlyingCamera(scenario.X_WC_initial(), period))
     status = builder.AddNamedSystem("status", ConstantVectorSource([float(CarrierStatus.OK)]))
     builder.ExportInput(camera.GetInputPort("twist"), "twist")
     builder.ExportOutput(camera.GetOutputPort("X_WC"), "X_WC")
     builder.ExportOutput(status.get_output_port(), "status")
+    mount = None
+    if scenario.camera.measurement == "rendered":
+        scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
+        add_renderer(scene_graph, scenario)
+        source = scene_graph.RegisterSource("free_flying_camera")
+        frame = scene_graph.RegisterFrame(source, GeometryFrame("camera"))
+        for label, marker in enumerate(markers(scenario), start=1):
+            scene_graph.RegisterAnchoredGeometry(source, marker_instance(*marker, label))
+        frame_pose = builder.AddNamedSystem("camera_frame_pose", CameraFramePose(frame))
+        builder.Connect(camera.GetOutputPort("X_WC"), frame_pose.get_input_port())
+        builder.Connect(frame_pose.get_output_port(), scene_graph.get_source_pose_port(source))
+        builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
+        mount = (frame, RigidTransform())
     diagram = builder.Build()
     diagram.set_name("free_flying_camera")
-    return Carrier(diagram, logged=(), record=lambda rows, status: None, X_UW=upright(DEFAULT_GRAVITY))
+    return Carrier(
+        diagram, logged=(), record=lambda rows, status: None, X_UW=upright(DEFAULT_GRAVITY), camera_mount=mount
+    )

@@ -8,6 +8,8 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 from matplotlib.ticker import MaxNLocator
 
+from drake_vs.core.camera import split_measurement
+from drake_vs.core.detection import detect_markers
 from drake_vs.core.rotation import rotation_angles
 from drake_vs.core.switching import Mode
 
@@ -80,19 +82,7 @@ def draw_velocities(axes, trajectory) -> None:
 def draw_camera_view(ax, trajectory, scenario) -> None:
     """Each point's image trajectory, with the border and both bands (Figs. 2-3 (d))."""
     tr, bands = trajectory, scenario.bands()
-    ax.add_patch(Rectangle((0, 0), bands.width, bands.height, fill=False, lw=1.5, color="k"))
-    for inset, style, label in ((bands.outer, ":", "A2 | A1"), (bands.a0_edge, "--", "A1 | A0")):
-        ax.add_patch(
-            Rectangle(
-                (inset, inset),
-                bands.width - 2 * inset,
-                bands.height - 2 * inset,
-                fill=False,
-                ls=style,
-                color="0.4",
-                label=label,
-            )
-        )
+    _band_edges(ax, bands)
     desired = scenario.desired_pixels()
     outside = (tr.depth <= 0) | (bands.distances(tr.image_points.reshape(-1, 2)).reshape(tr.depth.shape) < 0)
     lost_label = "left the image"
@@ -186,9 +176,43 @@ def draw_state_timeline(ax, trajectory) -> None:
     _state_legend(ax, tr.state)
 
 
+def _band_edges(ax, bands) -> None:
+    """The image border and the inner edges of bands A2 and A1, labelled."""
+    ax.add_patch(Rectangle((0, 0), bands.width, bands.height, fill=False, lw=1.5, color="k"))
+    for inset, style, label in ((bands.outer, ":", "A2 | A1"), (bands.a0_edge, "--", "A1 | A0")):
+        size = (bands.width - 2 * inset, bands.height - 2 * inset)
+        ax.add_patch(Rectangle((inset, inset), *size, fill=False, ls=style, color="0.4", label=label))
+
+
+def draw_camera_frames(fig, trajectory, scenario) -> None:
+    """A contact sheet of the rendered camera's kept images (trajectory.camera_frames),
+    each with the markers the detector finds in it, the desired points and the bands."""
+    frames, bands = trajectory.camera_frames, scenario.bands()
+    columns = min(3, len(frames))
+    axes = np.atleast_1d(fig.subplots(-(-len(frames) // columns), columns)).ravel()
+    desired, n = scenario.desired_pixels(), len(scenario.points())
+    for ax, (t, image) in zip(axes, frames, strict=False):
+        ax.imshow(image, extent=(0, bands.width, bands.height, 0), interpolation="nearest")
+        _band_edges(ax, bands)
+        rgba = np.dstack((image, np.full(image.shape[:2], 255, np.uint8)))
+        pixels, seen = split_measurement(detect_markers(rgba, n))
+        ax.plot(*desired.T, "o", mfc="none", mec="lime", ms=7, mew=1.2, label="desired points")
+        ax.plot(*pixels[seen].T, "+", color="k", ms=6, mew=0.8, label="detected")
+        ax.set_title(f"t = {t:.1f} s: {int(seen.sum())} of {n} points seen", fontsize="medium")
+        ax.set_xlim(-5, bands.width + 5)
+        ax.set_ylim(bands.height + 5, -5)
+        ax.set_xticks([])
+        ax.set_yticks([])
+    for ax in axes[len(frames) :]:
+        ax.set_visible(False)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=4, fontsize="small")
+    fig.suptitle(f"what the rendered camera sees ({bands.width:g} x {bands.height:g} px)", fontsize="medium")
+
+
 def save_figures(trajectory, scenario, folder: Path) -> None:
     """Writes velocities.png, camera_view.png, path_3d.png, states.png and errors.png into
-    folder."""
+    folder, and camera_frames.png for a rendered camera."""
     folder = Path(folder)
     # Figures without pyplot: nothing global is kept, and pyplot's import is spared.
     fig = Figure(figsize=(10, 5), layout="constrained")
@@ -211,3 +235,8 @@ def save_figures(trajectory, scenario, folder: Path) -> None:
     axes = fig.subplots(1, 2)
     draw_errors(axes, trajectory)
     _save(fig, folder / "errors.png")
+    if trajectory.camera_frames:
+        rows = -(-len(trajectory.camera_frames) // 3)
+        fig = Figure(figsize=(10, rows * 10 / 3 * cam.height / cam.width + 1.0), layout="constrained")
+        draw_camera_frames(fig, trajectory, scenario)
+        _save(fig, folder / "camera_frames.png")

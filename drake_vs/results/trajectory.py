@@ -4,7 +4,7 @@ No simulator is needed to read or use one: figures, summaries and reports start 
 """
 
 import enum
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -50,10 +50,13 @@ class Trajectory:
     parallax: np.ndarray  # (N,) estimated mean parallax [rad]
     wall_time: float  # [s] spent simulating
     arm: ArmRecord | None = None  # arm runs only
+    # A rendered camera's images at a few ticks: (time [s], RGB (H, W, 3) uint8); not in trajectory.npz
+    camera_frames: list = field(default_factory=list)
 
     def arrays(self) -> dict:
         """The arrays of trajectory.npz: every per-tick field, and the arm's when there is one."""
-        arrays = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("wall_time", "arm")}
+        skipped = ("wall_time", "arm", "camera_frames")
+        arrays = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in skipped}
         if self.arm is not None:
             arrays.update({f.name: getattr(self.arm, f.name) for f in fields(self.arm)})
         return arrays

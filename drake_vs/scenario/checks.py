@@ -20,7 +20,15 @@ from drake_vs.core.camera import normalize, project
 from drake_vs.core.estimation import EstimateStatus, estimate_relative_pose
 from drake_vs.core.rotation import rotation_from_exponential
 from drake_vs.core.switching import LAWS
-from drake_vs.scenario.schema import IMAGE_ERRORS, PA10_URL, STANDARD_GRAVITY, GainsConfig, RobotConfig, Scenario
+from drake_vs.scenario.schema import (
+    IMAGE_ERRORS,
+    MEASUREMENTS,
+    PA10_URL,
+    STANDARD_GRAVITY,
+    GainsConfig,
+    RobotConfig,
+    Scenario,
+)
 
 MAX_ROTATION = 1e3  # rad: a longer rotation vector has lost its precision (and is a typo)
 MAX_MAGNITUDE = 1e6  # every number of a scenario (m, px, s, gains): beyond this, a typo that overflows
@@ -58,6 +66,7 @@ def load_scenario(path) -> Scenario:
         where = f"{field_name}: " if field_name else ""
         raise ScenarioError(f"{path}: invalid scenario: {where}{lines[0]}") from None
     try:
+        _check_render_keys(raw)
         if scenario.robot is not None:
             _migrate_robot(scenario.robot)
             scenario.robot.packages = [str((path.parent / p).resolve()) for p in scenario.robot.packages]
@@ -65,6 +74,20 @@ def load_scenario(path) -> Scenario:
     except ScenarioError as e:
         raise ScenarioError(f"{path}: {e}") from None
     return scenario
+
+
+RENDER_INTRINSICS = ("width", "height", "focal", "center_x", "center_y")
+
+
+def _check_render_keys(raw) -> None:
+    """camera.render (Drake's CameraConfig) sets no image size or intrinsics: those are
+    camera.width, height and K, read in one place (Scenario.render_config)."""
+    render = (raw.get("camera") or {}).get("render") if isinstance(raw, dict) else None
+    own = [key for key in RENDER_INTRINSICS if isinstance(render, dict) and key in render]
+    if own:
+        raise ScenarioError(
+            f"camera.render.{own[0]}: the rendered image's size and intrinsics are camera.width, height and K"
+        )
 
 
 def _migrate_robot(robot: RobotConfig) -> None:
@@ -241,7 +264,30 @@ def check_scenario(s: Scenario) -> None:
         raise ScenarioError("simulation.seed must be non-negative")
     if s.robot is not None:
         _check_robot(s.robot)
+    if cam.measurement not in MEASUREMENTS:
+        raise ScenarioError(f"camera.measurement must be one of {', '.join(MEASUREMENTS)}, got {cam.measurement!r}")
+    if cam.measurement == "rendered":
+        _check_rendered(s)
     _check_points(s)
+
+
+def _check_rendered(s: Scenario) -> None:
+    cam = s.camera
+    if cam.K[0][1] != 0:
+        raise ScenarioError("camera.K has a skew (K[0][1]), which a rendered camera cannot have")
+    if cam.pixel_noise != 0 or cam.occlusions:
+        raise ScenarioError(
+            "camera.pixel_noise and camera.occlusions are for the analytic camera "
+            "(a rendered camera's points are hidden by the scene itself)"
+        )
+    if not cam.marker_radius > 0:
+        raise ScenarioError(f"camera.marker_radius must be positive, got {cam.marker_radius}")
+    if cam.render is not None and cam.render.renderer_class not in ("", "RenderEngineVtk"):
+        raise ScenarioError("camera.render.renderer_class: the rendered camera uses RenderEngineVtk (headless)")
+    try:
+        import cv2  # noqa: F401
+    except ImportError:
+        raise ScenarioError("camera.measurement rendered needs OpenCV: pip install 'drake_vs[vision]'") from None
 
 
 def _check_robot(robot: RobotConfig) -> None:

@@ -5,18 +5,22 @@ in radians, every image quantity in pixels. Loading and checking a scenario is
 `drake_vs.scenario.checks`; what the servo is built from, `drake_vs.scenario.spec`.
 """
 
+import copy
 from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import ModelDirective
 from pydrake.multibody.plant import MultibodyPlantConfig
+from pydrake.systems.sensors import CameraConfig as DrakeCameraConfig
 
 from drake_vs.core.camera import project
+from drake_vs.core.detection import DETECTOR_PIXEL_NOISE
 from drake_vs.core.rotation import rotation_from_exponential
 from drake_vs.core.switching import ImageBands
 
 IMAGE_ERRORS = ("mean_norm", "mean_squared_norm")
+MEASUREMENTS = ("analytic", "rendered")
 PAPER_K = [[320.0, 0.0, 160.0], [0.0, 200.0, 100.0], [0.0, 0.0, 1.0]]
 
 
@@ -33,8 +37,15 @@ class CameraConfig:
     height: int = 200  # image height [px]
     K: list[list[float]] = field(default_factory=lambda: [row[:] for row in PAPER_K])  # true intrinsics
     K_estimate: list[list[float]] | None = None  # what the controller believes; default K
-    pixel_noise: float = 0.0  # standard deviation of Gaussian pixel noise [px]
-    occlusions: list[OcclusionConfig] = field(default_factory=list)  # points missing from the measurement
+    pixel_noise: float = 0.0  # standard deviation of Gaussian pixel noise [px] (analytic only)
+    occlusions: list[OcclusionConfig] = field(default_factory=list)  # points missing from the measurement (analytic)
+    # analytic: the exact projection of the points; rendered: the points found, as
+    # coloured markers, in the images Drake renders of the scene (robot included).
+    measurement: str = "analytic"
+    # The rendered camera as Drake's CameraConfig (renderer, background, clipping), as
+    # examples/hardware_sim nests it; its image size and intrinsics are width, height and K.
+    render: DrakeCameraConfig | None = None
+    marker_radius: float = 0.01  # the markers' radius [m] (rendered)
 
 
 @dataclass
@@ -160,6 +171,19 @@ class Scenario:
         return project(self.points(), RigidTransform(), self.K())[0]
 
     def assumed_pixel_noise(self) -> float:
-        """The measurement noise [px] the estimator assumes."""
+        """The measurement noise [px] the estimator assumes: controller.pixel_noise, by
+        default the camera's (for a rendered camera, the detector's measured noise)."""
         c = self.controller
-        return self.camera.pixel_noise if c.pixel_noise is None else c.pixel_noise
+        if c.pixel_noise is not None:
+            return c.pixel_noise
+        return DETECTOR_PIXEL_NOISE if self.camera.measurement == "rendered" else self.camera.pixel_noise
+
+    def render_config(self) -> DrakeCameraConfig:
+        """camera.render (or Drake's defaults) with the image size and intrinsics of the
+        camera: width, height and K."""
+        config = copy.copy(self.camera.render or DrakeCameraConfig())
+        K = self.K()
+        config.width, config.height = self.camera.width, self.camera.height
+        config.focal = DrakeCameraConfig.FocalLength(x=K[0, 0], y=K[1, 1])
+        config.center_x, config.center_y = K[0, 2], K[1, 2]
+        return config

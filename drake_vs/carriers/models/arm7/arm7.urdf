@@ -19,7 +19,7 @@
     <color rgba="0.35 0.36 0.38 1"/>
   </material>
   <material name="arm7_orange">
-    <color rgba="0.95 0.55 0.15 1"/>
+    <color rgba="0.92 0.62 0.32 1"/>
   </material>
   <material name="arm7_dark">
     <color rgba="0.15 0.15 0.15 1"/>

@@ -1,0 +1,80 @@
+# The experiment of arm_experiment.yaml closed on rendered images: Drake renders what the
+# arm's camera sees, the arm itself included, with a coloured sphere on each target point,
+# and the detector finds them (drake_vs.core.detection). The estimator assumes the
+# detector's measured error (0.15 px), and IBVS finishes inside A0 (the terminal phase),
+# as with noisy pixels.
+#
+# On the 7-DOF arm of arm7_example2.yaml: on the PA10-like arm, placed as in
+# arm_experiment.yaml, the arm's own links hide target.points[4] at 18.7 s, and with
+# 7 points left the servo holds (tests/test_rendered.py shows it); placed on the other
+# side, it runs into a joint limit. The analytic camera cannot see this: it looks through
+# the robot.
+camera:
+  width: 505                  # px
+  height: 459                 # px
+  K: [[600, 0, 252.5], [0, 600, 229.5], [0, 0, 1]]         # true intrinsics (a plausible 505 x 459 camera)
+  K_estimate: [[630, 0, 245], [0, 580, 236], [0, 0, 1]]   # about 5 % off: "only approximately known"
+  measurement: rendered       # the points found in rendered images
+  marker_radius: 0.003        # m: about 7 px in the image at 0.25 m
+  render:                     # Drake's CameraConfig; its size and intrinsics are width, height and K
+    renderer_name: vtk
+    background: {rgba: [0.8, 0.898, 1.0, 1.0]}
+    clipping_near: 0.01       # m
+    clipping_far: 10.0        # m
+target:
+  # The points of the free-flying examples, scaled by 0.3. They were drawn (seeded) in a
+  # 0.4 x 0.4 x 0.3 m box 0.8 m ahead of the desired camera and kept because they are
+  # non-coplanar, in general position (full-rank 8-point system), inside A0 in the
+  # desired view (>= 25 px from the border) and >= 15 px inside both initial views of
+  # Examples 1 and 2.
+  points:
+    - [0.015, -0.027, 0.198]
+    - [-0.057, 0.039, 0.276]
+    - [0.012, 0.027, 0.243]
+    - [0.051, 0.039, 0.195]
+    - [0.042, -0.057, 0.261]
+    - [-0.039, 0.045, 0.243]
+    - [-0.024, -0.009, 0.198]
+    - [-0.045, 0.021, 0.252]
+initial_camera:
+  rotation: [0.3141592653589793, 2.5132741228718345, 0.3141592653589793]    # [pi/10, 4 pi/5, pi/10] rad
+  position: [-0.18, -0.03, 0.45]   # the paper's c, times 0.3
+controller:
+  law: switching
+  period: 0.05                # s
+  inner_band: 5               # A1 thickness, px (the experiment's)
+  outer_band: 12              # A2 thickness, px (the experiment's)
+  rotation_threshold: 0.1     # rad
+  # The arm examples' gains. The wider outer band (12 px) holds the largest per-tick
+  # image shift at f = 600 px (measured 7.8 px), so assumption 1 holds.
+  gains: {rotation: 0.1, translation: 0.045, backward: 0.060, image: 0.1}
+  image_error: mean_norm      # eq. (2) without the square: exponential convergence
+  stop_error: 0.001           # normalised units, about 0.3 px of mean image error
+  terminal_error: 0.02        # below this (about 6 px) with every point in A0, IBVS finishes
+simulation:
+  duration: 200               # s
+  seed: 0
+robot:
+  directives:
+    - add_model:
+        name: arm7
+        file: package://drake_vs_models/arm7/arm7.urdf   # the shipped 7-DOF arm
+    # Its base 0.5 m below the scene (image +y is down) and 0.55 m to its left, its +z
+    # up: R_WB = [[0, -1, 0], [0, 0, -1], [1, 0, 0]], 120 deg about [1, -1, 1]. From
+    # there the elbow stays within its range along the whole path (closer, it folds
+    # to its limit; farther, the goal is out of reach).
+    - add_weld:
+        parent: world
+        child: arm7::base
+        X_PC:
+          translation: [-0.55, 0.5, 0.22]                 # m
+          rotation: !AngleAxis {angle_deg: 120.0, axis: [1.0, -1.0, 1.0]}
+  model_instance: arm7
+  camera_frame: arm7::camera  # 0.05 m beyond the flange
+  gravity: [0.0, 9.81, 0.0]   # m/s^2 in W: down is the image's +y
+  # initial_joints absent: inverse kinematics places the camera at initial_camera.
+  plant:                      # Drake's MultibodyPlantConfig
+    time_step: 0.025          # s (the control period is a multiple)
+    discrete_contact_approximation: sap
+  joint_stiffness: 4000.0     # PD gains of the position-controlled joints
+  joint_damping: 400.0

@@ -1,0 +1,55 @@
+"""What every carrier gives the scene it draws: the target's markers, and, for a rendered
+camera, a renderer in its scene graph.
+
+A marker is a sphere of camera.marker_radius at each target point, in that point's own
+colour (core.detection.marker_colours), with the illustration role (Meshcat) and the
+perception role (the renderer).
+"""
+
+import numpy as np
+from pydrake.geometry import (
+    GeometryInstance,
+    MakePhongIllustrationProperties,
+    MakeRenderEngineVtk,
+    PerceptionProperties,
+    RenderEngineVtkParams,
+    RenderLabel,
+    Rgba,
+    SceneGraph,
+    Sphere,
+)
+from pydrake.math import RigidTransform
+
+from drake_vs.core.detection import marker_colours
+from drake_vs.scenario.schema import Scenario
+
+
+def markers(scenario: Scenario) -> list[tuple[str, RigidTransform, Sphere, np.ndarray]]:
+    """(name, X_WP, shape, RGBA) of each target point's marker."""
+    colours = marker_colours(len(scenario.points()))
+    shape = Sphere(scenario.camera.marker_radius)
+    return [
+        (f"target_point_{i}", RigidTransform(p_WP), shape, np.append(colours[i], 1.0))
+        for i, p_WP in enumerate(scenario.points())
+    ]
+
+
+def marker_instance(name: str, X_WP: RigidTransform, shape: Sphere, rgba: np.ndarray, label: int) -> GeometryInstance:
+    """A marker as a GeometryInstance with both roles, for a scene graph without a plant."""
+    instance = GeometryInstance(X_WP, shape, name)
+    instance.set_illustration_properties(MakePhongIllustrationProperties(rgba))
+    perception = PerceptionProperties()
+    perception.AddProperty("phong", "diffuse", Rgba(*rgba))
+    perception.AddProperty("label", "id", RenderLabel(label))
+    instance.set_perception_properties(perception)
+    return instance
+
+
+def add_renderer(scene_graph: SceneGraph, scenario: Scenario) -> None:
+    """The rendered camera's renderer (RenderEngineVtk, with camera.render's name and
+    background) in scene_graph, unless it has one of that name."""
+    config = scenario.render_config()
+    if not scene_graph.HasRenderer(config.renderer_name):
+        background = config.background
+        params = RenderEngineVtkParams(default_clear_color=[background.r(), background.g(), background.b()])
+        scene_graph.AddRenderer(config.renderer_name, MakeRenderEngineVtk(params))

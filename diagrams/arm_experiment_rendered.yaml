@@ -59,15 +59,15 @@ robot:
     - add_model:
         name: arm7
         file: package://drake_vs_models/arm7/arm7.urdf   # the shipped 7-DOF arm
-    # Its base 0.5 m below the scene (image +y is down) and 0.55 m to its left, its +z
-    # up: R_WB = [[0, -1, 0], [0, 0, -1], [1, 0, 0]], 120 deg about [1, -1, 1]. From
-    # there the elbow stays within its range along the whole path (closer, it folds
-    # to its limit; farther, the goal is out of reach).
+    # Its base 0.6 m below the scene (image +y is down) and 0.55 m to its left, its +z
+    # up: R_WB = [[0, -1, 0], [0, 0, -1], [1, 0, 0]], 120 deg about [1, -1, 1]. (0.5 m
+    # below, as in arm7_example2.yaml, the experiment's path takes the arm to a joint
+    # limit at 43 s.)
     - add_weld:
         parent: world
         child: arm7::base
         X_PC:
-          translation: [-0.55, 0.5, 0.22]                 # m
+          translation: [-0.55, 0.6, 0.22]                 # m
           rotation: !AngleAxis {angle_deg: 120.0, axis: [1.0, -1.0, 1.0]}
   model_instance: arm7
   camera_frame: arm7::camera  # 0.05 m beyond the flange

@@ -110,6 +110,14 @@ BAD_ROBOTS = {
         "robot:\n  directives:\n" + PA10.replace("[0.35, 0.5, 0.22]", "[0.35, 0.5]"),
         "robot.directives",
     ),
+    "a package that is not there": (
+        "robot:\n  packages: [nowhere/package.xml]\n  directives:\n" + PA10,
+        "robot.packages: there is no file",
+    ),
+    "a weld that is not a number": (
+        "robot:\n  directives:\n" + PA10.replace("[0.35, 0.5, 0.22]", "[.nan, 0.5, 0.22]"),
+        "robot.directives[1].add_weld.X_PC is not a pose of finite numbers",
+    ),
     "gravity of two entries": ("robot:\n  gravity: [0, 9.81]\n  directives:\n" + PA10, "robot.gravity"),
 }
 
@@ -126,6 +134,15 @@ def test_a_bad_robot_is_one_line_and_exit_2(case, tmp_path):
     assert len(lines) == 1 and "Traceback" not in result.stderr, result.stderr
     assert expected in lines[0], lines[0]
     assert not out.exists()
+
+
+def test_a_package_xml_that_is_not_one_is_rejected(tmp_path):
+    (tmp_path / "bad.xml").write_text("<not a package")
+    robot = "robot:\n  packages: [bad.xml]\n  directives:\n" + PA10
+    (tmp_path / "bad.yaml").write_text(_with_robot(robot))
+    result = _cli(tmp_path / "bad.yaml", tmp_path / "out")
+    assert result.returncode == 2 and result.stderr.count("\n") == 1, result.stderr
+    assert "robot.packages" in result.stderr and "Traceback" not in result.stderr
 
 
 def test_a_model_without_actuators_or_joints_is_rejected(tmp_path):

@@ -180,6 +180,10 @@ BAD_SCENARIOS = {
         RENDERED_TEXT.replace("  marker_radius: 0.01 ", "  marker_radius: 0.0 "),
         "camera.marker_radius",
     ),
+    "rendered with a bad clipping range": (
+        RENDERED_TEXT.replace("    clipping_near: 0.01 ", "    clipping_near: -1.0 "),
+        "camera.render: the clipping range",
+    ),
     "rendered with a skewed K": (
         RENDERED_TEXT.replace("K: [[320, 0, 160]", "K: [[320, 3, 160]"),
         "skew",

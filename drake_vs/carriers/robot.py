@@ -34,8 +34,11 @@ def add_robot(plant: MultibodyPlant, robot: RobotConfig) -> Robot:
     plant is finalized)."""
     parser = Parser(plant)
     parser.package_map().AddPackageXml(str(MODELS / "package.xml"))
-    for package_xml in robot.packages:
-        parser.package_map().AddPackageXml(package_xml)
+    try:
+        for package_xml in robot.packages:
+            parser.package_map().AddPackageXml(package_xml)
+    except RuntimeError as e:
+        raise ScenarioError(f"robot.packages: {_first_line(e)}") from None
     try:
         added = ProcessModelDirectives(ModelDirectives(directives=robot.directives), plant, parser)
     except RuntimeError as e:

@@ -285,6 +285,10 @@ def _check_rendered(s: Scenario) -> None:
     if cam.render is not None and cam.render.renderer_class not in ("", "RenderEngineVtk"):
         raise ScenarioError("camera.render.renderer_class: the rendered camera uses RenderEngineVtk (headless)")
     try:
+        s.render_config().MakeCameras()
+    except (RuntimeError, ValueError) as e:
+        raise ScenarioError(f"camera.render: {str(e).strip().splitlines()[0]}") from None
+    try:
         import cv2  # noqa: F401
     except ImportError:
         raise ScenarioError("camera.measurement rendered needs OpenCV: pip install 'drake_vs[vision]'") from None
@@ -299,6 +303,19 @@ def _check_robot(robot: RobotConfig) -> None:
         )
     if not any(d.add_model is not None for d in robot.directives):
         raise ScenarioError("robot.directives add no model (add_model)")
+    for i, d in enumerate(robot.directives):
+        poses = [
+            ("add_weld.X_PC", d.add_weld and d.add_weld.X_PC),
+            ("add_frame.X_PF", d.add_frame and d.add_frame.X_PF),
+        ]
+        for name, X in poses:
+            if X is not None and not _finite_pose(X):
+                raise ScenarioError(
+                    f"robot.directives[{i}].{name} is not a pose of finite numbers within {MAX_MAGNITUDE:g}"
+                )
+    for package_xml in robot.packages:
+        if not Path(package_xml).is_file():
+            raise ScenarioError(f"robot.packages: there is no file {package_xml}")
     if len(robot.gravity) != 3:
         raise ScenarioError("robot.gravity must have 3 entries [m/s^2]")
     if not 0 < robot.plant.time_step <= MAX_MAGNITUDE:
@@ -311,6 +328,15 @@ def _check_robot(robot: RobotConfig) -> None:
     for name in ("joint_stiffness", "joint_damping"):
         if getattr(robot, name) <= 0:
             raise ScenarioError(f"robot.{name} must be positive, got {getattr(robot, name)}")
+
+
+def _finite_pose(X: Transform) -> bool:
+    """Whether a directive's pose (schema Transform) is finite numbers within MAX_MAGNITUDE."""
+    try:
+        matrix = X.GetDeterministicValue().GetAsMatrix34()
+    except (RuntimeError, ValueError):
+        return False
+    return bool(np.all(np.isfinite(matrix)) and np.abs(matrix).max() <= MAX_MAGNITUDE)
 
 
 def _check_points(s: Scenario) -> None:

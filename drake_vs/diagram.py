@@ -10,10 +10,12 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus, Outp
 from pydrake.systems.primitives import LogVectorOutput
 
 from drake_vs.carriers import Carrier, build_carrier
+from drake_vs.carriers.robot import drake_message
 from drake_vs.core.camera import project_poses
 from drake_vs.core.servo import Estimate, ServoSpec
 from drake_vs.core.switching import Mode
 from drake_vs.results.trajectory import CarrierStatus, Trajectory
+from drake_vs.scenario.checks import ScenarioError
 from drake_vs.scenario.schema import Scenario
 from drake_vs.scenario.spec import servo_spec
 from drake_vs.systems.meshcat_view import ServoView
@@ -167,7 +169,10 @@ def simulate(
 
     simulator.set_monitor(monitor)
     start = time.perf_counter()
-    simulator.AdvanceTo(scenario.simulation.duration)
+    try:
+        simulator.AdvanceTo(scenario.simulation.duration)
+    except RuntimeError as e:  # e.g. a robot model whose mass matrix is singular
+        raise ScenarioError(f"the simulation failed at t = {context.get_time():.3f} s: {drake_message(e)}") from None
     wall_time = time.perf_counter() - start
     # The loggers publish at each tick before that tick's discrete update: row k holds
     # the measurements at t_k and the twist and mode commanded at t_(k-1). Re-align so

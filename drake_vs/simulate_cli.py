@@ -134,6 +134,7 @@ def main(argv=None) -> int:
 
 
 def _run(argv, interrupted: threading.Event) -> int:
+    from drake_vs.core.estimation import EstimateStatus
     from drake_vs.core.switching import LAWS
     from drake_vs.diagram import simulate
     from drake_vs.results.summary import format_summary, summarize
@@ -199,6 +200,12 @@ def _run(argv, interrupted: threading.Event) -> int:
         print(
             f"{PROG}: warning: assumption 1 did not hold: a point moved {summary['max_tick_shift_px']:.2f} px in one "
             f"tick, more than the outer band ({scenario.controller.outer_band:g} px)",
+            file=sys.stderr,
+        )
+    if scenario.camera.measurement == "rendered" and trajectory.estimate_status[0] == EstimateStatus.TOO_FEW_POINTS:
+        print(
+            f"{PROG}: warning: the rendered camera found fewer than 8 markers at the start "
+            "(see figures/camera_frames.png; camera.marker_radius and camera.render.background matter)",
             file=sys.stderr,
         )
     return 0

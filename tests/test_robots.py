@@ -118,6 +118,29 @@ BAD_ROBOTS = {
         "robot:\n  directives:\n" + PA10.replace("[0.35, 0.5, 0.22]", "[.nan, 0.5, 0.22]"),
         "robot.directives[1].add_weld.X_PC is not a pose of finite numbers",
     ),
+    "two directives in one": (
+        'robot:\n  directives:\n    - add_model: {name: pa10, file: "' + PA10_URL + '"}\n'
+        "      add_frame: {name: pa10::x, X_PF: {base_frame: pa10::flange}}\n" + _weld("pa10::base"),
+        "robot.directives[0] must be one directive",
+    ),
+    "an empty directive": ("robot:\n  directives:\n    - {}\n" + PA10, "robot.directives[0] must be one directive"),
+    "a weld that closes a loop": (
+        "robot:\n  directives:\n" + PA10 + "    - add_weld: {parent: pa10::camera, child: pa10::turret}\n",
+        "robot:",
+    ),
+    "a plant config Drake refuses": (
+        "robot:\n  plant: {time_step: 0.025, contact_model: foo}\n  directives:\n" + PA10,
+        "contact_model",
+    ),
+    "a plant step longer than the control period": (
+        "robot:\n  plant: {time_step: 0.1}\n  directives:\n" + PA10,
+        "longer than the control period",
+    ),
+    "earlier form with fields of the new": (
+        "robot:\n  base_position: [0, 0, 0]\n  gravity: [9.81, 0, 0]\n",
+        "robot.gravity needs robot.directives",
+    ),
+    "packages as a string": ("robot:\n  packages: nowhere/package.xml\n  directives:\n" + PA10, "robot.packages"),
     "gravity of two entries": ("robot:\n  gravity: [0, 9.81]\n  directives:\n" + PA10, "robot.gravity"),
 }
 
@@ -134,6 +157,46 @@ def test_a_bad_robot_is_one_line_and_exit_2(case, tmp_path):
     assert len(lines) == 1 and "Traceback" not in result.stderr, result.stderr
     assert expected in lines[0], lines[0]
     assert not out.exists()
+
+
+def test_directives_that_include_themselves_are_rejected(tmp_path):
+    _package(
+        tmp_path, "loops", {"loop.dmd.yaml": "directives:\n- add_directives: {file: package://loops/loop.dmd.yaml}\n"}
+    )
+    robot = "robot:\n  packages: [loops/package.xml]\n  directives:\n" + PA10
+    robot += "    - add_directives: {file: package://loops/loop.dmd.yaml}\n"
+    (tmp_path / "bad.yaml").write_text(_with_robot(robot))
+    result = _cli(tmp_path / "bad.yaml", tmp_path / "out")
+    assert result.returncode == 2 and "includes itself" in result.stderr, result.stderr
+
+
+def test_actuators_in_another_order_than_the_joints_are_rejected(tmp_path):
+    urdf = (MODELS / "pa10" / "pa10.urdf").read_text()
+    head, transmissions = urdf.split("  <transmission", 1)
+    blocks = ["  <transmission" + b for b in transmissions.removesuffix("</robot>\n").split("  <transmission")]
+    _package(tmp_path, "mine", {"arm.urdf": head + "".join(reversed(blocks)) + "</robot>\n"})
+    robot = "robot:\n  packages: [mine/package.xml]\n  directives:\n"
+    robot += _add_model("arm", "package://mine/arm.urdf") + _weld("arm::base")
+    (tmp_path / "bad.yaml").write_text(_with_robot(robot))
+    result = _cli(tmp_path / "bad.yaml", tmp_path / "out")
+    assert result.returncode == 2 and "another order than its joints" in result.stderr, result.stderr
+
+
+def test_a_robot_whose_dynamics_drake_refuses_is_one_line(tmp_path):
+    """A massless last link makes the mass matrix singular: the run stops with one line."""
+    urdf = (MODELS / "arm7" / "arm7.urdf").read_text()
+    for link in ("flange", "camera"):
+        start = urdf.index(f'<link name="{link}">')
+        inertial = urdf.index("<inertial>", start)
+        urdf = urdf[:inertial] + urdf[urdf.index("</inertial>", inertial) + len("</inertial>") :]
+    _package(tmp_path, "light", {"arm7.urdf": urdf})
+    text = (DIAGRAMS / "arm7_example2.yaml").read_text()
+    text = text.replace("package://drake_vs_models/arm7/arm7.urdf", "package://light/arm7.urdf")
+    text = text.replace("robot:\n", "robot:\n  packages: [light/package.xml]\n")
+    (tmp_path / "bad.yaml").write_text(text)
+    result = _cli(tmp_path / "bad.yaml", tmp_path / "out")
+    assert result.returncode == 2 and result.stderr.count("\n") == 1, result.stderr
+    assert "Traceback" not in result.stderr
 
 
 def test_a_package_xml_that_is_not_one_is_rejected(tmp_path):

@@ -184,6 +184,25 @@ BAD_SCENARIOS = {
         RENDERED_TEXT.replace("    clipping_near: 0.01 ", "    clipping_near: -1.0 "),
         "camera.render: the clipping range",
     ),
+    "rendered with a camera pose of its own": (
+        RENDERED_TEXT.replace(
+            "    renderer_name: vtk", "    renderer_name: vtk\n    X_BC: {translation: [0.05, 0, 0]}"
+        ),
+        "camera.render.X_BC",
+    ),
+    "rendered with too many points": (
+        _with(
+            lambda s: (
+                setattr(s.camera, "measurement", "rendered"),
+                s.target.points.extend([[0.01 * k, 0.005 * k, 0.8] for k in range(30)]),
+            )
+        ),
+        "at most 32",
+    ),
+    "rendered with a huge image": (
+        RENDERED_TEXT.replace("  width: 320  ", "  width: 100000  "),
+        "at most 4096",
+    ),
     "rendered with a skewed K": (
         RENDERED_TEXT.replace("K: [[320, 0, 160]", "K: [[320, 3, 160]"),
         "skew",

@@ -25,7 +25,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import Diagram
 
 from drake_vs.results.trajectory import ArmRecord
-from drake_vs.scenario.schema import Scenario
+from drake_vs.scenario.schema import DEFAULT_GRAVITY, Scenario
 
 
 @dataclass(frozen=True)
@@ -49,7 +49,10 @@ class Carrier:
 def upright(gravity_W) -> RigidTransform:
     """X_UW: the world W as Meshcat shows it, +z up (against gravity_W, in W) and +x along
     W's z axis (the desired optical axis) made horizontal."""
-    z = -np.asarray(gravity_W, dtype=float) / np.linalg.norm(gravity_W)
+    g = np.asarray(gravity_W, dtype=float)
+    if not np.linalg.norm(g) > 1e-9:  # no gravity: the default's up
+        g = np.asarray(DEFAULT_GRAVITY)
+    z = -g / np.linalg.norm(g)
     x = np.array([0.0, 0.0, 1.0]) - z[2] * z
     if np.linalg.norm(x) < 1e-6:  # gravity along the optical axis: W's x made horizontal instead
         x = np.array([1.0, 0.0, 0.0]) - z[0] * z

@@ -18,7 +18,7 @@ from pydrake.systems.framework import DiagramBuilder
 from drake_vs.carriers import Carrier, upright
 from drake_vs.carriers.arm_systems import ArmCamera, CameraTwistToJoints, joint_middle, redundant
 from drake_vs.carriers.rendering import add_renderer, markers
-from drake_vs.carriers.robot import Robot, add_robot, check_robot, joint_names
+from drake_vs.carriers.robot import Robot, add_robot, base_body, check_robot, drake_message, joint_names
 from drake_vs.results.trajectory import ArmRecord
 from drake_vs.scenario.checks import ScenarioError
 from drake_vs.scenario.schema import Scenario
@@ -34,6 +34,15 @@ def make_arm_plant(scenario: Scenario, builder: DiagramBuilder = None):
     control plant (plant, None, robot), the scene without the target, for inverse
     dynamics and IK.
     """
+    try:
+        plant, scene_graph, robot = _robot_plant(scenario, builder)
+    except (RuntimeError, MemoryError) as e:  # Drake's checks of the plant and its model
+        raise ScenarioError(f"robot: {drake_message(e)}") from None
+    check_robot(plant, robot)
+    return plant, scene_graph, robot
+
+
+def _robot_plant(scenario: Scenario, builder: DiagramBuilder | None):
     config = scenario.robot
     if builder is None:
         plant, scene_graph = MultibodyPlant(config.plant.time_step), None
@@ -51,7 +60,6 @@ def make_arm_plant(scenario: Scenario, builder: DiagramBuilder = None):
         if scenario.camera.measurement == "rendered":
             add_renderer(scene_graph, scenario)
     plant.Finalize()
-    check_robot(plant, robot)
     return plant, scene_graph, robot
 
 
@@ -126,8 +134,7 @@ def arm_carrier(scenario: Scenario, *, period: float) -> Carrier:
     builder.ExportOutput(camera.GetOutputPort("twist"), "achieved_twist")
     diagram = builder.Build()
     diagram.set_name("arm")
-    base = plant.get_body(plant.GetBodyIndices(robot.model)[0])  # the model's first (root) body
-    X_WB = base.EvalPoseInWorld(plant.CreateDefaultContext())
+    X_WB = base_body(plant, robot.model).EvalPoseInWorld(plant.CreateDefaultContext())
     names, nq = joint_names(plant, robot.model), plant.num_positions(robot.model)
 
     def record(rows: dict, status: int) -> ArmRecord:

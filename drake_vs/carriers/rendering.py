@@ -8,6 +8,7 @@ Drake's Sphere, which RenderEngineVtk draws as a fine mesh: on software OpenGL e
 those take about 4 ms a frame more, and the outline of either has the same centre.
 """
 
+import copy
 from pathlib import Path
 
 import numpy as np
@@ -57,5 +58,7 @@ def add_renderer(scene_graph: SceneGraph, scenario: Scenario) -> None:
     config = scenario.render_config()
     if not scene_graph.HasRenderer(config.renderer_name):
         background = config.background
-        params = RenderEngineVtkParams(default_clear_color=[background.r(), background.g(), background.b()])
+        given = config.renderer_class  # "", "RenderEngineVtk", or Drake's RenderEngineVtkParams
+        params = copy.copy(given) if isinstance(given, RenderEngineVtkParams) else RenderEngineVtkParams()
+        params.default_clear_color = [background.r(), background.g(), background.b()]
         scene_graph.AddRenderer(config.renderer_name, MakeRenderEngineVtk(params))

@@ -6,11 +6,18 @@ a 7-DOF arm, each with a ``camera`` frame 0.05 m beyond its flange (+z the optic
 Every problem with a description is a ScenarioError naming it in one line.
 """
 
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pydrake.multibody.parsing import ModelDirectives, Parser, ProcessModelDirectives
+from pydrake.multibody.parsing import (
+    LoadModelDirectives,
+    ModelDirectives,
+    PackageMap,
+    Parser,
+    ProcessModelDirectives,
+)
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, ModelInstanceIndex
 
@@ -38,14 +45,36 @@ def add_robot(plant: MultibodyPlant, robot: RobotConfig) -> Robot:
         for package_xml in robot.packages:
             parser.package_map().AddPackageXml(package_xml)
     except RuntimeError as e:
-        raise ScenarioError(f"robot.packages: {_first_line(e)}") from None
+        raise ScenarioError(f"robot.packages: {drake_message(e)}") from None
+    _check_included_directives(parser.package_map(), robot.directives, [])
+    drake_log = logging.getLogger("drake")
+    level = drake_log.level
+    drake_log.setLevel(logging.ERROR)  # a model's warnings would break the one line of an error
     try:
         added = ProcessModelDirectives(ModelDirectives(directives=robot.directives), plant, parser)
-    except RuntimeError as e:
-        raise ScenarioError(f"robot.directives: {_first_line(e)}") from None
+    except (RuntimeError, MemoryError) as e:
+        raise ScenarioError(f"robot.directives: {drake_message(e)}") from None
+    finally:
+        drake_log.setLevel(level)
     plant.mutable_gravity_field().set_gravity_vector(np.asarray(robot.gravity, dtype=float))
     model = _model_instance(plant, robot, [info.model_name for info in added])
     return Robot(model, _camera_frame(plant, robot, model))
+
+
+def _check_included_directives(package_map: PackageMap, directives, included: list[str]) -> None:
+    """Raises ScenarioError for add_directives files that include themselves (Drake would
+    recurse until it crashes); a file that cannot be read is left to Drake's own message."""
+    for d in directives:
+        if d.add_directives is None:
+            continue
+        try:
+            path = package_map.ResolveUrl(d.add_directives.file)
+            nested = LoadModelDirectives(path).directives
+        except RuntimeError:
+            continue
+        if path in included:
+            raise ScenarioError(f"robot.directives: {d.add_directives.file} includes itself (add_directives)")
+        _check_included_directives(package_map, nested, included + [path])
 
 
 def check_robot(plant: MultibodyPlant, robot: Robot) -> None:
@@ -61,6 +90,13 @@ def check_robot(plant: MultibodyPlant, robot: Robot) -> None:
             f"robot.model_instance {name!r}: {actuated} of its {dofs} joints are actuated; "
             "the servo needs an actuator on every joint (a URDF transmission, an SDFormat drake:actuator)"
         )
+    actuated_joints = [plant.get_joint_actuator(i).joint() for i in plant.GetJointActuatorIndices(robot.model)]
+    starts = [joint.position_start() for joint in actuated_joints]
+    if starts != sorted(starts):
+        raise ScenarioError(
+            f"robot.model_instance {name!r}: its actuators are declared in another order than its joints "
+            "(list the transmissions in the order of the joints)"
+        )
     for i in range(plant.num_model_instances()):
         other = ModelInstanceIndex(i)
         if other != robot.model and plant.num_velocities(other) > 0:
@@ -68,6 +104,13 @@ def check_robot(plant: MultibodyPlant, robot: Robot) -> None:
                 f"robot: model {plant.GetModelInstanceName(other)!r} can move; only robot.model_instance "
                 f"{name!r} may (weld the others with add_weld)"
             )
+
+
+def base_body(plant: MultibodyPlant, model: ModelInstanceIndex):
+    """The model's body welded to the world (its base), or else its first body."""
+    welded = {int(body.index()) for body in plant.GetBodiesWeldedTo(plant.world_body())}
+    bodies = plant.GetBodyIndices(model)
+    return plant.get_body(next((b for b in bodies if int(b) in welded), bodies[0]))
 
 
 def joint_names(plant: MultibodyPlant, model: ModelInstanceIndex) -> list[str]:
@@ -79,13 +122,13 @@ def joint_names(plant: MultibodyPlant, model: ModelInstanceIndex) -> list[str]:
 
 def _model_instance(plant: MultibodyPlant, robot: RobotConfig, added: list[str]) -> ModelInstanceIndex:
     if robot.model_instance is None:
-        if len(added) != 1:
+        if len(added) != 1 or not added[0]:
             raise ScenarioError(
                 f"robot.model_instance must name the model the servo moves: the directives add {len(added)} "
                 f"({', '.join(added)})"
             )
         return plant.GetModelInstanceByName(added[0])
-    if not plant.HasModelInstanceNamed(robot.model_instance):
+    if not robot.model_instance or not plant.HasModelInstanceNamed(robot.model_instance):
         raise ScenarioError(
             f"robot.model_instance {robot.model_instance!r} is not a model of the directives "
             f"(they add: {', '.join(added)})"
@@ -114,7 +157,9 @@ def _camera_frame(plant: MultibodyPlant, robot: RobotConfig, model: ModelInstanc
     return frame
 
 
-def _first_line(error: Exception) -> str:
-    """Drake's message, first line, without its own 'error: ' prefix."""
-    lines = str(error).strip().splitlines() or [type(error).__name__]
-    return lines[0].removeprefix("error: ").strip()
+def drake_message(error: Exception, limit: int = 400) -> str:
+    """Drake's message on one line, without its own 'error: ' prefix, at most `limit`
+    characters."""
+    text = " ".join(line.strip() for line in str(error).strip().splitlines()) or type(error).__name__
+    text = text.removeprefix("error: ")
+    return text if len(text) <= limit else text[: limit - 3] + "..."

@@ -22,7 +22,7 @@ VALUE_MIN = 0.2  # its least value (brightness, 0..1): the markers' shaded side 
 HUE_TOLERANCE = 0.35  # the largest hue offset from a marker's, as a fraction of the hues' spacing
 MIN_PIXELS = 3
 # The detector's error against the exact projection, in each of u and v [px]: the
-# standard deviation measured on the shipped examples (tests/test_detection.py checks it),
+# standard deviation measured on Example 2 (python -m drake_vs.bench; tests/test_rendered.py checks it),
 # which the estimator assumes for a rendered camera unless told otherwise.
 DETECTOR_PIXEL_NOISE = 0.15
 

@@ -12,7 +12,7 @@ measurement, so that the LeafSystems, plain loops and tests all run the same tic
 Everything a tick carries is a flat vector, the form a Diagram's ports and discrete
 state hold: the measurement (3n: the pixels (u, v) [px] of every point, then 1 for
 each visible point, else 0), the estimate (Estimate.SIZE), the controller's memory
-(Memory.size(n)) and the twist [omega; v] (frame C) [rad/s; m/s]. `Estimate` and
+(3 + 3n) and the twist [omega; v] (frame C) [rad/s; m/s]. `Estimate` and
 `Memory` name their parts. `ServoCore` steps both halves for loops outside a Diagram.
 """
 
@@ -41,6 +41,7 @@ from drake_vs.core.switching import (
     Gains,
     ImageBands,
     Mode,
+    a0_edge,
     ibvs_twist,
     point_zones,
     pose_twist,
@@ -222,10 +223,6 @@ class Memory:
     retreat: int
 
     @staticmethod
-    def size(n: int) -> int:
-        return 3 + 3 * n
-
-    @staticmethod
     def initial(n: int) -> np.ndarray:
         """The memory vector before the first tick."""
         return Memory(Mode.S1, 0, np.full(n, np.inf), np.zeros(n, int), np.zeros(n, bool), 0).as_vector()
@@ -288,7 +285,7 @@ def _control(
     # The memory of a missing point is where it was last seen.
     margins = np.where(visible, border_distance(pixels, bands.width, bands.height), last_margin)
     zones = np.where(visible, point_zones(margins, last_zones, bands, hysteresis), last_zones)
-    escaping = ~visible & (last_margin < bands.inner + bands.outer) & ~given_up
+    escaping = ~visible & (last_margin < a0_edge(bands)) & ~given_up
     given_up = given_up & ~visible
     if law == _SWITCHING and escaping.any() and retreat >= retreat_ticks:
         given_up |= escaping

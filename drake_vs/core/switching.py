@@ -66,11 +66,17 @@ class ImageBands(NamedTuple):
     @property
     def a0_edge(self) -> float:
         """Distance [px] from the border at which A0 begins (inner + outer)."""
-        return self.inner + self.outer
+        return a0_edge(self)
 
     def distances(self, pixels: np.ndarray) -> np.ndarray:
         """Each point's distance [px] to the image border (negative outside)."""
         return border_distance(pixels, self.width, self.height)
+
+
+@numba.njit(cache=True)
+def a0_edge(bands: ImageBands) -> float:
+    """Distance [px] from the border at which A0 begins: the inner and outer bands."""
+    return bands.inner + bands.outer
 
 
 @numba.njit(cache=True)
@@ -97,11 +103,11 @@ def point_zones(margins: np.ndarray, previous: np.ndarray, bands: ImageBands, hy
     across an edge does not switch the state at every tick. Entering is never delayed:
     a point in A2 is always in zone 2.
     """
-    a0_edge = bands.inner + bands.outer
+    edge = a0_edge(bands)
     zones = np.empty(margins.shape[0], np.int64)
     for i in range(margins.shape[0]):
         in_a2 = margins[i] < bands.outer or (previous[i] == 2 and margins[i] < bands.outer + hysteresis)
-        outside_a0 = margins[i] < a0_edge or (previous[i] >= 1 and margins[i] < a0_edge + hysteresis)
+        outside_a0 = margins[i] < edge or (previous[i] >= 1 and margins[i] < edge + hysteresis)
         zones[i] = int(outside_a0) + int(in_a2)  # a point in zone 2 is outside A0 too
     return zones
 
@@ -121,7 +127,7 @@ def switching_mode(pixels, m, zones, r, t_dir, bands: ImageBands, K_hat, rotatio
     J_T = np.ascontiguousarray(K_hat[:2, :2].T)  # pixel velocity = normalised velocity @ J_T
     near = zones > 0
     pixels_near, m_near = pixels[near], m[near]
-    margin = bands.inner + bands.outer + hysteresis
+    margin = a0_edge(bands) + hysteresis
     if moves_inward(pixels_near, point_velocity_rotation(m_near, r) @ J_T, bands, margin):
         return S2R
     if moves_inward(pixels_near, point_velocity_translation(m_near, t_dir) @ J_T, bands, margin):

@@ -26,7 +26,7 @@ class ArmRecord:
     v_achieved: np.ndarray  # (N, 3) achieved linear velocity of frame C, in C [m/s]
     robot_status: int  # CarrierStatus at the end of the run
     joint_names: np.ndarray  # (nq,) str, the joints of q in order
-    base_position: np.ndarray  # (3,) p_WB [m], B the robot model's first (root) body
+    base_position: np.ndarray  # (3,) p_WB [m], B the robot model's body welded to the world
     base_rotation: np.ndarray  # (3, 3) R_WB
 
 

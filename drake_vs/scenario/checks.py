@@ -13,6 +13,7 @@ import numpy as np
 import yaml
 from pydrake.common.schema import Transform
 from pydrake.common.yaml import yaml_dump, yaml_load, yaml_load_typed
+from pydrake.geometry import RenderEngineVtkParams
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import AddModel, AddWeld, ModelDirective
 
@@ -77,17 +78,27 @@ def load_scenario(path) -> Scenario:
 
 
 RENDER_INTRINSICS = ("width", "height", "focal", "center_x", "center_y")
+# What the rendered camera takes of Drake's CameraConfig: it renders at every control
+# tick, in colour, from the carrier's camera frame.
+RENDER_FIELDS = ("renderer_name", "renderer_class", "background", "clipping_near", "clipping_far", "z_near", "z_far")
 
 
 def _check_render_keys(raw) -> None:
-    """camera.render (Drake's CameraConfig) sets no image size or intrinsics: those are
-    camera.width, height and K, read in one place (Scenario.render_config)."""
-    render = (raw.get("camera") or {}).get("render") if isinstance(raw, dict) else None
-    own = [key for key in RENDER_INTRINSICS if isinstance(render, dict) and key in render]
-    if own:
-        raise ScenarioError(
-            f"camera.render.{own[0]}: the rendered image's size and intrinsics are camera.width, height and K"
-        )
+    """camera.render (Drake's CameraConfig) sets only RENDER_FIELDS: the image size and
+    intrinsics are camera.width, height and K (Scenario.render_config), and the pose,
+    rate and channels are the rendered camera's own."""
+    camera = raw.get("camera") if isinstance(raw, dict) else None
+    render = camera.get("render") if isinstance(camera, dict) else None
+    for key in render if isinstance(render, dict) else ():
+        if key in RENDER_INTRINSICS:
+            raise ScenarioError(
+                f"camera.render.{key}: the rendered image's size and intrinsics are camera.width, height and K"
+            )
+        if key not in RENDER_FIELDS:
+            raise ScenarioError(
+                f"camera.render.{key}: the rendered camera takes only {', '.join(RENDER_FIELDS)} "
+                "(it renders in colour at every control tick, from the carrier's camera frame)"
+            )
 
 
 def _migrate_robot(robot: RobotConfig) -> None:
@@ -105,6 +116,13 @@ def _migrate_robot(robot: RobotConfig) -> None:
                 "with directives, weld the base in an add_weld"
             )
         return
+    defaults = RobotConfig()
+    for name in ("packages", "model_instance", "camera_frame", "gravity"):
+        if getattr(robot, name) != getattr(defaults, name):
+            raise ScenarioError(
+                f"robot.{name} needs robot.directives: without them the robot is the earlier form's "
+                "PA10-like arm (base_position, base_rotation)"
+            )
     position = [0.0, 0.0, 0.0] if robot.base_position is None else robot.base_position
     rotation = [0.0, 0.0, 0.0] if robot.base_rotation is None else robot.base_rotation
     if len(position) != 3 or len(rotation) != 3:
@@ -264,6 +282,11 @@ def check_scenario(s: Scenario) -> None:
         raise ScenarioError("simulation.seed must be non-negative")
     if s.robot is not None:
         _check_robot(s.robot)
+        if s.robot.plant.time_step > ctl.period:
+            raise ScenarioError(
+                f"robot.plant.time_step ({s.robot.plant.time_step:g} s) is longer than the control period "
+                f"({ctl.period:g} s): the plant would not move between ticks"
+            )
     if cam.measurement not in MEASUREMENTS:
         raise ScenarioError(f"camera.measurement must be one of {', '.join(MEASUREMENTS)}, got {cam.measurement!r}")
     if cam.measurement == "rendered":
@@ -271,8 +294,19 @@ def check_scenario(s: Scenario) -> None:
     _check_points(s)
 
 
+MAX_RENDERED_SIDE = 4096  # px: a rendered image is held in memory at every tick
+MAX_RENDERED_POINTS = 32  # markers the detector tells apart by hue (closer hues run together)
+
+
 def _check_rendered(s: Scenario) -> None:
     cam = s.camera
+    if max(cam.width, cam.height) > MAX_RENDERED_SIDE:
+        raise ScenarioError(f"camera.width and height are at most {MAX_RENDERED_SIDE} px for a rendered camera")
+    if len(s.target.points) > MAX_RENDERED_POINTS:
+        raise ScenarioError(
+            f"target.points has {len(s.target.points)} points; a rendered camera tells at most "
+            f"{MAX_RENDERED_POINTS} markers apart by colour"
+        )
     if cam.K[0][1] != 0:
         raise ScenarioError("camera.K has a skew (K[0][1]), which a rendered camera cannot have")
     if cam.pixel_noise != 0 or cam.occlusions:
@@ -282,7 +316,8 @@ def _check_rendered(s: Scenario) -> None:
         )
     if not cam.marker_radius > 0:
         raise ScenarioError(f"camera.marker_radius must be positive, got {cam.marker_radius}")
-    if cam.render is not None and cam.render.renderer_class not in ("", "RenderEngineVtk"):
+    renderer = cam.render.renderer_class if cam.render is not None else ""
+    if renderer not in ("", "RenderEngineVtk") and not isinstance(renderer, RenderEngineVtkParams):
         raise ScenarioError("camera.render.renderer_class: the rendered camera uses RenderEngineVtk (headless)")
     try:
         s.render_config().MakeCameras()
@@ -301,8 +336,15 @@ def _check_robot(robot: RobotConfig) -> None:
         raise ScenarioError(
             "robot.time_step, base_position and base_rotation are earlier fields (load_scenario moves them)"
         )
-    if not any(d.add_model is not None for d in robot.directives):
-        raise ScenarioError("robot.directives add no model (add_model)")
+    kinds = ("add_model", "add_model_instance", "add_frame", "add_weld", "add_collision_filter_group", "add_directives")
+    for i, d in enumerate(robot.directives):
+        given = [kind for kind in kinds if getattr(d, kind) is not None]
+        if len(given) != 1:
+            raise ScenarioError(f"robot.directives[{i}] must be one directive ({', '.join(kinds)}), got {len(given)}")
+    if not any(d.add_model is not None or d.add_directives is not None for d in robot.directives):
+        raise ScenarioError("robot.directives add no model (add_model, or add_directives of a file that does)")
+    if isinstance(robot.packages, str):
+        raise ScenarioError("robot.packages must be a list of package.xml files")
     for i, d in enumerate(robot.directives):
         poses = [
             ("add_weld.X_PC", d.add_weld and d.add_weld.X_PC),

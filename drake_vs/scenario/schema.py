@@ -80,7 +80,9 @@ class ControllerConfig:
     # the error that the assumed pixel noise alone gives, which it could never go below.
     stop_error: float = 1e-3
     settle_time: float = 1.0  # converged: at the goal for this long at the end of the run [s]
-    pixel_noise: float | None = None  # measurement noise the estimator assumes [px]; default camera.pixel_noise
+    pixel_noise: float | None = (
+        None  # the noise the estimator assumes [px]; default camera.pixel_noise (rendered: 0.15)
+    )
     hysteresis: float = 2.0  # a state of Table I is left only once the points are this far past a band edge [px]
     dwell: float = 0.5  # shortest time in a state of Table I before a switch that restricts no more [s]
     max_retreat: float = 5.0  # longest backward motion waiting for a point that left the image [s]

@@ -122,6 +122,12 @@ PLANE = [
 EXAMPLE2_TEXT = (DIAGRAMS / "example2.yaml").read_text()
 RENDERED_TEXT = (DIAGRAMS / "example2_rendered.yaml").read_text()
 
+
+def _render_with(line: str) -> str:
+    """example2_rendered.yaml with one more line in its camera.render section."""
+    return RENDERED_TEXT.replace("    renderer_name: vtk", f"    renderer_name: vtk\n    {line}")
+
+
 BAD_SCENARIOS = {
     "unknown key": (EXAMPLE2_TEXT.replace("  pixel_noise: 0.0", "  pixel_nosie: 0.0"), "unknown"),
     "wrong type": (EXAMPLE2_TEXT.replace("width: 320", "width: wide"), "width"),
@@ -169,11 +175,11 @@ BAD_SCENARIOS = {
         "for the analytic camera",
     ),
     "rendered with its own image size": (
-        RENDERED_TEXT.replace("    renderer_name: vtk", "    renderer_name: vtk\n    width: 640"),
+        _render_with("width: 640"),
         "camera.render.width",
     ),
     "rendered with another renderer": (
-        RENDERED_TEXT.replace("    renderer_name: vtk", "    renderer_name: vtk\n    renderer_class: RenderEngineGl"),
+        _render_with("renderer_class: RenderEngineGl"),
         "renderer_class",
     ),
     "zero marker radius": (
@@ -185,9 +191,7 @@ BAD_SCENARIOS = {
         "camera.render: the clipping range",
     ),
     "rendered with a camera pose of its own": (
-        RENDERED_TEXT.replace(
-            "    renderer_name: vtk", "    renderer_name: vtk\n    X_BC: {translation: [0.05, 0, 0]}"
-        ),
+        _render_with("X_BC: {translation: [0.05, 0, 0]}"),
         "camera.render.X_BC",
     ),
     "rendered with too many points": (

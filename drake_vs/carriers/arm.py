@@ -91,14 +91,15 @@ def initial_joints(scenario: Scenario, plant: MultibodyPlant, robot: Robot) -> n
     # A redundant robot reaches the camera pose in many ways: the one nearest the middle
     # of its joint ranges, each joint weighted by its half range.
     half_range = np.where(np.isfinite(upper - lower), 0.5 * (upper - lower), np.pi)
+    centring = (np.diag(half_range**-2.0), joint_middle(plant)) if redundant(plant) else None
     for _ in range(IK_ATTEMPTS):
         ik = InverseKinematics(plant)
         ik.AddPositionConstraint(robot.camera, np.zeros(3), plant.world_frame(), X_WC.translation(), X_WC.translation())
         ik.AddOrientationConstraint(
             plant.world_frame(), X_WC.rotation(), robot.camera, RigidTransform().rotation(), 1e-6
         )
-        if redundant(plant):
-            ik.prog().AddQuadraticErrorCost(np.diag(half_range**-2.0), joint_middle(plant), ik.q())
+        if centring is not None:
+            ik.prog().AddQuadraticErrorCost(*centring, ik.q())
         ik.prog().SetInitialGuess(ik.q(), rng.uniform(start_low, start_high))
         result = Solve(ik.prog())
         if result.is_success():

@@ -211,7 +211,7 @@ class Memory:
     the last; last_margin (n,) [px]: each point's distance to the border when last seen
     (inf: not seen yet); zones (n,): each point's zone of Table I when last seen
     (switching.point_zones); given_up (n,): missing points no longer waited for;
-    retreat: ticks spent backing off for missing points. As a vector (size(n)):
+    retreat: ticks spent backing off for missing points. As a vector (3 + 3n):
     [state, held, retreat, last_margin (n), zones (n), given_up (n)].
     """
 

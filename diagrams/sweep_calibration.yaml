@@ -3,7 +3,7 @@
 base: example2.yaml
 trials: 100
 seed: 0
-laws: [switching, pbvs, ibvs]
+laws: [switching, pbvs, ibvs, cbf, cbf_ibvs]
 duration: 300
 stop_error: 0.0002            # as in the global sweep
 settle_time: 2.0

@@ -6,7 +6,7 @@
 base: example2_noise.yaml
 trials: 300
 seed: 0
-laws: [switching, pbvs, ibvs]
+laws: [switching, pbvs, ibvs, cbf, cbf_ibvs]
 duration: 300
 settle_time: 20.0            # s: converged this long, so that the final errors show where it settles
 pixel_noise: [0.25, 0.5, 1.0]

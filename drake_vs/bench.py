@@ -1,7 +1,8 @@
 """Benchmarks: python -m drake_vs.bench [--json] [--repeats N].
 
 Reports the median cost of one control tick's math (projection, pose estimation and
-the switching law) for several point counts; the realtime factor of the free-flying
+the switching law) for several point counts, and with the CBF law's QP solved at every
+tick; the realtime factor of the free-flying
 diagram on Example 2 and of the arm diagrams on the arm examples (6 and 7 joints),
 beside the same core stepped in a plain loop on Example 2; the sweep throughput in
 trials per minute; and, for the rendered camera, its realtime factor and the marker
@@ -27,13 +28,21 @@ from drake_vs.core.camera import normalize, project, project_matrix34, split_mea
 from drake_vs.core.motion import integrate_body_twist
 from drake_vs.core.rotation import rotation_from_exponential
 from drake_vs.core.servo import ServoCore
+from drake_vs.core.switching import Mode
 from drake_vs.diagram import add_camera, simulate
 from drake_vs.scenario import load_scenario, servo_spec
 from drake_vs.scenario.shipped import shipped_files
+from drake_vs.scenario.spec import barrier
 
 DIAGRAMS = shipped_files()
 EXAMPLE2 = DIAGRAMS / "example2.yaml"
-REALTIME_SCENARIOS = ("example2.yaml", "arm_example1.yaml", "arm_example2.yaml", "arm7_example2.yaml")
+REALTIME_SCENARIOS = (
+    "example2.yaml",
+    "example2_cbf.yaml",
+    "arm_example1.yaml",
+    "arm_example2.yaml",
+    "arm7_example2.yaml",
+)
 RENDERED_SCENARIOS = ("example2_rendered.yaml",)
 POINT_COUNTS = (8, 32, 128, 512)
 
@@ -70,6 +79,21 @@ def tick_microseconds(n: int, repeats: int) -> float:
     number = max(20, 4000 // n)
     times = timeit.repeat(lambda: control_tick(core, p_WP, K, X_WC, next(draws)), number=number, repeat=repeats)
     return 1e6 * statistics.median(times) / number
+
+
+def cbf_tick(n: int, repeats: int) -> dict:
+    """tick_microseconds for the cbf law, its safety filter's QP solved at every tick: the
+    margin is set 10 px beyond the point nearest the border, so that every nominal twist
+    breaks a row. Returns the median [µs] and the share of ticks the filter changed."""
+    spec, p_WP, K, X_WC, noise = tick_case(n)
+    nearest = float(spec.bands.distances(project(p_WP, X_WC, K)[0]).min())
+    cbf = dataclasses.replace(load_scenario(DIAGRAMS / "example2_cbf.yaml").cbf(), margin=nearest + 10.0)
+    core = ServoCore(dataclasses.replace(spec, law="cbf", barrier=barrier(cbf, spec.depths_desired)))
+    draws = itertools.cycle(noise)
+    modes = [control_tick(core, p_WP, K, X_WC, next(draws))[0] for _ in range(len(noise))]
+    number = 200
+    times = timeit.repeat(lambda: control_tick(core, p_WP, K, X_WC, next(draws)), number=number, repeat=repeats)
+    return {"us": 1e6 * statistics.median(times) / number, "filtered": modes.count(Mode.FILTERED) / len(modes)}
 
 
 def realtime_factor(name: str, repeats: int) -> float:
@@ -168,6 +192,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     results = {
         "tick_us": {str(n): tick_microseconds(n, args.repeats) for n in POINT_COUNTS},
+        "cbf_tick": {"8": cbf_tick(8, args.repeats)},
         "realtime_factor": {name: realtime_factor(name, max(3, args.repeats // 2)) for name in REALTIME_SCENARIOS},
         "plain_loop_realtime_factor": {"example2.yaml": plain_loop_factor("example2.yaml", max(3, args.repeats // 2))},
         "sweep_trials_per_minute": sweep_trials_per_minute(trials=8 * args.repeats),
@@ -181,6 +206,8 @@ def main(argv=None) -> int:
     print("control tick (projection + estimation + switching law), median µs:")
     for n, us in results["tick_us"].items():
         print(f"  n = {n:>3}: {us:8.1f} µs")
+    for n, tick in results["cbf_tick"].items():
+        print(f"  cbf law, its QP solved at every tick, n = {n:>3}: {tick['us']:8.1f} µs")
     print("diagram simulated faster than real time, median:")
     for name, factor in results["realtime_factor"].items():
         print(f"  {name}: {factor:.0f}x")

@@ -24,6 +24,12 @@ def one_line(message: str) -> str:
     return message.replace("\n", "\\n")
 
 
+def fail(prog: str, message: str) -> int:
+    """Prints `prog: error: message` as one line on stderr; the exit status of bad input, 2."""
+    print(one_line(f"{prog}: error: {message}"), file=sys.stderr)
+    return 2
+
+
 def positive(kind=float, at_most=float("inf")):
     """An argparse type: a finite, positive number of `kind`, at most `at_most`."""
 
@@ -142,6 +148,7 @@ def _run(argv, interrupted: threading.Event) -> int:
     from drake_vs.scenario import ScenarioError, assumption_1_warning, check_scenario, load_scenario
     from drake_vs.scenario.checks import check_run_length
     from drake_vs.scenario.shipped import resolve
+    from drake_vs.scenario.spec import servo_spec, tick_motion_bound
 
     def check_interrupt():
         if interrupted.is_set():
@@ -187,19 +194,18 @@ def _run(argv, interrupted: threading.Event) -> int:
             if record is not None:
                 record.unlink(missing_ok=True)
     except ScenarioError as e:
-        print(one_line(f"{PROG}: error: {e}"), file=sys.stderr)
-        return 2
+        return fail(PROG, str(e))
     except OSError as e:
-        print(one_line(f"{PROG}: error: cannot write results to {args.out}: {e.strerror or e}"), file=sys.stderr)
-        return 2
+        return fail(PROG, f"cannot write results to {args.out}: {e.strerror or e}")
     finally:
         notice.cancel()
     print(f"{scenario_path.name} -> {args.out}/")
     print(format_summary(summary))
     if not summary["assumption_1_held"]:
+        name, bound = tick_motion_bound(servo_spec(scenario))
         print(
             f"{PROG}: warning: assumption 1 did not hold: a point moved {summary['max_tick_shift_px']:.2f} px in one "
-            f"tick, more than the outer band ({scenario.controller.outer_band:g} px)",
+            f"tick, more than {name} ({bound:g} px)",
             file=sys.stderr,
         )
     if scenario.camera.measurement == "rendered" and trajectory.estimate_status[0] == EstimateStatus.TOO_FEW_POINTS:

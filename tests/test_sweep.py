@@ -1,5 +1,6 @@
 """Monte Carlo sweeps: the sampler, the perturbations, resuming, and Dask against processes."""
 
+import csv
 import subprocess
 import sys
 from concurrent.futures import ProcessPoolExecutor
@@ -11,7 +12,8 @@ from conftest import DIAGRAMS, ROOT
 from drake_vs.core.camera import project
 from drake_vs.core.switching import Mode
 from drake_vs.diagram import simulate
-from drake_vs.results.table import COLUMNS, read_table
+from drake_vs.results.report import leaders, markdown_table
+from drake_vs.results.table import COLUMNS, EARLIER_COLUMNS, read_table
 from drake_vs.sweep import Trial, load_sweep, run_sweep, run_trial, sample_start, trial_scenario
 
 SMALL_SWEEP = f"""
@@ -153,3 +155,62 @@ def test_a_table_with_other_columns_is_refused_and_left_untouched(small_sweep, t
     assert result.returncode == 2
     assert len(result.stderr.strip().splitlines()) == 1 and "other columns" in result.stderr
     assert (out / "results.csv").read_text() == old
+
+
+def test_a_table_of_the_columns_before_the_cbf_modes_is_resumed_and_migrated(small_sweep, tmp_path):
+    # The table of a sweep stopped halfway by an earlier version, without ticks_FILTERED and
+    # ticks_FALLBACK: its rows are kept (as 0 ticks in those modes) and the rest is run.
+    with ProcessPoolExecutor(2) as executor:
+        reference = read_table(run_sweep(small_sweep, tmp_path / "whole", executor))
+    out = tmp_path / "earlier"
+    out.mkdir()
+    (out / "resolved_sweep.yaml").write_bytes((tmp_path / "whole" / "resolved_sweep.yaml").read_bytes())
+    earlier = [{name: row[name] for name in EARLIER_COLUMNS} for row in reference[:7]]
+    with open(out / "results.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=EARLIER_COLUMNS)
+        writer.writeheader()
+        writer.writerows(earlier)
+    assert [row["ticks_FILTERED"] for row in read_table(out / "results.csv")] == ["0"] * 7
+    with ProcessPoolExecutor(2) as executor:
+        resumed = read_table(run_sweep(small_sweep, out, executor))
+    assert (out / "results.csv").read_text().splitlines()[0].split(",") == COLUMNS
+    assert _without_wall_time(resumed) == _without_wall_time(reference)
+    assert [row["wall_time"] for row in resumed[:7]] == [row["wall_time"] for row in reference[:7]]  # kept, not rerun
+
+
+def _row(trial, law, converged, fov_kept, time, wall_time, filtered=0):
+    """A row as read back from a table, of a trial of 100 ticks."""
+    row = dict.fromkeys(COLUMNS, "0")
+    row |= {"trial": str(trial), "law": law, "intrinsics_error": "0.0", "pixel_noise": "0.0"}
+    row |= {"converged": str(converged), "fov_kept": str(fov_kept), "time_to_converge": str(time) if converged else ""}
+    row |= {"path_ratio": "1.0", "final_position_error": "0.001", "final_rotation_error": "0.001"}
+    row |= {"ticks_S1": str(100 - filtered), "ticks_FILTERED": str(filtered), "wall_time": str(wall_time)}
+    return row
+
+
+def test_the_report_puts_every_law_in_one_table_and_says_where_each_wins():
+    rows = [_row(k, "switching", True, True, 100.0 + k, 0.01) for k in range(4)]
+    rows += [_row(k, "cbf", k < 3, True, 80.0 + k, 0.02, filtered=10 + k) for k in range(4)]
+    lines = {line.split(" | ")[3]: line for line in markdown_table(rows).splitlines()[2:]}
+    assert list(lines) == ["switching", "cbf"]  # in the order of LAWS
+    # success, FOV kept, t50; the CBF column; the wall time per tick (10 ms / 100 ticks = 100 us)
+    assert "| 100.0 % | 100.0 % | 101.5 |" in lines["switching"] and "| – | 0 % | 100 |" in lines["switching"]
+    assert "| 75.0 % | 100.0 % | 81.0 |" in lines["cbf"] and "| 12 | 0 % | 200 |" in lines["cbf"]
+    wins = leaders(rows)
+    assert "success: switching (100.0 %)" in wins and "FOV kept: switching, cbf (100.0 %)" in wins
+    assert "median time to converge: cbf (81.0 s)" in wins and "µs" not in wins
+
+
+def test_a_torn_row_of_an_earlier_table_is_dropped(tmp_path):
+    row = {
+        name: value for name, value in _row(0, "switching", True, True, 100.0, 0.01).items() if name in EARLIER_COLUMNS
+    }
+    table = tmp_path / "results.csv"
+    with open(table, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=EARLIER_COLUMNS)
+        writer.writeheader()
+        writer.writerow(row)
+    line = table.read_text().splitlines()[1]
+    table.write_text(table.read_text() + line.replace("0,", "1,", 1)[: len(line) - 12])  # a second row, cut short
+    rows = read_table(table)
+    assert len(rows) == 1 and rows[0]["ticks_FALLBACK"] == "0"

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from drake_vs.core.barrier import FILTERED_LAWS, ROWS_PER_POINT, Barrier, SafetyFilter, barrier_rows, shortfall
 from drake_vs.core.camera import border_distance, normalize_visible, split_measurement
 from drake_vs.core.estimation import (
     EssentialFit,
@@ -70,6 +71,7 @@ class ServoSpec:
     dwell: float  # shortest time in a state of Table I before a switch that restricts no more [s]
     max_retreat: float  # longest backward motion waiting for missing points [s]
     terminal_error: float  # image error below which IBVS finishes inside A0; 0: never
+    barrier: Barrier | None  # the safety filter of the CBF laws (core.barrier); None for the others
 
     def ticks(self, duration: float) -> int:
         """A duration [s] as a number of control ticks."""
@@ -94,7 +96,7 @@ class ServoSpec:
         thresholds = (self.rotation_threshold, self.stop_threshold, self.hysteresis)
         ticks = (self.ticks(self.dwell), self.ticks(self.max_retreat))
         return (
-            LAWS.index(self.law),
+            LAWS.index(FILTERED_LAWS.get(self.law, self.law)),
             bands,
             gains,
             *(np.ascontiguousarray(a, dtype=float) for a in arrays),
@@ -102,6 +104,12 @@ class ServoSpec:
             *ticks,
             float(self.terminal_error),
         )
+
+    @functools.cached_property
+    def _safety_filter(self) -> SafetyFilter:
+        """The CBF laws' QP, built once per spec (one per simulated servo, which a sweep
+        builds in its worker; the program is neither shared between threads nor pickled)."""
+        return SafetyFilter(ROWS_PER_POINT * len(self.m_desired), self.barrier.depth_scale)
 
 
 def noise_image_error(K_hat_inv: np.ndarray, pixel_noise: float, squared: bool = False) -> float:
@@ -247,13 +255,37 @@ def control(spec: ServoSpec, memory: np.ndarray, measurement: np.ndarray, estima
     which it is given up. A missing point last seen inside A0, or given up, is occluded:
     it is left out, and the servo goes on with the visible points (holding if fewer than
     8 remain). The baselines leave every missing point out.
+
+    The CBF laws pass their baseline's twist through the safety filter (core.barrier):
+    FILTERED when it changed the twist (CONVERGED stays), FALLBACK (backward motion, law
+    (5)) when its QP has no solution.
     """
     mode, twist, memory = _control(memory, measurement, estimate, *spec._controller_constants)
+    if spec.barrier is not None:
+        mode, twist = _filter(spec, mode, twist, measurement, estimate)
     return Mode(mode), twist, memory
+
+
+def _filter(spec: ServoSpec, mode: int, nominal: np.ndarray, measurement: np.ndarray, estimate: np.ndarray):
+    """(mode, twist [omega; v] (frame C) [rad/s; m/s]) after the safety filter, from the
+    law's mode and nominal twist (HOLD's zero twist too), the measurement (3n) and the
+    estimate vector (Estimate). The nominal ones if the twist meets every row; at the goal
+    (CONVERGED) the mode stays, whatever the filter does. Otherwise FILTERED and the QP's
+    twist, or FALLBACK and law (5), backward motion, which moves every point towards the
+    principal point at any depth."""
+    A, lower = barrier_rows(measurement, spec.K_hat, spec.K_hat_inv, spec.bands.width, spec.bands.height, spec.barrier)
+    if shortfall(A, lower, nominal) == 0.0:
+        return mode, nominal
+    twist = spec._safety_filter.solve(nominal, A, lower)
+    if twist is None:
+        r, t_dir, parallax, error = estimate[1:4], estimate[4:7], estimate[7], estimate[9]
+        return _FALLBACK, pose_twist(S3, r, t_dir, parallax, error, spec.gains)
+    return (mode if mode == _CONVERGED else _FILTERED), twist
 
 
 _SWITCHING, _PBVS, _IBVS = (LAWS.index(law) for law in ("switching", "pbvs", "ibvs"))
 _CONVERGED, _HOLD, _TERMINAL = int(Mode.CONVERGED), int(Mode.HOLD), int(Mode.TERMINAL)
+_FILTERED, _FALLBACK = int(Mode.FILTERED), int(Mode.FALLBACK)
 _UNUSABLE = (int(EstimateStatus.TOO_FEW_POINTS), int(EstimateStatus.DEGENERATE))
 
 

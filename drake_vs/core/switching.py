@@ -17,11 +17,13 @@ from drake_vs.core.camera import (
     point_velocity_translation,
 )
 
-LAWS = ("switching", "pbvs", "ibvs")
+# The switching law, its baselines, and the baselines through a CBF safety filter (core.barrier).
+LAWS = ("switching", "pbvs", "ibvs", "cbf", "cbf_ibvs")
 
 
 class Mode(enum.IntEnum):
-    """The controller's mode: Table I's states, plus converged, hold and the terminal phase."""
+    """The controller's mode: Table I's states, plus converged, hold, the terminal phase and
+    the CBF filter's two outcomes."""
 
     CONVERGED = 0  # image error below the stop threshold, at the goal: the law keeps regulating
     S1 = 1  # PBVS, law (1); the baselines report S1 while servoing
@@ -30,6 +32,8 @@ class Mode(enum.IntEnum):
     S3 = 4  # backward along the optical axis, law (5)
     HOLD = 5  # no usable pose estimate and no point to bring back: zero twist
     TERMINAL = 6  # image-based terminal phase (IBVS), every point inside A0 (optional)
+    FILTERED = 7  # CBF laws: the safety filter changed the nominal twist
+    FALLBACK = 8  # CBF laws: the filter's QP had no solution; backward motion, law (5)
 
 
 # The modes as the compiled functions see them (plain ints).

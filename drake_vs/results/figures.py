@@ -12,6 +12,7 @@ from drake_vs.core.camera import split_measurement
 from drake_vs.core.detection import detect_markers
 from drake_vs.core.rotation import rotation_angles
 from drake_vs.core.switching import Mode
+from drake_vs.scenario.spec import servo_spec
 
 MODE_COLORS = {
     Mode.CONVERGED: "#d9f2d9",
@@ -21,6 +22,8 @@ MODE_COLORS = {
     Mode.S3: "#f8c9c4",
     Mode.HOLD: "#d0d0d0",
     Mode.TERMINAL: "#e3d4f5",
+    Mode.FILTERED: "#ffd8a8",
+    Mode.FALLBACK: "#c9a0a0",
 }
 # What each state commands: the laws of Table I, and the states around them.
 MODE_LABELS = {
@@ -31,6 +34,8 @@ MODE_LABELS = {
     Mode.TERMINAL: "TERMINAL: IBVS finish",
     Mode.CONVERGED: "CONVERGED: at the goal",
     Mode.HOLD: "HOLD: too few points",
+    Mode.FILTERED: "FILTERED: CBF changed the twist",
+    Mode.FALLBACK: "FALLBACK: no CBF solution, law (5)",
 }
 
 
@@ -79,10 +84,14 @@ def draw_velocities(axes, trajectory) -> None:
     axes[1].set_xlabel("time [s]")
 
 
-def draw_camera_view(ax, trajectory, scenario) -> None:
-    """Each point's image trajectory, with the border and both bands (Figs. 2-3 (d))."""
-    tr, bands = trajectory, scenario.bands()
-    _band_edges(ax, bands)
+def draw_camera_view(ax, trajectory, scenario, title=None, legend=True) -> None:
+    """Each point's image trajectory, with the border and both bands (Figs. 2-3 (d)), or
+    for a CBF law its margin."""
+    tr, bands, barrier = trajectory, scenario.bands(), servo_spec(scenario).barrier
+    if barrier is not None:
+        _margin(ax, bands, barrier.margin)
+    else:
+        _band_edges(ax, bands)
     desired = scenario.desired_pixels()
     outside = (tr.depth <= 0) | (bands.distances(tr.image_points.reshape(-1, 2)).reshape(tr.depth.shape) < 0)
     lost_label = "left the image"
@@ -105,13 +114,48 @@ def draw_camera_view(ax, trajectory, scenario) -> None:
             lost_label = None
     ax.plot(tr.image_points[0, :, 0], tr.image_points[0, :, 1], "o", mfc="none", color="C0", label="initial")
     ax.plot(desired[:, 0], desired[:, 1], "x", color="r", label="desired (numbered from 0)")
-    ax.set_title("image trajectories of the points, with the bands A2 and A1", fontsize="medium")
+    regions = "the CBF margin" if barrier is not None else "the bands A2 and A1"
+    ax.set_title(title or f"image trajectories of the points, with {regions}", fontsize="medium")
     ax.set_xlim(-0.05 * bands.width, 1.05 * bands.width)
     ax.set_ylim(1.05 * bands.height, -0.05 * bands.height)  # image v axis points down
     ax.set_aspect("equal")
     ax.set_xlabel("u [px]")
     ax.set_ylabel("v [px]")
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=5, fontsize="small", frameon=False)
+    if legend:
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=5, fontsize="small", frameon=False)
+
+
+def law_comparison_grid(count: int) -> tuple[int, int]:
+    """(rows, columns) of the panels of draw_law_comparison for `count` laws."""
+    columns = 3 if count > 4 else 2
+    return -(-count // columns), columns
+
+
+def law_comparison_figure(runs) -> Figure:
+    """draw_law_comparison on a figure of its own: panels 4 in wide at the image's aspect,
+    with room for each one's title and axis labels, and the legend."""
+    rows, columns = law_comparison_grid(len(runs))
+    camera = runs[0][0].camera
+    fig = Figure(figsize=(4 * columns, rows * (4 * camera.height / camera.width + 0.6) + 0.7), layout="constrained")
+    draw_law_comparison(fig, runs)
+    return fig
+
+
+def draw_law_comparison(fig, runs) -> None:
+    """The image trajectories of several laws from the same start, one panel each: runs is
+    a list of (scenario, trajectory, summary) (summary.summarize), one per law."""
+    axes = np.atleast_1d(fig.subplots(*law_comparison_grid(len(runs)))).ravel()
+    for ax, (scenario, trajectory, summary) in zip(axes, runs, strict=False):
+        kept = "every point kept" if summary["fov_kept"] else "a point lost"
+        converged = f"converged at {summary['time_to_converge']:.0f} s" if summary["converged"] else "not converged"
+        draw_camera_view(ax, trajectory, scenario, title=f"{summary['law']}: {kept}, {converged}", legend=False)
+    for ax in axes[len(runs) :]:
+        ax.set_visible(False)
+    handles = {}
+    for ax in axes[: len(runs)]:  # each label once, from the panels that have it
+        handles |= {label: h for h, label in zip(*ax.get_legend_handles_labels(), strict=True) if label not in handles}
+    fig.legend(handles.values(), handles.keys(), loc="outside lower center", ncol=len(handles), fontsize="small")
+    fig.suptitle("the true image trajectories of every law from the same start", fontsize="medium")
 
 
 def draw_path_3d(ax, trajectory, scenario) -> None:
@@ -162,9 +206,11 @@ def draw_errors(axes, trajectory, label=None) -> None:
 
 
 def draw_state_timeline(ax, trajectory) -> None:
-    """The controller's state at every tick, in the order of Table I's restrictiveness."""
+    """The controller's state at every tick, in the order of Table I's restrictiveness
+    (the states that occur, and S1 to S3)."""
     tr = trajectory
-    order = list(MODE_LABELS)  # S1, S2R, S2T, S3, then the states around the laws
+    table_i = (Mode.S1, Mode.S2R, Mode.S2T, Mode.S3)
+    order = [m for m in MODE_LABELS if m in table_i or np.any(tr.state == m)]  # Table I, then the others
     level = np.array([order.index(Mode(int(m))) for m in tr.state])
     _shade_states(ax, tr.time, tr.state)
     ax.step(tr.time, level, where="post", color="k", lw=0.8)
@@ -182,6 +228,15 @@ def _band_edges(ax, bands) -> None:
     for inset, style, label in ((bands.outer, ":", "A2 | A1"), (bands.a0_edge, "--", "A1 | A0")):
         size = (bands.width - 2 * inset, bands.height - 2 * inset)
         ax.add_patch(Rectangle((inset, inset), *size, fill=False, ls=style, color="0.4", label=label))
+
+
+def _margin(ax, bands, margin: float) -> None:
+    """The image border and the CBF margin inside it, labelled."""
+    ax.add_patch(Rectangle((0, 0), bands.width, bands.height, fill=False, lw=1.5, color="k"))
+    size = (bands.width - 2 * margin, bands.height - 2 * margin)
+    ax.add_patch(
+        Rectangle((margin, margin), *size, fill=False, ls=":", color="tab:orange", label=f"CBF margin ({margin:g} px)")
+    )
 
 
 def draw_camera_frames(fig, trajectory, scenario) -> None:

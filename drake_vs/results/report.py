@@ -1,4 +1,5 @@
-"""The report of a sweep: a table per law and figures, from the results table alone."""
+"""The report of a sweep, from the results table alone: one table of every law and swept
+value, where each law wins, and figures."""
 
 from pathlib import Path
 
@@ -6,6 +7,8 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
+from drake_vs.core.barrier import FILTERED_LAWS
+from drake_vs.core.switching import LAWS, Mode
 from drake_vs.results.table import read_table
 from drake_vs.results.writing import write_file_atomically
 
@@ -21,9 +24,13 @@ def _numbers(rows, name):
 
 
 def law_statistics(rows: list[dict]) -> dict:
-    """Success (converged with every point kept), FOV-kept and convergence figures of some rows."""
+    """Success (converged with every point kept), FOV-kept and convergence figures of some
+    rows; the switches, the ticks a CBF filter acted (FILTERED or FALLBACK) and the wall
+    time per control tick of the whole trial (simulator included)."""
     success = _truth(rows, "converged") & _truth(rows, "fov_kept")
     times = _numbers(rows, "time_to_converge")[success]
+    ticks = sum(_numbers(rows, f"ticks_{mode.name}") for mode in Mode)
+    cbf_acted = _numbers(rows, "ticks_FILTERED") + _numbers(rows, "ticks_FALLBACK")
     return {
         "trials": len(rows),
         "success": success.mean(),
@@ -34,8 +41,46 @@ def law_statistics(rows: list[dict]) -> dict:
         "position_error": np.median(_numbers(rows, "final_position_error")[success]) if success.any() else np.nan,
         "rotation_error": np.median(_numbers(rows, "final_rotation_error")[success]) if success.any() else np.nan,
         "switches": np.median(_numbers(rows, "switches")),
-        "backed_off": (_numbers(rows, "ticks_S3") > 0).mean(),
+        "cbf_acted": np.median(cbf_acted) if rows[0]["law"] in FILTERED_LAWS else np.nan,
+        "backed_off": ((_numbers(rows, "ticks_S3") + _numbers(rows, "ticks_FALLBACK")) > 0).mean(),
+        "tick_us": np.median(1e6 * _numbers(rows, "wall_time") / np.maximum(ticks, 1)),
     }
+
+
+# The columns of the table on which laws are ranked: what "best" means for each (higher or
+# lower), and how it is shown. Not the wall time per tick: the workers share the machine,
+# and a resumed table holds rows of other runs (the benchmark measures the tick).
+RANKED_COLUMNS = (
+    ("success", "success", max, lambda v: f"{100 * v:.1f} %"),
+    ("fov_kept", "FOV kept", max, lambda v: f"{100 * v:.1f} %"),
+    ("t50", "median time to converge", min, lambda v: f"{v:.1f} s"),
+    ("path_ratio", "path / straight line", min, lambda v: f"{v:.2f}"),
+    ("position_error", "final position error", min, lambda v: f"{1e3 * v:.2f} mm"),
+)
+
+
+def leaders(rows: list[dict]) -> str:
+    """For each combination of swept values, the law (or laws, when equal as shown) that is
+    best on each of RANKED_COLUMNS: where each law wins."""
+    lines = []
+    for values, by_law in _groups(rows).items():
+        stats = {law: law_statistics(group) for law, group in by_law.items()}
+        where = ", ".join(f"{d} {v}" for d, v in zip(DIMENSIONS, values, strict=True))
+        lines.append(f"- {where}:")
+        for name, label, best, show in RANKED_COLUMNS:
+            shown = {law: show(s[name]) for law, s in stats.items() if not np.isnan(s[name])}
+            if shown:
+                top = show(best(stats[law][name] for law in shown))
+                lines.append(f"  - {label}: {', '.join(law for law in shown if shown[law] == top)} ({top})")
+    return "\n".join(lines)
+
+
+def _groups(rows: list[dict]) -> dict:
+    """Rows by the swept values (in their numeric order), then by law (in the order of LAWS)."""
+    groups = {}
+    for row in sorted(rows, key=lambda row: (*(float(row[d]) for d in DIMENSIONS), LAWS.index(row["law"]))):
+        groups.setdefault(tuple(row[d] for d in DIMENSIONS), {}).setdefault(row["law"], []).append(row)
+    return groups
 
 
 def _number(value: float, spec: str) -> str:
@@ -43,28 +88,28 @@ def _number(value: float, spec: str) -> str:
 
 
 def markdown_table(rows: list[dict]) -> str:
-    """One line per law and combination of swept values."""
-    header = "| law | " + " | ".join(DIMENSIONS) + " | trials | success | FOV kept | t50 (s) | t90 (s) |"
-    header += " path / straight (median) | final error (median, mm / mrad) | switches (median) | used S3 |"
+    """One line per combination of swept values and law, the laws of a combination together."""
+    header = "| " + " | ".join(DIMENSIONS) + " | law | trials | success | FOV kept | t50 (s) | t90 (s) |"
+    header += " path / straight (median) | final error (median, mm / mrad) | switches (median) |"
+    header += " CBF acted (median ticks) | backed off (S3 or fallback) | µs per tick (median) |"
     lines = [header, "|" + "---|" * (header.count("|") - 1)]
-    groups = {}
-    for row in rows:
-        groups.setdefault((row["law"], *(row[d] for d in DIMENSIONS)), []).append(row)
-    for (law, *values), group in sorted(groups.items(), key=lambda item: (item[0][0], *map(float, item[0][1:]))):
-        s = law_statistics(group)
-        lines.append(
-            f"| {law} | " + " | ".join(values) + f" | {s['trials']} | {100 * s['success']:.1f} % | "
-            f"{100 * s['fov_kept']:.1f} % | {_number(s['t50'], '.1f')} | {_number(s['t90'], '.1f')} | "
-            f"{_number(s['path_ratio'], '.2f')} | {_number(1e3 * s['position_error'], '.2f')} / "
-            f"{_number(1e3 * s['rotation_error'], '.2f')} | {s['switches']:.0f} | {100 * s['backed_off']:.0f} % |"
-        )
+    for values, by_law in _groups(rows).items():
+        for law, group in by_law.items():
+            s = law_statistics(group)
+            lines.append(
+                "| " + " | ".join(values) + f" | {law} | {s['trials']} | {100 * s['success']:.1f} % | "
+                f"{100 * s['fov_kept']:.1f} % | {_number(s['t50'], '.1f')} | {_number(s['t90'], '.1f')} | "
+                f"{_number(s['path_ratio'], '.2f')} | {_number(1e3 * s['position_error'], '.2f')} / "
+                f"{_number(1e3 * s['rotation_error'], '.2f')} | {s['switches']:.0f} | "
+                f"{_number(s['cbf_acted'], '.0f')} | {100 * s['backed_off']:.0f} % | {s['tick_us']:.0f} |"
+            )
     return "\n".join(lines)
 
 
 def write_report(table: Path, out_dir: Path, command: str) -> Path:
     """Writes out_dir/report.md and out_dir/figures/{outcomes,convergence_times}.png."""
     rows = read_table(Path(table))
-    laws = sorted({row["law"] for row in rows})
+    laws = [law for law in LAWS if any(row["law"] == law for row in rows)]
     figures = Path(out_dir) / "figures"
     figures.mkdir(parents=True, exist_ok=True)
     fig = Figure(figsize=(10, 2.6 * len(laws)))
@@ -112,8 +157,15 @@ def write_report(table: Path, out_dir: Path, command: str) -> Path:
     text = (
         "# Sweep report\n\n"
         f"`{command}`: {len(rows)} trials. Success: converged with every point kept in the image at every tick. "
-        "Final errors: the true camera pose at the end of the successful trials.\n\n"
+        "Final errors: the true camera pose at the end of the successful trials. Switches: changes of the "
+        "commanded law (for a CBF law, of the filter acting or not); CBF acted: ticks at which the safety filter "
+        "changed the nominal twist or fell back; µs per tick: a trial's wall time (simulator included) over its "
+        "control ticks.\n\n"
         + markdown_table(rows)
+        + "\n\n## Where each law wins\n\nThe best law on each column (ties as shown). The time to converge, the "
+        "path and the final error are over each law's own successful trials, which are not the same starts for "
+        "every law: a law that fails the hard starts is timed on the easy ones.\n\n"
+        + leaders(rows)
         + "\n\n![outcome against the initial rotation and distance](figures/outcomes.png)\n\n"
         "![convergence times](figures/convergence_times.png)\n"
     )

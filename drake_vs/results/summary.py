@@ -7,7 +7,7 @@ from drake_vs.core.rotation import rotation_angles
 from drake_vs.core.switching import Mode
 from drake_vs.results.trajectory import CarrierStatus, Trajectory
 from drake_vs.scenario.schema import Scenario
-from drake_vs.scenario.spec import servo_spec
+from drake_vs.scenario.spec import servo_spec, tick_motion_bound
 
 
 def _converged_since(state: np.ndarray, time: np.ndarray, settle_time: float):
@@ -54,7 +54,7 @@ def summarize(trajectory: Trajectory, scenario: Scenario) -> dict:
         "fov_kept": bool(np.all(margins >= 0)),
         "min_margin_px": float(margins.min()),
         "max_tick_shift_px": max_shift,
-        "assumption_1_held": max_shift <= spec.bands.outer,
+        "assumption_1_held": max_shift <= tick_motion_bound(spec)[1],
         "ticks": {mode.name: int(np.count_nonzero(tr.state == mode)) for mode in Mode},
         "switches": switches,
         "switches_per_second": switches / duration if duration > 0 else 0.0,

@@ -18,6 +18,11 @@ COLUMNS = (
     + [f"ticks_{mode.name}" for mode in Mode]
     + ["wall_time"]
 )
+# Modes added since the first tables were written: a table of earlier columns, without
+# their ticks_ columns, is read as 0 ticks in them (its laws had no such modes) and is
+# written back with this version's columns when a sweep resumes it.
+ADDED_MODES = (Mode.FILTERED, Mode.FALLBACK)
+EARLIER_COLUMNS = [name for name in COLUMNS if name not in {f"ticks_{mode.name}" for mode in ADDED_MODES}]
 MAX_LINE = 4096  # characters: a row is a few hundred
 _INTEGERS = {"trial", "lost_points", "switches", *(f"ticks_{mode.name}" for mode in Mode)}
 _BOOLEANS = {"fov_kept", "converged"}
@@ -73,16 +78,17 @@ def read_table(path: Path) -> list[dict]:
         return []
     lines = path.read_bytes().split(b"\n")
     torn = lines.pop()  # empty when the file ends with its newline
-    rows, seen = [], {}
+    rows, seen, columns = [], {}, COLUMNS
     for number, raw in enumerate(lines, start=1):
         fields = _fields(path, number, raw)
         if number == 1:
-            if fields != COLUMNS:
+            if fields not in (COLUMNS, EARLIER_COLUMNS):
                 raise ScenarioError(f"{path} has other columns than this version writes; use another --out")
+            columns = fields
             continue
-        if len(fields) != len(COLUMNS):
-            raise ScenarioError(f"{path} line {number}: {len(fields)} fields, {len(COLUMNS)} expected")
-        row = dict(zip(COLUMNS, fields, strict=True))
+        if len(fields) != len(columns):
+            raise ScenarioError(f"{path} line {number}: {len(fields)} fields, {len(columns)} expected")
+        row = dict.fromkeys(COLUMNS, "0") | dict(zip(columns, fields, strict=True))
         try:
             for name, text in row.items():
                 _check_value(name, text)
@@ -94,7 +100,7 @@ def read_table(path: Path) -> list[dict]:
         seen[key] = number
         rows.append(row)
     if torn:
-        _check_torn(path, len(lines) + 1, torn)
+        _check_torn(path, len(lines) + 1, torn, columns)
     return rows
 
 
@@ -111,14 +117,14 @@ def _fields(path: Path, number: int, raw: bytes) -> list:
         raise ScenarioError(f"{path} line {number}: {e}") from None
 
 
-def _check_torn(path: Path, number: int, raw: bytes) -> None:
+def _check_torn(path: Path, number: int, raw: bytes, columns: list) -> None:
     """Raises ScenarioError unless the unfinished last line is the start of a valid line
     (its last field may be cut anywhere, so only the fields before it are checked)."""
     fields = _fields(path, number, raw)
-    if len(fields) > len(COLUMNS):
-        raise ScenarioError(f"{path} line {number}: {len(fields)} fields, {len(COLUMNS)} expected")
+    if len(fields) > len(columns):
+        raise ScenarioError(f"{path} line {number}: {len(fields)} fields, {len(columns)} expected")
     try:
-        for name, text in zip(COLUMNS, fields[:-1], strict=False):
+        for name, text in zip(columns, fields[:-1], strict=False):
             if number == 1 and text != name:
                 raise ValueError("the header is not this version's")
             if number > 1:

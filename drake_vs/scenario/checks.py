@@ -17,6 +17,7 @@ from pydrake.geometry import RenderEngineVtkParams
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import AddModel, AddWeld, ModelDirective
 
+from drake_vs.core.barrier import FILTERED_LAWS
 from drake_vs.core.camera import normalize, project
 from drake_vs.core.estimation import EstimateStatus, estimate_relative_pose
 from drake_vs.core.rotation import rotation_from_exponential
@@ -270,6 +271,7 @@ def check_scenario(s: Scenario) -> None:
     for f in dataclasses.fields(GainsConfig):
         if getattr(ctl.gains, f.name) <= 0:
             raise ScenarioError(f"controller.gains.{f.name} must be positive")
+    _check_cbf(s)
     if 2 * (ctl.inner_band + ctl.outer_band) >= min(cam.width, cam.height):
         raise ScenarioError("controller.inner_band + outer_band leave no area A0 in the image")
     if s.simulation.duration <= 0:
@@ -292,6 +294,27 @@ def check_scenario(s: Scenario) -> None:
     if cam.measurement == "rendered":
         _check_rendered(s)
     _check_points(s)
+
+
+# Beyond this, the filter's rows span more than 10^4 in scale (their translational part
+# goes as 1/Z), and a depth known only within a factor of 100 either way keeps nothing.
+MAX_DEPTH_RATIO = 100.0
+
+
+def _check_cbf(s: Scenario) -> None:
+    cbf, period = s.cbf(), s.controller.period
+    if not 0 < cbf.margin < min(s.camera.width, s.camera.height) / 2:
+        raise ScenarioError(f"controller.cbf.margin must be positive and leave part of the image, got {cbf.margin}")
+    if not 0 < cbf.alpha * period <= 1:
+        raise ScenarioError(
+            f"controller.cbf.alpha must be in (0, 1/period] = (0, {1 / period:g}] 1/s (the barrier is "
+            f"sampled every period), got {cbf.alpha}"
+        )
+    if not 1 <= cbf.depth_ratio <= MAX_DEPTH_RATIO:
+        raise ScenarioError(
+            f"controller.cbf.depth_ratio must be in [1, {MAX_DEPTH_RATIO:g}] (depths from Z*/ratio to Z* ratio), "
+            f"got {cbf.depth_ratio}"
+        )
 
 
 MAX_RENDERED_SIDE = 4096  # px: a rendered image is held in memory at every tick
@@ -398,6 +421,10 @@ def _check_points(s: Scenario) -> None:
         raise ScenarioError("a target point is behind the desired camera (z <= 0)")
     if np.any(bands.distances(desired) < bands.inner + bands.outer):
         raise ScenarioError("the desired view is not inside A0 (assumption 2): a point lies in the bands")
+    if s.controller.law in FILTERED_LAWS and np.any(bands.distances(desired) < s.cbf().margin):
+        raise ScenarioError(
+            "the desired view is not controller.cbf.margin inside the image: the goal breaks the barrier"
+        )
     initial, depths = project(p_WP, s.X_WC_initial(), s.K())
     if np.any(depths <= 0):
         raise ScenarioError(f"target.points[{int(np.argmin(depths))}] (counted from 0) is behind the initial camera")

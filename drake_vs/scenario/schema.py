@@ -68,8 +68,22 @@ class GainsConfig:
 
 
 @dataclass
+class CbfConfig:
+    """The safety filter of the CBF laws (drake_vs.core.barrier)."""
+
+    margin: float = 5.0  # every point is kept this far inside the image [px]; as the outer band, >= one tick's motion
+    # Barrier rate: dh/dt >= -alpha h [1/s], alpha * period <= 1. At the fastest image speed
+    # assumption 1 allows (the outer band in a tick, 100 px/s), 10 /s slows a point from 10 px
+    # beyond the margin on: the width of A1 + A2, where Table I acts.
+    alpha: float = 10.0
+    # The rows hold for every depth in [min Z* / depth_ratio, max Z* * depth_ratio], Z* the
+    # desired depths [m] (the true depths are not measured).
+    depth_ratio: float = 3.0
+
+
+@dataclass
 class ControllerConfig:
-    law: str = "switching"  # switching | pbvs | ibvs
+    law: str = "switching"  # switching | pbvs | ibvs | cbf (pbvs filtered) | cbf_ibvs (ibvs filtered)
     period: float = 0.05  # control period [s]
     inner_band: float = 5.0  # A1 thickness [px]
     outer_band: float = 5.0  # A2 thickness [px]
@@ -87,6 +101,7 @@ class ControllerConfig:
     dwell: float = 0.5  # shortest time in a state of Table I before a switch that restricts no more [s]
     max_retreat: float = 5.0  # longest backward motion waiting for a point that left the image [s]
     terminal_error: float = 0.0  # below this image error, with every point in A0, finish with IBVS; 0: never
+    cbf: CbfConfig | None = None  # the CBF laws' filter; default CbfConfig()
 
 
 @dataclass
@@ -167,6 +182,10 @@ class Scenario:
     def bands(self) -> ImageBands:
         c = self.controller
         return ImageBands(self.camera.width, self.camera.height, c.inner_band, c.outer_band)
+
+    def cbf(self) -> CbfConfig:
+        """controller.cbf, or its defaults."""
+        return self.controller.cbf or CbfConfig()
 
     def desired_pixels(self) -> np.ndarray:
         """The desired view (n, 2) [px], taken by the true camera at X_WC = identity."""

@@ -2,11 +2,12 @@
 
 import numpy as np
 
+from drake_vs.core.barrier import FILTERED_LAWS, Barrier, depth_interval
 from drake_vs.core.camera import normalize, project
 from drake_vs.core.motion import integrate_body_twist
 from drake_vs.core.servo import ServoCore, ServoSpec, noise_image_error
 from drake_vs.core.switching import Gains, Mode, ibvs_twist, pose_twist
-from drake_vs.scenario.schema import Scenario
+from drake_vs.scenario.schema import CbfConfig, Scenario
 
 
 def servo_spec(s: Scenario) -> ServoSpec:
@@ -17,6 +18,7 @@ def servo_spec(s: Scenario) -> ServoSpec:
     K_hat_inv = np.linalg.inv(K_hat)
     squared = c.image_error == "mean_squared_norm"
     noise = s.assumed_pixel_noise()
+    depths_desired = s.points()[:, 2].copy()
     return ServoSpec(
         law=c.law,
         period=c.period,
@@ -24,7 +26,7 @@ def servo_spec(s: Scenario) -> ServoSpec:
         K_hat=K_hat,
         K_hat_inv=K_hat_inv,
         m_desired=normalize(s.desired_pixels(), K_hat_inv),
-        depths_desired=s.points()[:, 2].copy(),
+        depths_desired=depths_desired,
         gains=Gains(g.rotation, g.translation, g.backward, g.image),
         rotation_threshold=c.rotation_threshold,
         stop_threshold=max(c.stop_error, 2.0 * noise_image_error(K_hat_inv, noise, squared)),
@@ -34,7 +36,15 @@ def servo_spec(s: Scenario) -> ServoSpec:
         dwell=c.dwell,
         max_retreat=c.max_retreat,
         terminal_error=c.terminal_error,
+        barrier=barrier(s.cbf(), depths_desired) if c.law in FILTERED_LAWS else None,
     )
+
+
+def barrier(cbf: CbfConfig, depths_desired: np.ndarray) -> Barrier:
+    """The safety filter's constants from controller.cbf and the desired depths Z* [m]:
+    the depth interval widened from Z* by the ratio, v weighed at the mean desired depth."""
+    depth_min, depth_max = depth_interval(depths_desired, cbf.depth_ratio)
+    return Barrier(cbf.margin, cbf.alpha, depth_min, depth_max, float(np.mean(depths_desired)))
 
 
 def first_tick_shift(s: Scenario) -> float:
@@ -45,13 +55,13 @@ def first_tick_shift(s: Scenario) -> float:
     pixels, _ = project(p_WP, X_WC, s.K())
     visible = np.ones(len(p_WP), bool)
     _, twist, est = ServoCore(spec).step(pixels, visible)
-    twists = [twist]
-    if spec.law != "ibvs":
-        pose = est.pose
-        twists += [
-            pose_twist(mode, pose.r, pose.t_dir, pose.parallax, est.image_error, spec.gains)
-            for mode in (Mode.S1, Mode.S2R, Mode.S2T, Mode.S3)
-        ]
+    twists = [twist]  # a CBF law's is filtered
+    if spec.law in ("switching", "pbvs"):
+        modes = (Mode.S1, Mode.S2R, Mode.S2T, Mode.S3)
+    else:
+        modes = (Mode.S3,) if spec.barrier is not None else ()  # the CBF laws' fallback
+    pose = est.pose
+    twists += [pose_twist(mode, pose.r, pose.t_dir, pose.parallax, est.image_error, spec.gains) for mode in modes]
     if spec.terminal_error > 0:
         m = normalize(pixels, spec.K_hat_inv)
         twists.append(ibvs_twist(m, spec.m_desired, spec.depths_desired, spec.gains.image))
@@ -62,12 +72,22 @@ def first_tick_shift(s: Scenario) -> float:
     return float(max(shifts))
 
 
+def tick_motion_bound(spec: ServoSpec) -> tuple[str, float]:
+    """What a point's image motion in one tick must not exceed (assumption 1), and its
+    name: the outer band, or for a CBF law its margin [px]."""
+    if spec.barrier is not None:
+        return "controller.cbf.margin", spec.barrier.margin
+    return "the outer band", spec.bands.outer
+
+
 def assumption_1_warning(s: Scenario) -> str | None:
-    """A warning when the gains break assumption 1 at the start, else None."""
+    """A warning when the gains break assumption 1 at the start, else None: a point could
+    move further in a tick than tick_motion_bound allows."""
     shift = first_tick_shift(s)
-    if shift > s.controller.outer_band:
+    name, bound = tick_motion_bound(servo_spec(s))
+    if shift > bound:
         return (
             f"gains may break assumption 1: the first tick can move a point {shift:.1f} px, "
-            f"more than the outer band ({s.controller.outer_band:g} px)"
+            f"more than {name} ({bound:g} px)"
         )
     return None

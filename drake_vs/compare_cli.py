@@ -1,0 +1,76 @@
+"""The compare command: every law from one scenario's start, side by side.
+
+Runs the scenario under each law (its own controller settings otherwise) and writes one
+figure of the true image trajectories, a panel per law, and prints each run's summary.
+"""
+
+import dataclasses
+import sys
+from pathlib import Path
+
+from drake_vs.simulate_cli import OneLineParser, fail, positive
+
+PROG = "drake-vs-compare"
+
+
+def parse_args(argv, laws):
+    parser = OneLineParser(
+        prog=PROG, description="Run every law from the same start and draw their image trajectories."
+    )
+    parser.add_argument(
+        "scenario", nargs="?", default="example2_cbf", help="scenario YAML or shipped name (default: example2_cbf)"
+    )
+    parser.add_argument(
+        "--out", default="law_comparison.png", help="the figure to write (PNG; default: law_comparison.png)"
+    )
+    parser.add_argument("--laws", nargs="+", choices=laws, default=list(laws), help="the laws to run (default: all)")
+    parser.add_argument("--duration", type=positive(), help="override simulation.duration [s]")
+    args = parser.parse_args(argv)
+    if len(set(args.laws)) != len(args.laws):
+        parser.error(f"--laws lists a law twice: {' '.join(args.laws)}")
+    out = Path(args.out)
+    if out.suffix.lower() != ".png" or out.is_dir() or not out.absolute().parent.is_dir():
+        parser.error(f"--out must be a PNG file in an existing folder, got {args.out}")
+    return args
+
+
+def main(argv=None) -> int:
+    from drake_vs.core.switching import LAWS
+    from drake_vs.diagram import simulate
+    from drake_vs.results.figures import law_comparison_figure
+    from drake_vs.results.summary import format_summary, summarize
+    from drake_vs.results.writing import write_file_atomically
+    from drake_vs.scenario import ScenarioError, check_scenario, load_scenario
+    from drake_vs.scenario.checks import check_run_length
+    from drake_vs.scenario.shipped import resolve
+
+    args = parse_args(argv, LAWS)
+    try:
+        base = load_scenario(resolve(args.scenario))
+        if base.robot is not None:
+            raise ScenarioError("the comparison runs the free-flying camera; the scenario has a robot")
+        scenarios = []
+        for law in args.laws:  # every law checked before any runs
+            scenario = dataclasses.replace(base, controller=dataclasses.replace(base.controller, law=law))
+            if args.duration:
+                scenario.simulation = dataclasses.replace(scenario.simulation, duration=args.duration)
+            check_scenario(scenario)
+            check_run_length(scenario)
+            scenarios.append(scenario)
+        runs = []
+        for scenario in scenarios:
+            trajectory = simulate(scenario)
+            runs.append((scenario, trajectory, summarize(trajectory, scenario)))
+            print(format_summary(runs[-1][2]).splitlines()[0], flush=True)
+        fig = law_comparison_figure(runs)
+        write_file_atomically(Path(args.out), lambda f: fig.savefig(f, format="png", dpi=110), binary=True)
+    except ScenarioError as e:
+        return fail(PROG, str(e))
+    except OSError as e:
+        return fail(PROG, f"cannot write {args.out}: {e.strerror or e}")
+    print(f"-> {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

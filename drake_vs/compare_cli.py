@@ -8,7 +8,7 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from drake_vs.simulate_cli import OneLineParser, fail, positive
+from drake_vs.simulate_cli import Interrupted, OneLineParser, fail, positive, run_interruptible
 
 PROG = "drake-vs-compare"
 
@@ -35,6 +35,10 @@ def parse_args(argv, laws):
 
 
 def main(argv=None) -> int:
+    return run_interruptible(PROG, lambda interrupted: _run(argv, interrupted))
+
+
+def _run(argv, interrupted) -> int:
     from drake_vs.core.switching import LAWS
     from drake_vs.diagram import simulate
     from drake_vs.results.figures import law_comparison_figure
@@ -43,6 +47,10 @@ def main(argv=None) -> int:
     from drake_vs.scenario import ScenarioError, check_scenario, load_scenario
     from drake_vs.scenario.checks import check_run_length
     from drake_vs.scenario.shipped import resolve
+
+    def check_interrupt():
+        if interrupted.is_set():
+            raise Interrupted
 
     args = parse_args(argv, LAWS)
     try:
@@ -59,10 +67,12 @@ def main(argv=None) -> int:
             scenarios.append(scenario)
         runs = []
         for scenario in scenarios:
-            trajectory = simulate(scenario)
+            trajectory = simulate(scenario, should_stop=interrupted.is_set)
+            check_interrupt()
             runs.append((scenario, trajectory, summarize(trajectory, scenario)))
             print(format_summary(runs[-1][2]).splitlines()[0], flush=True)
         fig = law_comparison_figure(runs)
+        check_interrupt()
         write_file_atomically(Path(args.out), lambda f: fig.savefig(f, format="png", dpi=110), binary=True)
     except ScenarioError as e:
         return fail(PROG, str(e))

@@ -116,10 +116,12 @@ class Interrupted(Exception):
 STOP_SIGNALS = {signal.SIGINT: ("interrupted", 130), signal.SIGTERM: ("terminated", 143)}
 
 
-def main(argv=None) -> int:
-    # Ctrl-C and SIGTERM set a flag instead of raising inside compiled or C++ code; the
-    # run checks it between phases, the simulator's monitor at every step. The handlers
-    # are in place before the heavy imports, which _run therefore makes.
+def run_interruptible(prog: str, run) -> int:
+    """run(interrupted) -> exit status, with Ctrl-C and SIGTERM setting the event
+    `interrupted` instead of raising inside compiled or C++ code; the run checks it
+    between phases (raising Interrupted), the simulator's monitor at every step. One line
+    and exit status 130 or 143 when it stops so. The handlers are in place before the
+    heavy imports, which `run` therefore makes."""
     interrupted = threading.Event()
     received = []
 
@@ -129,14 +131,18 @@ def main(argv=None) -> int:
 
     previous = {signum: signal.signal(signum, stop) for signum in STOP_SIGNALS}
     try:
-        return _run(argv, interrupted)
+        return run(interrupted)
     except Interrupted:
         what, status = STOP_SIGNALS[received[0]]
-        print(f"{PROG}: {what}; no results written", file=sys.stderr)
+        print(f"{prog}: {what}; no results written", file=sys.stderr)
         return status
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
+
+
+def main(argv=None) -> int:
+    return run_interruptible(PROG, lambda interrupted: _run(argv, interrupted))
 
 
 def _run(argv, interrupted: threading.Event) -> int:

@@ -5,6 +5,10 @@ interval, and the laws keep every point in view in closed loop, measured on the 
 projections."""
 
 import dataclasses
+import signal
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -227,4 +231,23 @@ def test_the_compare_command_draws_every_law_from_the_same_start(tmp_path):
 def test_bad_compare_arguments_are_one_line_and_write_nothing(tmp_path, args, expected):
     result = run(COMPARE, *(a.format(tmp=tmp_path) for a in args))
     assert_one_line(result, expected)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    "signum, status, what", [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")]
+)
+def test_a_stopped_comparison_is_one_line_and_writes_nothing(tmp_path, signum, status, what):
+    out = tmp_path / "laws.png"
+    process = subprocess.Popen(
+        [sys.executable, str(COMPARE), "--duration", "5000", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(5.0)
+    process.send_signal(signum)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == status, stderr
+    assert stderr.strip().splitlines() == [f"drake-vs-compare: {what}; no results written"]
     assert list(tmp_path.iterdir()) == []

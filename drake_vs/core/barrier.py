@@ -26,6 +26,8 @@ import numba
 import numpy as np
 from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
 
+from drake_vs.core.camera import interaction_matrix, normalize_visible, split_measurement
+
 # The CBF laws, each the baseline it filters.
 FILTERED_LAWS = {"cbf": "pbvs", "cbf_ibvs": "ibvs"}
 ROWS_PER_POINT = 8  # 4 sides x the 2 ends of the depth interval
@@ -58,21 +60,20 @@ def barrier_rows(measurement, K_hat, K_hat_inv, width, height, barrier):
     visibility), side (left, right, top, bottom) and end of the depth interval; width and
     height [px] of the image, K_hat and its inverse the controller's intrinsics. A row of
     a missing point is 0 >= -inf. A [px/s per unit twist], lower [px/s]."""
-    n = measurement.shape[0] // 3
+    pixels, visible = split_measurement(measurement)
+    n = visible.shape[0]
     A = np.zeros((ROWS_PER_POINT * n, 6))
     lower = np.full(ROWS_PER_POINT * n, -np.inf)
     J = np.ascontiguousarray(K_hat[:2, :2])  # pixel velocity per normalised velocity
+    # The interaction matrix at unit depth: its translational columns are to be divided by Z.
+    L = interaction_matrix(normalize_visible(pixels, np.ones(n, np.bool_), K_hat_inv), np.ones(n))
     inverse_depths = (1.0 / barrier.depth_min, 1.0 / barrier.depth_max)
     for i in range(n):
-        if measurement[2 * n + i] < 0.5:
+        if not visible[i]:
             continue
-        u, v = measurement[2 * i], measurement[2 * i + 1]
-        x = K_hat_inv[0, 0] * u + K_hat_inv[0, 1] * v + K_hat_inv[0, 2]
-        y = K_hat_inv[1, 0] * u + K_hat_inv[1, 1] * v + K_hat_inv[1, 2]
-        # d(x, y)/dt = rotation @ omega + translation @ v / Z (the interaction matrix)
-        rotation = np.array([[x * y, -(1.0 + x * x), y], [1.0 + y * y, -x * y, -x]])
-        translation = np.array([[-1.0, 0.0, x], [0.0, -1.0, y]])
-        pixel_rotation, pixel_translation = J @ rotation, J @ translation
+        u, v = pixels[i, 0], pixels[i, 1]
+        pixel_rotation = J @ np.ascontiguousarray(L[2 * i : 2 * i + 2, :3])
+        pixel_translation = J @ np.ascontiguousarray(L[2 * i : 2 * i + 2, 3:])
         distances = (u, width - u, v, height - v)
         for side in range(4):
             axis, sign = side // 2, 1.0 - 2.0 * (side % 2)  # left and top: +, right and bottom: -

@@ -4,7 +4,6 @@ Runs the scenario under each law (its own controller settings otherwise) and wri
 figure of the true image trajectories, a panel per law, and prints each run's summary.
 """
 
-import dataclasses
 import sys
 from pathlib import Path
 
@@ -44,8 +43,8 @@ def _run(argv, interrupted) -> int:
     from drake_vs.results.figures import law_comparison_figure
     from drake_vs.results.summary import format_summary, summarize
     from drake_vs.results.writing import write_file_atomically
-    from drake_vs.scenario import ScenarioError, check_scenario, load_scenario
-    from drake_vs.scenario.checks import check_run_length
+    from drake_vs.scenario import ScenarioError, load_scenario
+    from drake_vs.scenario.checks import check_run_length, with_overrides
     from drake_vs.scenario.shipped import resolve
 
     def check_interrupt():
@@ -57,14 +56,9 @@ def _run(argv, interrupted) -> int:
         base = load_scenario(resolve(args.scenario))
         if base.robot is not None:
             raise ScenarioError("the comparison runs the free-flying camera; the scenario has a robot")
-        scenarios = []
-        for law in args.laws:  # every law checked before any runs
-            scenario = dataclasses.replace(base, controller=dataclasses.replace(base.controller, law=law))
-            if args.duration:
-                scenario.simulation = dataclasses.replace(scenario.simulation, duration=args.duration)
-            check_scenario(scenario)
+        scenarios = [with_overrides(base, law=law, duration=args.duration) for law in args.laws]
+        for scenario in scenarios:  # every law checked before any runs
             check_run_length(scenario)
-            scenarios.append(scenario)
         runs = []
         for scenario in scenarios:
             trajectory = simulate(scenario, should_stop=interrupted.is_set)

@@ -1,7 +1,6 @@
 """The simulate command: runs a scenario and writes its trajectory, summary and figures."""
 
 import argparse
-import dataclasses
 import signal
 import sys
 import threading
@@ -151,8 +150,8 @@ def _run(argv, interrupted: threading.Event) -> int:
     from drake_vs.diagram import simulate
     from drake_vs.results.summary import format_summary, summarize
     from drake_vs.results.writing import check_out_dir, commit_file, write_results
-    from drake_vs.scenario import ScenarioError, assumption_1_warning, check_scenario, load_scenario
-    from drake_vs.scenario.checks import check_run_length
+    from drake_vs.scenario import ScenarioError, assumption_1_warning, load_scenario
+    from drake_vs.scenario.checks import check_run_length, with_overrides
     from drake_vs.scenario.shipped import resolve
     from drake_vs.scenario.spec import servo_spec, tick_motion_bound
 
@@ -170,13 +169,7 @@ def _run(argv, interrupted: threading.Event) -> int:
     notice.start()
     try:
         scenario_path = resolve(args.scenario)
-        scenario = load_scenario(scenario_path)
-        if args.law:
-            scenario.controller = dataclasses.replace(scenario.controller, law=args.law)
-        if args.duration:
-            scenario.simulation = dataclasses.replace(scenario.simulation, duration=args.duration)
-        if args.law or args.duration:  # load_scenario checked the file as written
-            check_scenario(scenario)
+        scenario = with_overrides(load_scenario(scenario_path), law=args.law, duration=args.duration)
         if not args.allow_long:
             check_run_length(scenario)
         check_out_dir(Path(args.out))

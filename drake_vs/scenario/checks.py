@@ -241,6 +241,18 @@ def check_run_length(s: Scenario) -> None:
         )
 
 
+def with_overrides(s: Scenario, law: str | None = None, duration: float | None = None) -> Scenario:
+    """The scenario with controller.law and simulation.duration [s] replaced where given,
+    checked again if anything was (load_scenario checked the file as written)."""
+    if law is not None:
+        s = dataclasses.replace(s, controller=dataclasses.replace(s.controller, law=law))
+    if duration is not None:
+        s = dataclasses.replace(s, simulation=dataclasses.replace(s.simulation, duration=duration))
+    if law is not None or duration is not None:
+        check_scenario(s)
+    return s
+
+
 def check_scenario(s: Scenario) -> None:
     """Raises ScenarioError for a scenario that cannot be simulated as the paper intends."""
     check_magnitudes(s)

@@ -1,5 +1,9 @@
-"""Shared fixtures: the paper's camera and random, non-degenerate two-view cases."""
+"""Shared fixtures: the paper's camera and random, non-degenerate two-view cases; a
+command stopped by a signal."""
 
+import subprocess
+import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -13,6 +17,21 @@ from drake_vs.core.camera import normalize, project
 ROOT = Path(__file__).resolve().parent.parent
 DIAGRAMS = ROOT / "diagrams"
 K_PAPER = np.array([[320.0, 0.0, 160.0], [0.0, 200.0, 100.0], [0.0, 0.0, 1.0]])
+
+
+def stopped_run(script: Path, *args, signum, after: float) -> tuple[int, str]:
+    """(exit status, stderr) of `python script args` sent signum after `after` seconds."""
+    process = subprocess.Popen(
+        [sys.executable, str(script), *map(str, args)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+    )
+    time.sleep(after)
+    process.send_signal(signum)
+    _, stderr = process.communicate(timeout=60)
+    return process.returncode, stderr
 
 
 @dataclass

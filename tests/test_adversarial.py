@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import DIAGRAMS, ROOT
+from conftest import DIAGRAMS, ROOT, stopped_run
 
 from drake_vs.results.table import read_table
 from drake_vs.sweep import sweep_lock
@@ -228,20 +228,6 @@ def test_7_planted_symlinks_are_never_followed(tmp_path, tiny_sweep):
     assert victim.read_text() == "precious"
 
 
-def _stopped_run(out: Path, signum, after: float):
-    """(exit status, stderr) of a long run into out sent signum after `after` seconds."""
-    process = subprocess.Popen(
-        [sys.executable, str(SIMULATE), "--duration", "5000", "--out", str(out)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    time.sleep(after)
-    process.send_signal(signum)
-    _, stderr = process.communicate(timeout=60)
-    return process.returncode, stderr
-
-
 def _dead_pid() -> int:
     process = subprocess.Popen(["true"])
     process.wait()
@@ -250,7 +236,7 @@ def _dead_pid() -> int:
 
 def test_8_sigterm_writes_nothing_and_stale_staging_is_removed(tmp_path):
     out = tmp_path / "out"
-    status, stderr = _stopped_run(out, signal.SIGTERM, after=4.0)
+    status, stderr = stopped_run(SIMULATE, "--duration", 5000, "--out", out, signum=signal.SIGTERM, after=4.0)
     assert status == 143, stderr
     assert stderr.strip().splitlines() == ["drake-vs-simulate: terminated; no results written"]
     assert not out.exists() and not any(tmp_path.iterdir())
@@ -304,7 +290,8 @@ def test_10_bad_input_is_one_line_not_a_traceback(tmp_path, text, args, expected
 
 
 def test_11_an_interrupted_run_leaves_nothing(tmp_path):
-    status, stderr = _stopped_run(tmp_path / "new" / "nested" / "out", signal.SIGINT, after=5.0)
+    out = tmp_path / "new" / "nested" / "out"
+    status, stderr = stopped_run(SIMULATE, "--duration", 5000, "--out", out, signum=signal.SIGINT, after=5.0)
     assert status == 130, stderr
     assert not any(tmp_path.iterdir())
 

@@ -6,13 +6,10 @@ projections."""
 
 import dataclasses
 import signal
-import subprocess
-import sys
-import time
 
 import numpy as np
 import pytest
-from conftest import DIAGRAMS, K_PAPER
+from conftest import DIAGRAMS, K_PAPER, stopped_run
 from test_adversarial import SIMULATE, assert_one_line, run
 
 from drake_vs.core.barrier import FILTERED_LAWS, Barrier, SafetyFilter, barrier_rows, depth_interval, shortfall
@@ -239,15 +236,7 @@ def test_bad_compare_arguments_are_one_line_and_write_nothing(tmp_path, args, ex
 )
 def test_a_stopped_comparison_is_one_line_and_writes_nothing(tmp_path, signum, status, what):
     out = tmp_path / "laws.png"
-    process = subprocess.Popen(
-        [sys.executable, str(COMPARE), "--duration", "5000", "--out", str(out)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    time.sleep(5.0)
-    process.send_signal(signum)
-    _, stderr = process.communicate(timeout=60)
-    assert process.returncode == status, stderr
+    returned, stderr = stopped_run(COMPARE, "--duration", 5000, "--out", out, signum=signum, after=5.0)
+    assert returned == status, stderr
     assert stderr.strip().splitlines() == [f"drake-vs-compare: {what}; no results written"]
     assert list(tmp_path.iterdir()) == []

@@ -7,11 +7,10 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
-from conftest import DIAGRAMS, ROOT
+from conftest import DIAGRAMS, ROOT, stopped_run
 from pydrake.common.yaml import yaml_dump_typed
 
 from drake_vs.scenario import load_scenario
@@ -265,17 +264,8 @@ def test_gains_that_break_assumption_1_warn(tmp_path):
 @pytest.mark.parametrize("after", [0.5, 4.0])  # while importing or compiling; while simulating
 def test_interrupt_writes_nothing(tmp_path, after):
     out = tmp_path / "out"
-    process = subprocess.Popen(
-        [sys.executable, str(SCRIPT), "--duration", "5000", "--out", str(out)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        cwd=ROOT,
-    )
-    time.sleep(after)
-    process.send_signal(signal.SIGINT)
-    _, stderr = process.communicate(timeout=60)
-    assert process.returncode == 130, stderr
+    status, stderr = stopped_run(SCRIPT, "--duration", 5000, "--out", out, signum=signal.SIGINT, after=after)
+    assert status == 130, stderr
     assert "Traceback" not in stderr
     assert not out.exists() or not any(out.iterdir())
 

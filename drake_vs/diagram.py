@@ -20,7 +20,7 @@ from drake_vs.scenario.schema import Scenario
 from drake_vs.scenario.spec import servo_spec
 from drake_vs.systems.meshcat_view import ServoView
 from drake_vs.systems.rendered_camera import FrameKeeper, add_rendered_camera
-from drake_vs.systems.servo_systems import CameraProjection, PoseEstimator, PoseToVector, ServoController
+from drake_vs.systems.servo_systems import CameraProjection, PoseEstimator, ServoController
 
 CONTROLLER_LOGS = ("twist", "mode", "estimate")
 FRAMES_KEPT = 6  # images a rendered camera keeps of a run, for figures/camera_frames.png
@@ -42,7 +42,7 @@ def add_servo(builder: DiagramBuilder, spec: ServoSpec, measurement: OutputPort)
 
 def add_camera(builder: DiagramBuilder, scenario: Scenario, carrier: Carrier, body, period: float):
     """The camera on the carrier (added to builder as `body`): the analytic projection of
-    the points from its ``X_WC``, or, for camera.measurement rendered, the images
+    the points from its ``pose``, or, for camera.measurement rendered, the images
     rendered at its camera mount and the markers found in them. Returns the
     ``measurement`` port and, for a rendered camera, the FrameKeeper of a few images
     (FRAMES_KEPT, spread over the run), else None."""
@@ -56,7 +56,7 @@ def add_camera(builder: DiagramBuilder, scenario: Scenario, carrier: Carrier, bo
         s.points(), s.K(), s.camera.width, s.camera.height, s.camera.pixel_noise, s.simulation.seed, occlusions
     )
     projection = builder.AddNamedSystem("projection", projection)
-    builder.Connect(body.GetOutputPort("X_WC"), projection.GetInputPort("X_WC"))
+    builder.Connect(body.GetOutputPort("pose"), projection.GetInputPort("pose"))
     return projection.GetOutputPort("measurement"), None
 
 
@@ -83,10 +83,8 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> ServoDi
     measurement, keeper = add_camera(builder, scenario, carrier, body, spec.period)
     _, controller = add_servo(builder, spec, measurement)
     builder.Connect(controller.GetOutputPort("twist"), body.GetInputPort("twist"))
-    pose = builder.AddNamedSystem("camera_pose", PoseToVector())
-    builder.Connect(body.GetOutputPort("X_WC"), pose.get_input_port())
     logged = {name: controller.GetOutputPort(name) for name in CONTROLLER_LOGS}
-    logged["pose"] = pose.get_output_port()
+    logged["pose"] = body.GetOutputPort("pose")
     logged.update({name: body.GetOutputPort(name) for name in carrier.logged})
     if meshcat is not None:
         _add_view(builder, scenario, meshcat, carrier, body, measurement, spec.period)

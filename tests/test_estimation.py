@@ -20,7 +20,7 @@ from drake_vs.core.estimation import (
     image_error,
     signed_parallax,
 )
-from drake_vs.core.rotation import rotation_exp, rotation_log
+from drake_vs.core.rotation import nearest_rotation, rotation_exp, rotation_log
 from drake_vs.scenario import servo_spec
 
 K_INV = np.linalg.inv(K_PAPER)
@@ -303,6 +303,32 @@ def test_rotation_exp_and_log_are_inverse_and_agree_with_drake(rng):
         expected = RotationMatrix(AngleAxis(angle, axis / np.linalg.norm(axis))).matrix()
         np.testing.assert_allclose(R, expected, atol=1e-12)
         np.testing.assert_allclose(rotation_log(R), w, atol=1e-7 if angle > 3 else 1e-12)
+
+
+def test_nearest_rotation_is_kabsch_through_the_svd(rng):
+    """Newton's polar iteration (det > 0) and the SVD branch (det <= 0) both give U diag(1, 1,
+    det(U V^T)) V^T, the rotation maximising trace(R^T H): for the near-rotations the rotation
+    fit meets (bearing sums: one large and two small singular values), for general matrices
+    up to a condition number of 1e4, and for reflections and singular matrices."""
+
+    def kabsch(H):
+        U, _, Vt = np.linalg.svd(H)
+        return U @ np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))]) @ Vt
+
+    cases = [np.diag([1.0, 1.0, 0.0]), np.diag([2.0, 1.0, -0.5]), -np.eye(3), np.eye(3)]
+    for _ in range(300):
+        turn = rotation_exp(rng.normal(size=3))
+        cases.append(turn @ np.diag([8.0, 0.3, 0.2]) * rng.uniform(0.1, 10.0))
+        cases.append(rng.normal(size=(3, 3)) @ np.diag(10.0 ** rng.uniform(-2.0, 2.0, 3)))
+    negative = 0
+    for H in cases:
+        R = nearest_rotation(H)
+        negative += np.linalg.det(H) <= 0
+        np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
+        assert np.linalg.det(R) == pytest.approx(1.0)
+        np.testing.assert_allclose(R, kabsch(H), atol=1e-9)
+        assert np.trace(R.T @ H) >= np.trace(kabsch(H).T @ H) - 1e-9 * np.abs(H).sum()
+    assert 100 < negative < 400  # both branches ran
 
 
 def test_image_error_is_the_mean_point_distance():

@@ -10,7 +10,7 @@ from conftest import DIAGRAMS
 from drake_vs.core.rotation import rotation_angles
 from drake_vs.core.switching import Mode
 from drake_vs.diagram import simulate
-from drake_vs.results.summary import summarize
+from drake_vs.results.summary import count_switches, summarize
 from drake_vs.scenario import check_scenario, load_scenario
 from drake_vs.scenario.schema import OcclusionConfig
 
@@ -101,6 +101,22 @@ def test_a_point_occluded_inside_a0_for_40_s_does_not_make_the_camera_retreat(tw
     assert summary["converged"] and summary["ticks"]["HOLD"] == 0
     occluded = (tr.time >= 20.0) & (tr.time < 60.0)
     assert np.count_nonzero(tr.state[occluded] == Mode.S3) <= baseline["ticks"]["S3"]
+
+
+def test_switches_count_law_changes_and_not_entering_or_leaving_converged():
+    """CONVERGED carries the law before it; a run starting converged has no law to change."""
+    S1, S2R, S3, C = (int(m) for m in (Mode.S1, Mode.S2R, Mode.S3, Mode.CONVERGED))
+    cases = {(): 0, (C,): 0, (C, C, S1): 1, (S1, C, S1, C, S1): 0, (S1, C, S2R, C, S3): 2, (S1, S2R, S1): 2}
+    for modes, switches in cases.items():
+        assert count_switches(np.array(modes, dtype=int)) == switches, modes
+    # against the definition, tick by tick, on random sequences
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        modes = rng.choice([S1, S2R, S3, C], size=int(rng.integers(1, 60)))
+        law = modes.copy()
+        for k in range(1, len(law)):
+            law[k] = law[k - 1] if law[k] == C else law[k]
+        assert count_switches(modes) == np.count_nonzero(np.diff(law))
 
 
 @pytest.mark.parametrize("name, before", [("example2.yaml", 672), ("example2_khat.yaml", 1213)])

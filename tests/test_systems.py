@@ -68,7 +68,9 @@ def test_free_flying_camera_holds_the_twist_exactly_between_ticks():
     camera.get_input_port().FixValue(context, twist)
     context.SetTime(0.03)
     expected = integrate_body_twist(X0, twist, 0.03)
-    np.testing.assert_allclose(camera.get_output_port().Eval(context).GetAsMatrix4(), expected.GetAsMatrix4())
+    np.testing.assert_allclose(camera.GetOutputPort("X_WC").Eval(context).GetAsMatrix4(), expected.GetAsMatrix4())
+    pose = camera.GetOutputPort("pose").Eval(context)
+    np.testing.assert_allclose(pose, expected.GetAsMatrix34().ravel())
 
 
 def test_projection_noise_is_seeded_and_has_the_requested_spread():
@@ -77,7 +79,7 @@ def test_projection_noise_is_seeded_and_has_the_requested_spread():
     def measure(seed, t):
         system = CameraProjection(p_WP, K_PAPER, 320, 200, pixel_noise=0.5, seed=seed)
         context = system.CreateDefaultContext()
-        system.get_input_port().FixValue(context, RigidTransform())
+        system.get_input_port().FixValue(context, RigidTransform().GetAsMatrix34().ravel())
         context.SetTime(t)
         return split_measurement(system.GetOutputPort("measurement").Eval(context))[0].ravel().copy()
 
@@ -92,7 +94,7 @@ def test_projection_marks_points_behind_or_outside_as_not_visible():
     p_WP = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [2.0, 0.0, 1.0]])
     system = CameraProjection(p_WP, K_PAPER, 320, 200)
     context = system.CreateDefaultContext()
-    system.get_input_port().FixValue(context, RigidTransform())
+    system.get_input_port().FixValue(context, RigidTransform().GetAsMatrix34().ravel())
     np.testing.assert_array_equal(split_measurement(system.GetOutputPort("measurement").Eval(context))[1], [1, 0, 0])
 
 

@@ -7,6 +7,8 @@ without knowing which one it is:
   [rad/s; m/s], held between control ticks;
 - output ``X_WC`` (RigidTransform): the camera's true pose in the world W (the desired
   camera frame);
+- output ``pose`` (12): the same pose as the rows of [R_WC | p_WC], for Drake's vector
+  loggers and the analytic camera;
 - output ``status`` (1): a CarrierStatus; the run ends once it is not OK;
 - optionally ``query_object``, the scene graph's, when the carrier has geometry to draw
   or a rendered camera (the arm always; the free-flying camera when rendered), and the

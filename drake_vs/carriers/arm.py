@@ -129,6 +129,7 @@ def arm_carrier(scenario: Scenario, *, period: float) -> Carrier:
     builder.Connect(diff_ik.GetOutputPort("desired_state"), plant.get_desired_state_input_port(robot.model))
     builder.ExportInput(diff_ik.GetInputPort("twist"), "twist")
     builder.ExportOutput(camera.GetOutputPort("X_WC"), "X_WC")
+    builder.ExportOutput(camera.GetOutputPort("pose"), "pose")
     builder.ExportOutput(diff_ik.GetOutputPort("status"), "status")
     builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
     builder.ExportOutput(plant.get_state_output_port(robot.model), "state")

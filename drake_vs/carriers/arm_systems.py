@@ -38,8 +38,9 @@ class ArmCamera(LeafSystem):
     """The camera frame C on the arm, measured from the plant's state.
 
     Inputs ``body_poses`` and ``body_spatial_velocities`` (the plant's outputs).
-    Outputs ``X_WC`` (RigidTransform) and ``twist`` (6): the achieved [omega; v] of
-    frame C, expressed in C [rad/s; m/s].
+    Outputs ``X_WC`` (RigidTransform); ``pose`` (12), the same pose as the rows of
+    [R_WC | p_WC]; and ``twist`` (6): the achieved [omega; v] of frame C, expressed in C
+    [rad/s; m/s].
     """
 
     def __init__(self, plant, camera_frame):
@@ -56,6 +57,7 @@ class ArmCamera(LeafSystem):
             self._calc_pose,
             prerequisites_of_calc={poses.ticket()},
         )
+        self.DeclareVectorOutputPort("pose", 12, self._calc_pose_vector, prerequisites_of_calc={poses.ticket()})
         self.DeclareVectorOutputPort(
             "twist", 6, self._calc_twist, prerequisites_of_calc={poses.ticket(), velocities.ticket()}
         )
@@ -66,6 +68,9 @@ class ArmCamera(LeafSystem):
 
     def _calc_pose(self, context, output):
         output.set_value(self._pose(context))
+
+    def _calc_pose_vector(self, context, output):
+        output.SetFromVector(self._pose(context).GetAsMatrix34().ravel())
 
     def _calc_twist(self, context, output):
         X_WB = self.get_input_port(0).Eval(context)[self._body_index]

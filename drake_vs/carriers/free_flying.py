@@ -18,31 +18,30 @@ class FreeFlyingCamera(LeafSystem):
     """A camera moved exactly by the twist held on its input.
 
     Input ``twist`` (6), [omega; v] in frame C, piecewise constant with the controller's
-    period. Output ``X_WC`` at any time: the pose at the last update, moved by the
-    held twist since then. Discrete state: [t_last, [R_WC | p_WC] (12, row-major)].
+    period. Outputs at any time, the pose at the last update moved by the held twist
+    since then: ``pose`` (12), X_WC as the rows of [R_WC | p_WC] (for vector loggers and
+    the analytic camera), and ``X_WC`` (RigidTransform), the same pose. Discrete state:
+    [t_last, pose at t_last (12)].
     """
 
     def __init__(self, X_WC_initial: RigidTransform, period: float):
         super().__init__()
         self._twist = self.DeclareVectorInputPort("twist", 6)
-        self.DeclareDiscreteState(self._pack(0.0, X_WC_initial))
-        self._X_WC = self.DeclareAbstractOutputPort(
-            "X_WC", lambda: AbstractValue.Make(RigidTransform()), self._calc_pose
-        )
+        self.DeclareDiscreteState(np.concatenate(([0.0], X_WC_initial.GetAsMatrix34().ravel())))
+        self._pose = self.DeclareVectorOutputPort("pose", 12, self._calc_pose)
+        self.DeclareAbstractOutputPort("X_WC", lambda: AbstractValue.Make(RigidTransform()), self._calc_X_WC)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
-
-    @staticmethod
-    def _pack(t: float, X_WC: RigidTransform) -> np.ndarray:
-        return np.concatenate(([t], X_WC.GetAsMatrix34().ravel()))
 
     def _calc_pose(self, context, output):
         x = context.get_discrete_state_vector().value()
         X_WC = moved_matrix34(x[1:].reshape(3, 4), self._twist.Eval(context), context.get_time() - x[0])
-        output.set_value(RigidTransform(X_WC))
+        output.SetFromVector(X_WC.ravel())
+
+    def _calc_X_WC(self, context, output):
+        output.set_value(RigidTransform(self._pose.Eval(context).reshape(3, 4)))
 
     def _update(self, context, state):
-        X_WC = self._X_WC.Eval(context)
-        state.get_mutable_vector().SetFromVector(self._pack(context.get_time(), X_WC))
+        state.set_value(0, np.concatenate(([context.get_time()], self._pose.Eval(context))))
 
 
 class CameraFramePose(LeafSystem):
@@ -70,6 +69,7 @@ def free_flying_carrier(scenario: Scenario, *, period: float) -> Carrier:
     status = builder.AddNamedSystem("status", ConstantVectorSource([float(CarrierStatus.OK)]))
     builder.ExportInput(camera.GetInputPort("twist"), "twist")
     builder.ExportOutput(camera.GetOutputPort("X_WC"), "X_WC")
+    builder.ExportOutput(camera.GetOutputPort("pose"), "pose")
     builder.ExportOutput(status.get_output_port(), "status")
     mount = None
     if scenario.camera.measurement == "rendered":

@@ -31,7 +31,7 @@ import numba
 import numpy as np
 from scipy.special import chdtri
 
-from drake_vs.core.rotation import rotation_exp, rotation_log
+from drake_vs.core.rotation import nearest_rotation, rotation_exp, rotation_log
 
 MIN_POINTS = 8
 RANK_TOLERANCE = 1e-12  # 8-point system rank-deficient below this relative singular value
@@ -330,10 +330,7 @@ def fit_rotation(m: np.ndarray, m_desired: np.ndarray, K2: np.ndarray, iteration
         for j in range(3):
             for k in range(3):
                 H[j, k] += scale * b[j] * bd[k]
-    U, _, Vt = np.linalg.svd(H)
-    if np.linalg.det(U) * np.linalg.det(Vt) < 0.0:
-        U[:, 2] = -U[:, 2]
-    R = U @ Vt
+    R = nearest_rotation(H)
     r, J = np.empty(2 * n), np.empty((2 * n, 3))
     r_new, J_new = np.empty(2 * n), np.empty((2 * n, 3))
     cost = _reprojection(R, m, m_desired, K2, r, J)

@@ -27,6 +27,48 @@ def rotation_exp(w: np.ndarray) -> np.ndarray:
     )
 
 
+POLAR_ITERATIONS = 30  # Newton steps of nearest_rotation before it falls back to the SVD
+
+
+@numba.njit(cache=True)
+def nearest_rotation(H: np.ndarray) -> np.ndarray:
+    """The rotation R (3, 3) maximising trace(R^T H) for a (3, 3) matrix H (Kabsch): U
+    diag(1, 1, det(U V^T)) V^T of H = U S V^T. For det(H) > 0 this is the orthogonal
+    polar factor of H, found by Newton's scaled iteration X <- (g X + X^-T / g) / 2 in a
+    few flops (an SVD costs ten times more at this size); otherwise, or should Newton
+    not converge, from the SVD."""
+    det = _det3(H)
+    if det > 0.0:
+        X = H.copy()
+        for _ in range(POLAR_ITERATIONS):
+            d = _det3(X)
+            # X^-T = cofactor(X) / det(X)
+            C = np.empty((3, 3))
+            for i in range(3):
+                for j in range(3):
+                    i1, i2, j1, j2 = (i + 1) % 3, (i + 2) % 3, (j + 1) % 3, (j + 2) % 3
+                    C[i, j] = (X[i1, j1] * X[i2, j2] - X[i1, j2] * X[i2, j1]) / d
+            g = math.sqrt(math.sqrt(np.sum(C * C) / np.sum(X * X)))
+            X_new = 0.5 * (g * X + C / g)
+            change = np.sum((X_new - X) ** 2)
+            X = X_new
+            if change <= 1e-28:
+                return X
+    U, _, Vt = np.linalg.svd(H)
+    if np.linalg.det(U) * np.linalg.det(Vt) < 0.0:
+        U[:, 2] = -U[:, 2]
+    return U @ Vt
+
+
+@numba.njit(cache=True)
+def _det3(A: np.ndarray) -> float:
+    return (
+        A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1])
+        - A[0, 1] * (A[1, 0] * A[2, 2] - A[1, 2] * A[2, 0])
+        + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0])
+    )
+
+
 @numba.njit(cache=True)
 def rotation_log(R: np.ndarray) -> np.ndarray:
     """Exponential coordinates w (3,) [rad], |w| <= pi, of a rotation matrix R (3, 3)."""

@@ -24,10 +24,9 @@ def count_switches(state: np.ndarray) -> int:
     """Changes of the commanded law along a mode sequence. CONVERGED only marks that the
     law regulating at the goal has its error below the stop threshold: entering or
     leaving it changes no law and is not counted."""
-    law = state.copy()
-    for k in range(1, len(law)):  # CONVERGED carries the law of the tick before it
-        if law[k] == Mode.CONVERGED:
-            law[k] = law[k - 1]
+    # CONVERGED carries the law of the last tick before it that was not CONVERGED.
+    last = np.where(state == Mode.CONVERGED, 0, np.arange(len(state)))
+    law = state[np.maximum.accumulate(last)] if len(state) else state
     return int(np.count_nonzero(np.diff(law)))
 
 

@@ -1,6 +1,6 @@
 """The servo's three LeafSystems, each a thin wrapper of one part of the servo core's tick.
 
-The loop, once per control period: a carrier's camera pose X_WC -> CameraProjection ->
+The loop, once per control period: a carrier's camera pose X_WC (as a vector) -> CameraProjection ->
 measurement -> PoseEstimator -> estimate -> ServoController (discrete state: twist
 [omega; v], mode and memory) -> the carrier's twist input. Each system has one Python
 callback per tick (the controller's twist and mode are state outputs, so there is no
@@ -8,8 +8,6 @@ algebraic loop).
 """
 
 import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from drake_vs.core.camera import measure
@@ -20,7 +18,7 @@ from drake_vs.core.switching import Mode
 class CameraProjection(LeafSystem):
     """A pinhole camera looking at fixed points.
 
-    Input ``X_WC`` (RigidTransform). Output ``measurement`` (3n): the measured (u, v) [px]
+    Input ``pose`` (12): X_WC as the rows of [R_WC | p_WC]. Output ``measurement`` (3n): the measured (u, v) [px]
     of each point, with optional Gaussian noise, then 1 for each point in front of the
     camera, inside the image and not occluded, else 0 (camera.split_measurement). The
     noise is a deterministic function of (seed, time), so runs are reproducible.
@@ -38,11 +36,11 @@ class CameraProjection(LeafSystem):
         self._noise = float(pixel_noise)
         self._seed = int(seed)
         self._occlusions = [(float(start), float(end), list(points)) for start, end, points in occlusions]
-        self._X_WC = self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
+        self._pose = self.DeclareVectorInputPort("pose", 12)
         self.DeclareVectorOutputPort("measurement", 3 * len(self._p_WP), self._measure)
 
     def _measure(self, context, output):
-        x = measure(self._p_WP, self._X_WC.Eval(context).GetAsMatrix34(), self._K, *self._size)
+        x = measure(self._p_WP, self._pose.Eval(context).reshape(3, 4), self._K, *self._size)
         n = len(self._p_WP)
         for start, end, points in self._occlusions:
             if start <= context.get_time() < end:
@@ -96,33 +94,22 @@ class ServoController(LeafSystem):
         self._spec = spec
         self._measurement = self.DeclareVectorInputPort("measurement", 3 * n)
         self._estimate = self.DeclareVectorInputPort("estimate", Estimate.SIZE)
-        self._twist = self.DeclareDiscreteState(6)
-        self._mode = self.DeclareDiscreteState(BasicVector([float(Mode.S1)]))
-        self._used = self.DeclareDiscreteState(Estimate.SIZE)
-        self._memory = self.DeclareDiscreteState(Memory.initial(n))
-        self.DeclareStateOutputPort("twist", self._twist)
-        self.DeclareStateOutputPort("mode", self._mode)
-        self.DeclareStateOutputPort("estimate", self._used)
+        twist = self.DeclareDiscreteState(6)
+        mode = self.DeclareDiscreteState(BasicVector([float(Mode.S1)]))
+        used = self.DeclareDiscreteState(Estimate.SIZE)
+        memory = self.DeclareDiscreteState(Memory.initial(n))
+        self.DeclareStateOutputPort("twist", twist)
+        self.DeclareStateOutputPort("mode", mode)
+        self.DeclareStateOutputPort("estimate", used)
         self.DeclarePeriodicDiscreteUpdateEvent(spec.period, 0.0, self._update)
+        # The groups' indices as ints, which pydrake takes fastest.
+        self._twist, self._mode, self._used, self._memory = map(int, (twist, mode, used, memory))
 
     def _update(self, context, state):
         est = self._estimate.Eval(context)
-        memory = context.get_discrete_state(self._memory).value()
+        memory = context.get_discrete_state().value(self._memory)
         mode, twist, memory = control(self._spec, memory, self._measurement.Eval(context), est)
-        state.get_mutable_vector(self._twist).SetFromVector(twist)
-        state.get_mutable_vector(self._mode).SetAtIndex(0, float(mode))
-        state.get_mutable_vector(self._used).SetFromVector(est)
-        state.get_mutable_vector(self._memory).SetFromVector(memory)
-
-
-class PoseToVector(LeafSystem):
-    """Input ``X_WC`` (RigidTransform); output ``pose`` (12): the rows of [R_WC | p_WC]
-    (RigidTransform.GetAsMatrix34, row-major), for Drake's vector loggers."""
-
-    def __init__(self):
-        super().__init__()
-        self._X_WC = self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
-        self.DeclareVectorOutputPort("pose", 12, self._calc)
-
-    def _calc(self, context, output):
-        output.SetFromVector(self._X_WC.Eval(context).GetAsMatrix34().ravel())
+        state.set_value(self._twist, twist)
+        state.set_value(self._mode, np.array([float(mode)]))
+        state.set_value(self._used, est)
+        state.set_value(self._memory, memory)

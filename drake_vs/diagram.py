@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatVisualizer
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus, OutputPort
+from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
 from pydrake.systems.primitives import LogVectorOutput
 
 from drake_vs.carriers import Carrier, build_carrier
@@ -85,6 +85,7 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> ServoDi
     builder.Connect(controller.GetOutputPort("twist"), body.GetInputPort("twist"))
     logged = {name: controller.GetOutputPort(name) for name in CONTROLLER_LOGS}
     logged["pose"] = body.GetOutputPort("pose")
+    logged["status"] = body.GetOutputPort("status")
     logged.update({name: body.GetOutputPort(name) for name in carrier.logged})
     if meshcat is not None:
         _add_view(builder, scenario, meshcat, carrier, body, measurement, spec.period)
@@ -121,67 +122,76 @@ def _add_view(builder, scenario: Scenario, meshcat: Meshcat, carrier: Carrier, b
     builder.Connect(measurement, view.GetInputPort("measurement"))
 
 
-def _settled(servo: ServoDiagram, scenario: Scenario, context, should_stop):
-    """A stop condition: should_stop(), or the mode CONVERGED, or HOLD with no occlusion
-    to come, for the scenario's settle time (and two ticks more, so that the logged
-    ticks cover it)."""
-    mode_port = servo.diagram.GetOutputPort("mode")
-    last_occlusion = max((o.end for o in scenario.camera.occlusions), default=0.0)
-    window = scenario.controller.settle_time + 2.0 * servo.spec.period
-    since = [None]
-    settled = (float(Mode.CONVERGED), float(Mode.HOLD))
+def _end_row(servo: ServoDiagram, scenario: Scenario, context, until_settled: bool) -> int | None:
+    """The first logged row (one a tick, at the tick's publish time) at which the run ends,
+    if it has: the carrier's status not OK; or, until_settled, the mode CONVERGED, or HOLD
+    with no occlusion to come, for the scenario's settle time and two ticks more (so that
+    the logged ticks cover it)."""
+    status = servo.logs["status"].FindLog(context).data()[0]
+    stopped = np.flatnonzero(status != float(CarrierStatus.OK))
+    end = int(stopped[0]) if len(stopped) else None
+    if until_settled:
+        log = servo.logs["mode"].FindLog(context)
+        times, modes = log.sample_times(), log.data()[0]
+        last_occlusion = max((o.end for o in scenario.camera.occlusions), default=0.0)
+        window = scenario.controller.settle_time + 2.0 * servo.spec.period
+        calm = np.isin(modes, (float(Mode.CONVERGED), float(Mode.HOLD))) & (times >= last_occlusion)
+        rows = np.arange(len(calm))
+        since = np.maximum.accumulate(np.where(calm, 0, rows + 1))  # the first row of each calm stretch
+        settled = np.flatnonzero(calm & (times - times[np.minimum(since, len(calm) - 1)] >= window))
+        if len(settled) and (end is None or settled[0] < end):
+            end = int(settled[0])
+    return end
 
-    def stop():
-        t = context.get_time()
-        if mode_port.Eval(context)[0] in settled and t >= last_occlusion:
-            since[0] = t if since[0] is None else since[0]
-        else:
-            since[0] = None
-        return should_stop() or (since[0] is not None and t - since[0] >= window)
 
-    return stop
+WALL_PER_CHECK = 0.1  # s: wall time between two checks of should_stop and of the end of a run, at most
+CHECK_EVERY = 20  # ticks: the most simulated between two checks
 
 
 def simulate(
     scenario: Scenario, should_stop=None, meshcat: Meshcat | None = None, realtime_rate=0.0, until_settled=False
 ) -> Trajectory:
     """Runs the scenario's diagram for its duration, or until should_stop() returns True
-    or the carrier stops following (both checked at every simulator step). With a
-    meshcat, the run is drawn there, paced at realtime_rate times real time (0: as fast
-    as possible). until_settled: the run also ends once the servo has been converged, or
-    holding with no occlusion to come, for the scenario's controller.settle_time."""
+    or the carrier stops following. With a meshcat, the run is drawn there, paced at
+    realtime_rate times real time (0: as fast as possible). until_settled: the run also
+    ends once the servo has been converged, or holding with no occlusion to come, for the
+    scenario's controller.settle_time.
+
+    The simulator runs a few ticks at a time (at most CHECK_EVERY, and no more than
+    WALL_PER_CHECK of wall time), with no Python callback between ticks; after each
+    stretch it checks should_stop() and the logs for the tick at which the run ends
+    (_end_row), and the ticks simulated beyond it are dropped."""
     servo = build_diagram(scenario, meshcat)
     simulator = Simulator(servo.diagram)
     simulator.set_target_realtime_rate(realtime_rate)
     context = simulator.get_context()
     stop = should_stop or (lambda: False)
-    if until_settled:
-        stop = _settled(servo, scenario, context, stop)
-    status_port = servo.diagram.GetOutputPort("carrier_status")
-    ok, nothing = float(CarrierStatus.OK), EventStatus.DidNothing()
-
-    def monitor(_):
-        if stop() or status_port.Eval(context)[0] != ok:
-            return EventStatus.ReachedTermination(None, "stopped")
-        return nothing
-
-    simulator.set_monitor(monitor)
+    period, duration = servo.spec.period, scenario.simulation.duration
+    ticks, stretch, end = 0, 1, None
     start = time.perf_counter()
     try:
-        simulator.AdvanceTo(scenario.simulation.duration)
+        while end is None and context.get_time() < duration and not stop():
+            began = time.perf_counter()
+            ticks += stretch
+            simulator.AdvanceTo(min(ticks * period, duration))
+            end = _end_row(servo, scenario, context, until_settled)
+            per_tick = (time.perf_counter() - began) / stretch
+            stretch = max(1, min(CHECK_EVERY, int(WALL_PER_CHECK / max(per_tick, 1e-9))))
     except RuntimeError as e:  # e.g. a robot model whose mass matrix is singular
         raise ScenarioError(f"the simulation failed at t = {context.get_time():.3f} s: {drake_message(e)}") from None
     wall_time = time.perf_counter() - start
     # The loggers publish at each tick before that tick's discrete update: row k holds
     # the measurements at t_k and the twist and mode commanded at t_(k-1). Re-align so
     # that row k pairs the measurements at t_k with the command computed from them.
-    rows = {key: log.FindLog(context).data().T for key, log in servo.logs.items()}
+    kept = slice(None) if end is None else slice(end + 1)
+    rows = {key: log.FindLog(context).data().T[kept] for key, log in servo.logs.items()}
+    status = int(rows["status"][-1, 0])
     rows = {key: data[1:] if key in CONTROLLER_LOGS else data[:-1] for key, data in rows.items()}
     pose = rows["pose"].reshape(-1, 3, 4)  # [R_WC | p_WC]
     rotations, positions = pose[:, :, :3].copy(), pose[:, :, 3].copy()
     image_points, depth = project_poses(scenario.points(), rotations, positions, scenario.K())
     return Trajectory(
-        time=servo.logs["pose"].FindLog(context).sample_times()[:-1],
+        time=servo.logs["pose"].FindLog(context).sample_times()[kept][:-1],
         camera_position=positions,
         camera_rotation=rotations,
         image_points=image_points,
@@ -191,6 +201,6 @@ def simulate(
         v=rows["twist"][:, 3:].copy(),
         **Estimate.unpack(rows["estimate"]),
         wall_time=wall_time,
-        arm=servo.carrier.record(rows, int(status_port.Eval(context)[0])),
+        arm=servo.carrier.record(rows, status),
         camera_frames=servo.frame_keeper.frames if servo.frame_keeper else [],
     )

@@ -109,7 +109,7 @@ def _stage_recording(meshcat, path: Path) -> Path:
 
 
 class Interrupted(Exception):
-    """Ctrl-C or SIGTERM: the run stops at the next simulation step, and nothing is written."""
+    """Ctrl-C or SIGTERM: the run stops within a tenth of a second, and nothing is written."""
 
 
 STOP_SIGNALS = {signal.SIGINT: ("interrupted", 130), signal.SIGTERM: ("terminated", 143)}
@@ -118,7 +118,7 @@ STOP_SIGNALS = {signal.SIGINT: ("interrupted", 130), signal.SIGTERM: ("terminate
 def run_interruptible(prog: str, run) -> int:
     """run(interrupted) -> exit status, with Ctrl-C and SIGTERM setting the event
     `interrupted` instead of raising inside compiled or C++ code; the run checks it
-    between phases (raising Interrupted), the simulator's monitor at every step. One line
+    between phases (raising Interrupted), `simulate` between its stretches of ticks. One line
     and exit status 130 or 143 when it stops so. The handlers are in place before the
     heavy imports, which `run` therefore makes."""
     interrupted = threading.Event()

@@ -17,6 +17,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_vs.carriers import build_carrier
 from drake_vs.carriers.arm import arm_carrier, initial_joints, make_arm_plant
+from drake_vs.carriers.arm_systems import achieved_twists
 from drake_vs.core.motion import integrate_body_twist
 from drake_vs.diagram import simulate
 from drake_vs.results.summary import summarize
@@ -51,8 +52,10 @@ def test_carriers_follow_a_commanded_camera_twist(name):
     simulator, body, context = _carrier_with_constant_twist(build_carrier(scenario, period=0.05), twist)
     X_start = RigidTransform(body.GetOutputPort("X_WC").Eval(context))  # a copy: Eval returns the cached value
     simulator.AdvanceTo(2.0)
-    if body.HasOutputPort("achieved_twist"):
-        np.testing.assert_allclose(body.GetOutputPort("achieved_twist").Eval(context), twist, atol=2e-4)
+    if scenario.robot is not None:
+        control_plant, _, robot = make_arm_plant(scenario)
+        state = body.GetOutputPort("state").Eval(context)
+        np.testing.assert_allclose(achieved_twists(control_plant, robot.camera, [state])[0], twist, atol=2e-4)
     expected = integrate_body_twist(X_start, twist, 2.0)
     X_end = body.GetOutputPort("X_WC").Eval(context)
     # 26 mm travelled; the arm's differential IK integrates joint velocities once per tick.
@@ -73,7 +76,25 @@ def test_a_joint_limit_stops_the_arm_safely():
     assert np.all(q <= control_plant.GetPositionUpperLimits() + 1e-3)
     assert np.all(q >= control_plant.GetPositionLowerLimits() - 1e-3)
     assert np.abs(v).max() < 1e-3  # stopped
-    np.testing.assert_array_equal(body.GetOutputPort("achieved_twist").Eval(context).shape, [6])
+
+
+def test_achieved_twists_are_the_camera_jacobian_times_the_joint_velocities():
+    """The camera's achieved twist from the robot's state, against J_WC(q) v expressed in C
+    (Drake's spatial velocity Jacobian), at random states of both arms."""
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    rng = np.random.default_rng(4)
+    for name in ("arm_example2.yaml", "arm7_example2.yaml"):
+        plant, _, robot = make_arm_plant(load_scenario(DIAGRAMS / name))
+        states = rng.uniform(-1.0, 1.0, (5, plant.num_positions() + plant.num_velocities()))
+        twists = achieved_twists(plant, robot.camera, states)
+        context = plant.CreateDefaultContext()
+        for state, twist in zip(states, twists, strict=True):
+            plant.SetPositionsAndVelocities(context, state)
+            J = plant.CalcJacobianSpatialVelocity(
+                context, JacobianWrtVariable.kV, robot.camera, np.zeros(3), plant.world_frame(), robot.camera
+            )
+            np.testing.assert_allclose(twist, J @ state[plant.num_positions() :], atol=1e-12)
 
 
 @pytest.mark.parametrize(

@@ -15,6 +15,7 @@ from drake_vs.core.motion import integrate_body_twist
 from drake_vs.core.servo import Estimate, ServoCore
 from drake_vs.core.switching import Mode
 from drake_vs.diagram import build_diagram, simulate
+from drake_vs.results.trajectory import CarrierStatus
 from drake_vs.scenario import load_scenario, servo_spec
 from drake_vs.systems.servo_systems import CameraProjection, PoseEstimator
 
@@ -162,3 +163,56 @@ def test_the_examples_run_as_pinned(name):
     for key, atol in {"pose": 1e-9, "twist": 1e-9, "q": 1e-8}.items():
         if f"{name}_{key}" in run:
             np.testing.assert_allclose(run[f"{name}_{key}"], pinned[f"{name}_{key}"], rtol=0, atol=atol, err_msg=key)
+
+
+def _same_run(a, b):
+    assert len(a.time) == len(b.time)
+    np.testing.assert_array_equal(a.state, b.state)
+    np.testing.assert_array_equal(a.camera_position, b.camera_position)
+    np.testing.assert_array_equal(a.omega, b.omega)
+
+
+def test_a_run_until_settled_ends_once_settled_for_the_settle_time(example2):
+    """It is the full run's first ticks, up to the tick at which the mode has been CONVERGED
+    (or HOLD) for settle_time and two ticks more, counted on the logged ticks."""
+    full = simulate(example2)
+    settled = simulate(example2, until_settled=True)
+    k = len(settled.time)
+    assert k < len(full.time)
+    np.testing.assert_array_equal(settled.state, full.state[:k])
+    np.testing.assert_array_equal(settled.camera_position, full.camera_position[:k])
+    # Logged row j + 1 holds the mode of tick j: the run ends at row k, whose mode is tick
+    # k - 1's, once the calm stretch from its first row reaches the window.
+    calm = np.isin(full.state, (Mode.CONVERGED, Mode.HOLD))
+    first = k - 1  # the first tick of the calm stretch that ends the run
+    while first > 0 and calm[first - 1]:
+        first -= 1
+    window = example2.controller.settle_time + 2 * 0.05
+    assert calm[first:k].all() and first > 0
+    assert full.time[k - 1] - full.time[first] >= window - 1e-9
+    assert full.time[k - 2] - full.time[first] < window - 1e-9
+
+
+@pytest.mark.parametrize("name, until_settled", [("example2.yaml", True), ("arm_example2.yaml", False)])
+def test_a_run_is_the_same_whatever_the_stretches_between_checks(name, until_settled, monkeypatch):
+    """simulate checks its stop conditions between stretches of ticks; checking at every
+    tick gives the same run, to the bit, also where it ends early (settled, or the arm
+    driven into a joint limit and stopped)."""
+    import drake_vs.diagram as diagram
+
+    scenario = load_scenario(DIAGRAMS / name)
+    if scenario.robot is not None:  # the start of test_arm's joint-limit run
+        from drake_vs.carriers.arm import initial_joints, make_arm_plant
+
+        plant, _, robot = make_arm_plant(scenario)
+        q0 = initial_joints(scenario, plant, robot)
+        q0[5] -= 2 * np.pi
+        scenario.robot.initial_joints = q0.tolist()
+    stretched = simulate(scenario, until_settled=until_settled)
+    monkeypatch.setattr(diagram, "CHECK_EVERY", 1)
+    every_tick = simulate(scenario, until_settled=until_settled)
+    _same_run(stretched, every_tick)
+    assert stretched.time[-1] < scenario.simulation.duration - 1.0  # it ended early
+    if scenario.robot is not None:
+        assert stretched.arm.robot_status == every_tick.arm.robot_status == CarrierStatus.STUCK
+        np.testing.assert_array_equal(stretched.arm.q, every_tick.arm.q)

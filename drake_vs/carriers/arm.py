@@ -16,7 +16,7 @@ from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_vs.carriers import Carrier, upright
-from drake_vs.carriers.arm_systems import ArmCamera, CameraTwistToJoints, joint_middle, redundant
+from drake_vs.carriers.arm_systems import ArmCamera, CameraTwistToJoints, achieved_twists, joint_middle, redundant
 from drake_vs.carriers.rendering import add_renderer, markers
 from drake_vs.carriers.robot import Robot, add_robot, base_body, check_robot, drake_message, joint_names
 from drake_vs.results.trajectory import ArmRecord
@@ -110,7 +110,8 @@ def initial_joints(scenario: Scenario, plant: MultibodyPlant, robot: Robot) -> n
 def arm_carrier(scenario: Scenario, *, period: float) -> Carrier:
     """The arm carrier (see drake_vs.carriers): the plant, its PD and gravity-compensation
     control, and the differential IK from the commanded twist held for `period` [s]. Logs
-    the robot's ``state`` [q; v] and the camera's achieved ``twist`` for its ArmRecord."""
+    the robot's ``state`` [q; v], from which its ArmRecord has the joints and the camera's
+    achieved twists."""
     builder = DiagramBuilder()
     plant, scene_graph, robot = make_arm_plant(scenario, builder)
     control_plant, _, control_robot = make_arm_plant(scenario)
@@ -124,7 +125,6 @@ def arm_carrier(scenario: Scenario, *, period: float) -> Carrier:
     builder.Connect(gravity.get_output_port_generalized_force(), plant.get_actuation_input_port(robot.model))
     camera = builder.AddNamedSystem("arm_camera", ArmCamera(plant, robot.camera))
     builder.Connect(plant.get_body_poses_output_port(), camera.GetInputPort("body_poses"))
-    builder.Connect(plant.get_body_spatial_velocities_output_port(), camera.GetInputPort("body_spatial_velocities"))
     diff_ik = builder.AddNamedSystem("diff_ik", CameraTwistToJoints(control_plant, control_robot.camera, q0, period))
     builder.Connect(diff_ik.GetOutputPort("desired_state"), plant.get_desired_state_input_port(robot.model))
     builder.ExportInput(diff_ik.GetInputPort("twist"), "twist")
@@ -133,17 +133,17 @@ def arm_carrier(scenario: Scenario, *, period: float) -> Carrier:
     builder.ExportOutput(diff_ik.GetOutputPort("status"), "status")
     builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
     builder.ExportOutput(plant.get_state_output_port(robot.model), "state")
-    builder.ExportOutput(camera.GetOutputPort("twist"), "achieved_twist")
     diagram = builder.Build()
     diagram.set_name("arm")
     X_WB = base_body(plant, robot.model).EvalPoseInWorld(plant.CreateDefaultContext())
     names, nq = joint_names(plant, robot.model), plant.num_positions(robot.model)
 
     def record(rows: dict, status: int) -> ArmRecord:
+        achieved = achieved_twists(control_plant, control_robot.camera, rows["state"])
         return ArmRecord(
             q=rows["state"][:, :nq].copy(),
-            omega_achieved=rows["achieved_twist"][:, :3].copy(),
-            v_achieved=rows["achieved_twist"][:, 3:].copy(),
+            omega_achieved=achieved[:, :3],
+            v_achieved=achieved[:, 3:],
             robot_status=status,
             joint_names=np.array(names),
             base_position=X_WB.translation().copy(),
@@ -155,7 +155,7 @@ def arm_carrier(scenario: Scenario, *, period: float) -> Carrier:
         mount = (plant.GetBodyFrameIdOrThrow(robot.camera.body().index()), robot.camera.GetFixedPoseInBodyFrame())
     return Carrier(
         diagram,
-        logged=("state", "achieved_twist"),
+        logged=("state",),
         record=record,
         X_UW=upright(scenario.robot.gravity),
         camera_mount=mount,

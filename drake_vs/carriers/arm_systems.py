@@ -37,47 +37,40 @@ def declare_cache(system: LeafSystem, description: str, calc, prerequisites) -> 
 class ArmCamera(LeafSystem):
     """The camera frame C on the arm, measured from the plant's state.
 
-    Inputs ``body_poses`` and ``body_spatial_velocities`` (the plant's outputs).
-    Outputs ``X_WC`` (RigidTransform); ``pose`` (12), the same pose as the rows of
-    [R_WC | p_WC]; and ``twist`` (6): the achieved [omega; v] of frame C, expressed in C
-    [rad/s; m/s].
+    Input ``body_poses`` (the plant's output). Outputs ``X_WC`` (RigidTransform) and
+    ``pose`` (12), the same pose as the rows of [R_WC | p_WC].
     """
 
     def __init__(self, plant, camera_frame):
         super().__init__()
         self._body_index = int(camera_frame.body().index())
         self._X_BC = camera_frame.GetFixedPoseInBodyFrame()
-        poses = self.DeclareAbstractInputPort("body_poses", plant.get_body_poses_output_port().Allocate())
-        velocities = self.DeclareAbstractInputPort(
-            "body_spatial_velocities", plant.get_body_spatial_velocities_output_port().Allocate()
-        )
-        self.DeclareAbstractOutputPort(
-            "X_WC",
-            lambda: AbstractValue.Make(RigidTransform()),
-            self._calc_pose,
-            prerequisites_of_calc={poses.ticket()},
-        )
-        self.DeclareVectorOutputPort("pose", 12, self._calc_pose_vector, prerequisites_of_calc={poses.ticket()})
-        self.DeclareVectorOutputPort(
-            "twist", 6, self._calc_twist, prerequisites_of_calc={poses.ticket(), velocities.ticket()}
-        )
+        self._poses = self.DeclareAbstractInputPort("body_poses", plant.get_body_poses_output_port().Allocate())
+        self.DeclareAbstractOutputPort("X_WC", lambda: AbstractValue.Make(RigidTransform()), self._calc_X_WC)
+        self.DeclareVectorOutputPort("pose", 12, self._calc_pose)
 
-    def _pose(self, context) -> RigidTransform:
-        X_WB = self.get_input_port(0).Eval(context)[self._body_index]
-        return X_WB @ self._X_BC
+    def _X_WC(self, context) -> RigidTransform:
+        return self._poses.Eval(context)[self._body_index] @ self._X_BC
+
+    def _calc_X_WC(self, context, output):
+        output.set_value(self._X_WC(context))
 
     def _calc_pose(self, context, output):
-        output.set_value(self._pose(context))
+        output.SetFromVector(self._X_WC(context).GetAsMatrix34().ravel())
 
-    def _calc_pose_vector(self, context, output):
-        output.SetFromVector(self._pose(context).GetAsMatrix34().ravel())
 
-    def _calc_twist(self, context, output):
-        X_WB = self.get_input_port(0).Eval(context)[self._body_index]
-        V_WB = self.get_input_port(1).Eval(context)[self._body_index]
-        V_WC = V_WB.Shift(X_WB.rotation() @ self._X_BC.translation()).get_coeffs()  # [w; v] in W
-        R_WC = (X_WB.rotation() @ self._X_BC.rotation()).matrix()
-        output.SetFromVector((V_WC.reshape(2, 3) @ R_WC).ravel())  # each part by R_CW
+def achieved_twists(plant, camera_frame, states: np.ndarray) -> np.ndarray:
+    """The twists [omega; v] of the camera frame C, expressed in C [rad/s; m/s] (N, 6), at
+    the robot's states [q; v] (N, nq + nv), by the kinematics of `plant` (a control plant:
+    the robot alone). A run's achieved twists, from its logged states."""
+    context = plant.CreateDefaultContext()
+    twists = np.empty((len(states), 6))
+    for k, state in enumerate(states):
+        plant.SetPositionsAndVelocities(context, state)
+        V_WC = camera_frame.CalcSpatialVelocityInWorld(context).get_coeffs()  # [w; v] in W
+        R_WC = camera_frame.CalcRotationMatrixInWorld(context).matrix()
+        twists[k] = (V_WC.reshape(2, 3) @ R_WC).ravel()  # each part by R_CW
+    return twists
 
 
 REDUNDANT_CENTERING_GAIN = 1.0  # 1/s: how fast a redundant robot's extra freedom recentres its joints
@@ -133,7 +126,7 @@ class CameraTwistToJoints(LeafSystem):
         # [t_k, q_k]: the time of the last tick and the commanded positions then.
         tick = self.DeclareDiscreteState(np.concatenate(([0.0], np.asarray(q_initial, dtype=float))))
         status = self.DeclareDiscreteState(BasicVector([float(CarrierStatus.OK)]))
-        self._tick, self._status = tick, status
+        self._tick, self._status = int(tick), int(status)  # ints, which pydrake takes fastest
         self._joint_velocity = declare_cache(self, "joint velocity", self._solve, {twist.ticket(), self.xd_ticket()})
         self.DeclareVectorOutputPort("desired_state", 2 * nq, self._calc_desired_state)
         self.DeclareStateOutputPort("status", status)
@@ -154,13 +147,13 @@ class CameraTwistToJoints(LeafSystem):
         return np.asarray(result.joint_velocities, dtype=float).ravel(), status
 
     def _calc_desired_state(self, context, output):
-        t_k, *q_k = context.get_discrete_state(self._tick).value()
+        tick = context.get_discrete_state(self._tick).value()  # [t_k, q_k]
         qdot, _ = self._joint_velocity.Eval(context)
-        output.SetFromVector(np.concatenate((np.asarray(q_k) + (context.get_time() - t_k) * qdot, qdot)))
+        output.SetFromVector(np.concatenate((tick[1:] + (context.get_time() - tick[0]) * qdot, qdot)))
 
     def _update(self, context, state):
-        t_k, *q_k = context.get_discrete_state(self._tick).value()
+        tick = context.get_discrete_state(self._tick).value()
         qdot, status = self._joint_velocity.Eval(context)
         t = context.get_time()
-        state.get_mutable_vector(self._tick).SetFromVector(np.concatenate(([t], np.asarray(q_k) + (t - t_k) * qdot)))
-        state.get_mutable_vector(self._status).SetAtIndex(0, float(status))
+        state.set_value(self._tick, np.concatenate(([t], tick[1:] + (t - tick[0]) * qdot)))
+        state.set_value(self._status, np.array([float(status)]))

@@ -90,9 +90,10 @@ class ServoSpec:
 
     @functools.cached_property
     def _controller_constants(self) -> tuple:
-        """The spec as the compiled control takes it."""
+        """The spec as the compiled control takes it. The bands and gains cross as float
+        arrays, which numba takes in at half the cost of named tuples."""
         arrays = (self.K_hat, self.K_hat_inv, self.m_desired, self.depths_desired)
-        bands, gains = ImageBands(*map(float, self.bands)), Gains(*map(float, self.gains))
+        bands, gains = np.array(self.bands, dtype=float), np.array(self.gains, dtype=float)
         thresholds = (self.rotation_threshold, self.stop_threshold, self.hysteresis)
         ticks = (self.ticks(self.dwell), self.ticks(self.max_retreat))
         return (
@@ -308,6 +309,8 @@ def _control(
     retreat_ticks,
     terminal_error,
 ):
+    bands = ImageBands(bands[0], bands[1], bands[2], bands[3])
+    gains = Gains(gains[0], gains[1], gains[2], gains[3])
     pixels, visible = split_measurement(measurement)
     n = visible.shape[0]
     last_state, held, retreat = int(memory[0]), int(memory[1]), int(memory[2])

@@ -1,5 +1,6 @@
 """Builds the servo Diagram from a scenario, around its carrier, and simulates it."""
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -122,26 +123,39 @@ def _add_view(builder, scenario: Scenario, meshcat: Meshcat, carrier: Carrier, b
     builder.Connect(measurement, view.GetInputPort("measurement"))
 
 
-def _end_row(servo: ServoDiagram, scenario: Scenario, context, until_settled: bool) -> int | None:
-    """The first logged row (one a tick, at the tick's publish time) at which the run ends,
-    if it has: the carrier's status not OK; or, until_settled, the mode CONVERGED, or HOLD
-    with no occlusion to come, for the scenario's settle time and two ticks more (so that
-    the logged ticks cover it)."""
-    status = servo.logs["status"].FindLog(context).data()[0]
-    stopped = np.flatnonzero(status != float(CarrierStatus.OK))
-    end = int(stopped[0]) if len(stopped) else None
-    if until_settled:
-        log = servo.logs["mode"].FindLog(context)
-        times, modes = log.sample_times(), log.data()[0]
-        last_occlusion = max((o.end for o in scenario.camera.occlusions), default=0.0)
-        window = scenario.controller.settle_time + 2.0 * servo.spec.period
-        calm = np.isin(modes, (float(Mode.CONVERGED), float(Mode.HOLD))) & (times >= last_occlusion)
-        rows = np.arange(len(calm))
-        since = np.maximum.accumulate(np.where(calm, 0, rows + 1))  # the first row of each calm stretch
-        settled = np.flatnonzero(calm & (times - times[np.minimum(since, len(calm) - 1)] >= window))
-        if len(settled) and (end is None or settled[0] < end):
-            end = int(settled[0])
-    return end
+def _end_of_run(servo: ServoDiagram, scenario: Scenario, until_settled: bool):
+    """end_row(context): the first logged row (one a tick, at the tick's publish time) at
+    which the run ends, once it has, else None: the carrier's status not OK; or, until
+    settled, the mode CONVERGED, or HOLD with no occlusion to come, for the scenario's
+    settle time and two ticks more (so that the logged ticks cover it). Each call looks at
+    the rows logged since the last one and at the settle window before them: a calm
+    stretch that began earlier would have ended the run at an earlier call."""
+    status_log, mode_log = servo.logs["status"], servo.logs["mode"]
+    last_occlusion = max((o.end for o in scenario.camera.occlusions), default=0.0)
+    window = scenario.controller.settle_time + 2.0 * servo.spec.period
+    window_rows = math.ceil(window / servo.spec.period) + 1
+    calm_modes = (float(Mode.CONVERGED), float(Mode.HOLD))
+    checked = 0
+
+    def end_row(context) -> int | None:
+        nonlocal checked
+        status = status_log.FindLog(context).data()[0]
+        stopped = checked + np.flatnonzero(status[checked:] != float(CarrierStatus.OK))
+        end = int(stopped[0]) if len(stopped) else None
+        if until_settled:
+            first = max(0, checked - window_rows)
+            log = mode_log.FindLog(context)
+            times, modes = log.sample_times()[first:], log.data()[0, first:]
+            calm = np.isin(modes, calm_modes) & (times >= last_occlusion)
+            rows = np.arange(len(calm))
+            since = np.maximum.accumulate(np.where(calm, 0, rows + 1))  # the first row of each calm stretch
+            settled = first + np.flatnonzero(calm & (times - times[np.minimum(since, len(calm) - 1)] >= window))
+            if len(settled) and (end is None or settled[0] < end):
+                end = int(settled[0])
+        checked = len(status)
+        return end
+
+    return end_row
 
 
 WALL_PER_CHECK = 0.1  # s: wall time between two checks of should_stop and of the end of a run, at most
@@ -160,13 +174,14 @@ def simulate(
     The simulator runs a few ticks at a time (at most CHECK_EVERY, and no more than
     WALL_PER_CHECK of wall time), with no Python callback between ticks; after each
     stretch it checks should_stop() and the logs for the tick at which the run ends
-    (_end_row), and the ticks simulated beyond it are dropped."""
+    (_end_of_run), and the ticks simulated beyond it are dropped."""
     servo = build_diagram(scenario, meshcat)
     simulator = Simulator(servo.diagram)
     simulator.set_target_realtime_rate(realtime_rate)
     context = simulator.get_context()
     stop = should_stop or (lambda: False)
     period, duration = servo.spec.period, scenario.simulation.duration
+    end_row = _end_of_run(servo, scenario, until_settled)
     ticks, stretch, end = 0, 1, None
     start = time.perf_counter()
     try:
@@ -174,7 +189,7 @@ def simulate(
             began = time.perf_counter()
             ticks += stretch
             simulator.AdvanceTo(min(ticks * period, duration))
-            end = _end_row(servo, scenario, context, until_settled)
+            end = end_row(context)
             per_tick = (time.perf_counter() - began) / stretch
             stretch = max(1, min(CHECK_EVERY, int(WALL_PER_CHECK / max(per_tick, 1e-9))))
     except RuntimeError as e:  # e.g. a robot model whose mass matrix is singular

@@ -126,6 +126,13 @@ def noise_image_error(K_hat_inv: np.ndarray, pixel_noise: float, squared: bool =
     return float(math.sqrt(math.pi / 2.0) * np.mean(np.sqrt(l1 * np.cos(phi) ** 2 + l2 * np.sin(phi) ** 2)))
 
 
+# The estimate vector: the offset at which each part begins, read by Estimate and by the
+# compiled kernels alike (numba cannot read Estimate's fields).
+_STATUS, _R, _T_DIR, _PARALLAX, _RESIDUAL, _IMAGE_ERROR = 0, 1, 4, 7, 8, 9
+_HAS_FIT, _FIT_R, _FIT_T, _FIT_COST = 10, 11, 20, 23
+ESTIMATE_SIZE = 24
+
+
 @dataclass(frozen=True)
 class Estimate:
     """What the estimator hands the controller at a tick, named.
@@ -140,34 +147,51 @@ class Estimate:
     image_error: float
     warm_start: EssentialFit | None
 
-    SIZE = 24
+    SIZE = ESTIMATE_SIZE
 
     def as_vector(self) -> np.ndarray:
         p, fit = self.pose, self.warm_start
-        warm = np.zeros(14) if fit is None else np.concatenate(([1.0], np.ravel(fit.R_CW), fit.t_dir, [fit.cost]))
-        head = np.concatenate(([float(p.status)], p.r, p.t_dir, [p.parallax, p.residual_px, self.image_error]))
-        return np.concatenate((head, warm))
+        r, t_dir = np.asarray(p.r, dtype=float), np.asarray(p.t_dir, dtype=float)
+        x = _estimate_vector(int(p.status), r, t_dir, p.parallax, p.residual_px, self.image_error)
+        if fit is not None:
+            _set_warm_start(x, np.ascontiguousarray(fit.R_CW, dtype=float), np.asarray(fit.t_dir, float), fit.cost)
+        return x
 
     @staticmethod
     def from_vector(x: np.ndarray) -> "Estimate":
-        fit = EssentialFit(x[11:20].reshape(3, 3).copy(), x[20:23].copy(), float(x[23])) if x[10] > 0.5 else None
-        pose = RelativePose(EstimateStatus(int(x[0])), x[1:4].copy(), x[4:7].copy(), float(x[7]), float(x[8]), fit)
-        return Estimate(pose, float(x[9]), fit)
+        fit = None
+        if x[_HAS_FIT] > 0.5:
+            R_CW, t_fit = x[_FIT_R : _FIT_R + 9].reshape(3, 3).copy(), x[_FIT_T : _FIT_T + 3].copy()
+            fit = EssentialFit(R_CW, t_fit, float(x[_FIT_COST]))
+        r, t_dir = x[_R : _R + 3].copy(), x[_T_DIR : _T_DIR + 3].copy()
+        status, parallax, residual = EstimateStatus(int(x[_STATUS])), float(x[_PARALLAX]), float(x[_RESIDUAL])
+        return Estimate(RelativePose(status, r, t_dir, parallax, residual, fit), float(x[_IMAGE_ERROR]), fit)
 
     @staticmethod
     def unpack(rows: np.ndarray) -> dict:
         """The logged vectors (N, SIZE) as named arrays (the Trajectory's fields)."""
         return {
-            "image_error": rows[:, 9].copy(),
-            "estimate_status": rows[:, 0].astype(int),
-            "estimate_residual": rows[:, 8].copy(),
-            "r_estimate": rows[:, 1:4].copy(),
-            "t_dir_estimate": rows[:, 4:7].copy(),
-            "parallax": rows[:, 7].copy(),
+            "image_error": rows[:, _IMAGE_ERROR].copy(),
+            "estimate_status": rows[:, _STATUS].astype(int),
+            "estimate_residual": rows[:, _RESIDUAL].copy(),
+            "r_estimate": rows[:, _R : _R + 3].copy(),
+            "t_dir_estimate": rows[:, _T_DIR : _T_DIR + 3].copy(),
+            "parallax": rows[:, _PARALLAX].copy(),
         }
 
 
-ESTIMATE_SIZE = Estimate.SIZE
+@numba.njit(cache=True)
+def _estimate_vector(status, r, t_dir, parallax, residual, error) -> np.ndarray:
+    """An estimate vector without a warm start."""
+    x = np.zeros(ESTIMATE_SIZE)
+    x[_STATUS], x[_R : _R + 3], x[_T_DIR : _T_DIR + 3] = status, r, t_dir
+    x[_PARALLAX], x[_RESIDUAL], x[_IMAGE_ERROR] = parallax, residual, error
+    return x
+
+
+@numba.njit(cache=True)
+def _set_warm_start(x, R_CW, t_dir, cost) -> None:
+    x[_HAS_FIT], x[_FIT_R : _FIT_R + 9], x[_FIT_T : _FIT_T + 3], x[_FIT_COST] = 1.0, R_CW.ravel(), t_dir, cost
 
 
 def estimate(spec: ServoSpec, measurement: np.ndarray, prior: np.ndarray, twist: np.ndarray) -> np.ndarray:
@@ -186,10 +210,10 @@ def _estimate(measurement, prior, twist, period, K_hat_inv, m_desired, squared, 
     # The prior fit moved by the held twist: frame C turns by exp(omega dt), so R_CW and
     # t_dir turn by its inverse. The translation's own effect on t_dir needs |t|, which
     # is not observed, and is left to the refinement.
-    has_prior = prior[10] > 0.5
+    has_prior = prior[_HAS_FIT] > 0.5
     R_turn = rotation_exp(-period * twist[:3])
-    R_prior = R_turn @ np.ascontiguousarray(prior[11:20]).reshape(3, 3)
-    t_prior = R_turn @ np.ascontiguousarray(prior[20:23])
+    R_prior = R_turn @ np.ascontiguousarray(prior[_FIT_R : _FIT_R + 9]).reshape(3, 3)
+    t_prior = R_turn @ np.ascontiguousarray(prior[_FIT_T : _FIT_T + 3])
     status, r, t_dir, parallax, residual, has_fit, R, t, cost = relative_pose(
         m,
         m_desired,
@@ -201,14 +225,13 @@ def _estimate(measurement, prior, twist, period, K_hat_inv, m_desired, squared, 
         has_prior,
         R_prior,
         t_prior,
-        prior[23],
+        prior[_FIT_COST],
     )
-    x = np.zeros(ESTIMATE_SIZE)
-    x[0], x[1:4], x[4:7], x[7], x[8], x[9] = status, r, t_dir, parallax, residual, error
+    x = _estimate_vector(status, r, t_dir, parallax, residual, error)
     if has_fit:
-        x[10], x[11:20], x[20:23], x[23] = 1.0, R.ravel(), t, cost
+        _set_warm_start(x, R, t, cost)
     elif has_prior:
-        x[10], x[11:20], x[20:23], x[23] = 1.0, R_prior.ravel(), t_prior, prior[23]
+        _set_warm_start(x, R_prior, t_prior, prior[_FIT_COST])
     return x
 
 
@@ -237,14 +260,31 @@ class Memory:
         return Memory(Mode.S1, 0, np.full(n, np.inf), np.zeros(n, int), np.zeros(n, bool), 0).as_vector()
 
     def as_vector(self) -> np.ndarray:
-        head = [float(self.state), self.held, self.retreat]
-        return np.concatenate((head, self.last_margin, self.zones, self.given_up)).astype(float)
+        points = (np.asarray(a, dtype=float) for a in (self.last_margin, self.zones, self.given_up))
+        return _memory_vector(int(self.state), int(self.held), int(self.retreat), *points)
 
     @staticmethod
     def from_vector(x: np.ndarray) -> "Memory":
-        n = (len(x) - 3) // 3
-        last_margin, zones, given_up = x[3 : 3 + n].copy(), x[3 + n : 3 + 2 * n].astype(int), x[3 + 2 * n :] > 0.5
-        return Memory(Mode(int(x[0])), int(x[1]), last_margin, zones, given_up, int(x[2]))
+        state, held, retreat, last_margin, zones, given_up = _memory_parts(x)
+        return Memory(Mode(state), held, last_margin.copy(), zones, given_up, retreat)
+
+
+@numba.njit(cache=True)
+def _memory_parts(x: np.ndarray):
+    """(state, held, retreat, last_margin, zones, given_up) of a memory vector (3 + 3n):
+    [state, held, retreat, then n values of each per-point part]."""
+    n = (x.shape[0] - 3) // 3
+    return int(x[0]), int(x[1]), int(x[2]), x[3 : 3 + n], x[3 + n : 3 + 2 * n].astype(np.int64), x[3 + 2 * n :] > 0.5
+
+
+@numba.njit(cache=True)
+def _memory_vector(state, held, retreat, last_margin, zones, given_up) -> np.ndarray:
+    """The memory vector of _memory_parts."""
+    n = last_margin.shape[0]
+    x = np.empty(3 + 3 * n)
+    x[0], x[1], x[2] = state, held, retreat
+    x[3 : 3 + n], x[3 + n : 3 + 2 * n], x[3 + 2 * n :] = last_margin, zones, given_up
+    return x
 
 
 def control(spec: ServoSpec, memory: np.ndarray, measurement: np.ndarray, estimate: np.ndarray):
@@ -279,8 +319,8 @@ def _filter(spec: ServoSpec, mode: int, nominal: np.ndarray, measurement: np.nda
         return mode, nominal
     twist = spec._safety_filter.solve(nominal, A, lower)
     if twist is None:
-        r, t_dir, parallax, error = estimate[1:4], estimate[4:7], estimate[7], estimate[9]
-        return _FALLBACK, pose_twist(S3, r, t_dir, parallax, error, spec.gains)
+        r, t_dir = estimate[_R : _R + 3], estimate[_T_DIR : _T_DIR + 3]
+        return _FALLBACK, pose_twist(S3, r, t_dir, estimate[_PARALLAX], estimate[_IMAGE_ERROR], spec.gains)
     return (mode if mode == _CONVERGED else _FILTERED), twist
 
 
@@ -312,11 +352,9 @@ def _control(
     bands = ImageBands(bands[0], bands[1], bands[2], bands[3])
     gains = Gains(gains[0], gains[1], gains[2], gains[3])
     pixels, visible = split_measurement(measurement)
-    n = visible.shape[0]
-    last_state, held, retreat = int(memory[0]), int(memory[1]), int(memory[2])
-    last_margin, last_zones = memory[3 : 3 + n], memory[3 + n : 3 + 2 * n].astype(np.int64)
-    given_up = memory[3 + 2 * n :] > 0.5
-    status, r, t_dir, parallax, error = int(estimate[0]), estimate[1:4], estimate[4:7], estimate[7], estimate[9]
+    last_state, held, retreat, last_margin, last_zones, given_up = _memory_parts(memory)
+    status, r, t_dir = int(estimate[_STATUS]), estimate[_R : _R + 3], estimate[_T_DIR : _T_DIR + 3]
+    parallax, error = estimate[_PARALLAX], estimate[_IMAGE_ERROR]
     # The memory of a missing point is where it was last seen.
     margins = np.where(visible, border_distance(pixels, bands.width, bands.height), last_margin)
     zones = np.where(visible, point_zones(margins, last_zones, bands, hysteresis), last_zones)
@@ -356,10 +394,7 @@ def _control(
     held = held + 1 if state == last_state else 0
     if (mode == S1 or mode == _TERMINAL) and error < stop_threshold:
         mode = _CONVERGED
-    next_memory = np.empty_like(memory)
-    next_memory[0], next_memory[1], next_memory[2] = state, held, retreat
-    next_memory[3 : 3 + n], next_memory[3 + n : 3 + 2 * n], next_memory[3 + 2 * n :] = margins, zones, given_up
-    return mode, twist, next_memory
+    return mode, twist, _memory_vector(state, held, retreat, margins, zones, given_up.astype(np.float64))
 
 
 class ServoCore:

@@ -38,3 +38,26 @@ def test_results_and_reports_import_no_simulator():
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert result.stdout.strip() == "[]"
+
+
+def test_cached_kernels_are_dropped_when_any_source_of_theirs_changes(tmp_path):
+    """numba would load a kernel whose callee in another file changed as it was: the
+    caches of a folder go whenever one of its sources changes, and stay otherwise."""
+    from drake_vs.core import KERNELS_DIGEST, drop_stale_kernels
+
+    (tmp_path / "a.py").write_text("x = 1\n")
+    (tmp_path / "b.py").write_text("y = 2\n")
+    cache = tmp_path / "__pycache__"
+    cache.mkdir()
+    kernels = [cache / "a.f-3.py311.nbi", cache / "a.f-3.py311.1.nbc"]
+    other = cache / "a.cpython-311.pyc"
+    for path in (*kernels, other):
+        path.write_bytes(b"cached")
+    assert drop_stale_kernels(tmp_path)  # no digest yet
+    assert not any(path.exists() for path in kernels) and other.exists()
+    assert (cache / KERNELS_DIGEST).is_file()
+    kernels[0].write_bytes(b"cached")
+    assert not drop_stale_kernels(tmp_path) and kernels[0].exists()  # nothing changed
+    (tmp_path / "b.py").write_text("y = 3\n")  # another file than the kernel's
+    assert drop_stale_kernels(tmp_path) and not kernels[0].exists()
+    assert not drop_stale_kernels(tmp_path)

@@ -1,10 +1,10 @@
 """The servo's three LeafSystems, each a thin wrapper of one part of the servo core's tick.
 
-The loop, once per control period: a carrier's camera pose X_WC (as a vector) -> CameraProjection ->
-measurement -> PoseEstimator -> estimate -> ServoController (discrete state: twist
-[omega; v], mode and memory) -> the carrier's twist input. Each system has one Python
-callback per tick (the controller's twist and mode are state outputs, so there is no
-algebraic loop).
+The loop, once per control period: a carrier's camera pose X_WC (as a vector) ->
+CameraProjection -> measurement -> PoseEstimator -> estimate -> ServoController
+(discrete state: twist [omega; v], mode and memory) -> the carrier's twist input. Each
+system has one Python callback per tick (the controller's twist and mode are state
+outputs, so there is no algebraic loop).
 """
 
 import numpy as np
@@ -18,10 +18,11 @@ from drake_vs.core.switching import Mode
 class CameraProjection(LeafSystem):
     """A pinhole camera looking at fixed points.
 
-    Input ``pose`` (12): X_WC as the rows of [R_WC | p_WC]. Output ``measurement`` (3n): the measured (u, v) [px]
-    of each point, with optional Gaussian noise, then 1 for each point in front of the
-    camera, inside the image and not occluded, else 0 (camera.split_measurement). The
-    noise is a deterministic function of (seed, time), so runs are reproducible.
+    Input ``pose`` (12): X_WC as the rows of [R_WC | p_WC]. Output ``measurement`` (3n):
+    the measured (u, v) [px] of each point, with optional Gaussian noise, then 1 for each
+    point in front of the camera, inside the image and not occluded, else 0
+    (camera.split_measurement). The noise is a deterministic function of (seed, time), so
+    runs are reproducible.
     `occlusions` are (start [s], end [s], point indices) hiding those points over
     [start, end).
     """

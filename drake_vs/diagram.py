@@ -8,12 +8,12 @@ import numpy as np
 from pydrake.geometry import Meshcat, MeshcatVisualizer
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
-from pydrake.systems.primitives import LogVectorOutput
+from pydrake.systems.primitives import LogVectorOutput, Selector, SelectorParams
 
 from drake_vs.carriers import Carrier, build_carrier
 from drake_vs.carriers.robot import drake_message
 from drake_vs.core.camera import project_poses
-from drake_vs.core.servo import Estimate, ServoSpec
+from drake_vs.core.servo import Command, ServoSpec
 from drake_vs.core.switching import Mode
 from drake_vs.results.trajectory import CarrierStatus, Trajectory
 from drake_vs.scenario.checks import ScenarioError
@@ -23,22 +23,39 @@ from drake_vs.systems.meshcat_view import ServoView
 from drake_vs.systems.rendered_camera import FrameKeeper, add_rendered_camera
 from drake_vs.systems.servo_systems import CameraProjection, PoseEstimator, ServoController
 
-CONTROLLER_LOGS = ("twist", "mode", "estimate")
 FRAMES_KEPT = 6  # images a rendered camera keeps of a run, for figures/camera_frames.png
 
 
 def add_servo(builder: DiagramBuilder, spec: ServoSpec, measurement: OutputPort):
-    """Adds estimation and control, fed by a ``measurement`` port (3n); returns the two
-    systems. The caller connects the controller's ``twist`` output to whatever moves the
-    camera."""
+    """Adds estimation and control, fed by a ``measurement`` port (3n), and a Selector of
+    the parts of the controller's command. Returns the ports of the ``command``
+    (servo.Command), its ``twist`` (6) and its ``mode`` (1); the caller connects the twist
+    to whatever moves the camera."""
     estimator = builder.AddNamedSystem("pose_estimator", PoseEstimator(spec))
     controller = builder.AddNamedSystem("controller", ServoController(spec))
+    parts = builder.AddNamedSystem("command_parts", Selector(_command_parts()))
+    command = controller.GetOutputPort("command")
     builder.Connect(measurement, estimator.GetInputPort("measurement"))
     builder.Connect(measurement, controller.GetInputPort("measurement"))
     builder.Connect(estimator.GetOutputPort("estimate"), controller.GetInputPort("estimate"))
-    builder.Connect(controller.GetOutputPort("twist"), estimator.GetInputPort("twist"))
-    builder.Connect(controller.GetOutputPort("estimate"), estimator.GetInputPort("prior"))
-    return estimator, controller
+    builder.Connect(command, estimator.GetInputPort("prior"))
+    builder.Connect(command, parts.get_input_port())
+    return command, parts.GetOutputPort("twist"), parts.GetOutputPort("mode")
+
+
+def _command_parts() -> SelectorParams:
+    """The twist and the mode of a command, as a Selector's outputs: they depend on the
+    command alone (a Demultiplexer's outputs depend on the time too, which would make the
+    arm's differential IK, cached on its twist input, solve again at every plant step)."""
+
+    def output(name, offsets):
+        picks = [SelectorParams.OutputSelection(input_port_index=0, input_offset=i) for i in offsets]
+        return SelectorParams.OutputPortParams(name=name, selections=picks)
+
+    return SelectorParams(
+        inputs=[SelectorParams.InputPortParams(name="command", size=Command.SIZE)],
+        outputs=[output("twist", range(Command.TWIST, Command.TWIST + 6)), output("mode", [Command.MODE])],
+    )
 
 
 def add_camera(builder: DiagramBuilder, scenario: Scenario, carrier: Carrier, body, period: float):
@@ -82,10 +99,9 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> ServoDi
     name = f"drake_vs_{carrier.diagram.get_name()}"
     body = builder.AddNamedSystem("carrier", carrier.diagram)
     measurement, keeper = add_camera(builder, scenario, carrier, body, spec.period)
-    _, controller = add_servo(builder, spec, measurement)
-    builder.Connect(controller.GetOutputPort("twist"), body.GetInputPort("twist"))
-    logged = {name: controller.GetOutputPort(name) for name in CONTROLLER_LOGS}
-    logged["pose"] = body.GetOutputPort("pose")
+    command, twist, mode = add_servo(builder, spec, measurement)
+    builder.Connect(twist, body.GetInputPort("twist"))
+    logged = {"command": command, "pose": body.GetOutputPort("pose")}
     logged["status"] = body.GetOutputPort("status")
     logged.update({name: body.GetOutputPort(name) for name in carrier.logged})
     if meshcat is not None:
@@ -96,8 +112,8 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> ServoDi
         logs[key].set_name(f"{key}_log")
     builder.ExportOutput(body.GetOutputPort("X_WC"), "X_WC")
     builder.ExportOutput(body.GetOutputPort("status"), "carrier_status")
-    builder.ExportOutput(controller.GetOutputPort("twist"), "twist")
-    builder.ExportOutput(controller.GetOutputPort("mode"), "mode")
+    builder.ExportOutput(twist, "twist")
+    builder.ExportOutput(mode, "mode")
     diagram = builder.Build()
     diagram.set_name(name)
     return ServoDiagram(diagram, logs, carrier, spec, keeper)
@@ -130,28 +146,35 @@ def _end_of_run(servo: ServoDiagram, scenario: Scenario, until_settled: bool):
     settle time and two ticks more (so that the logged ticks cover it). Each call looks at
     the rows logged since the last one and at the settle window before them: a calm
     stretch that began earlier would have ended the run at an earlier call."""
-    status_log, mode_log = servo.logs["status"], servo.logs["mode"]
+    status_log, command_log = servo.logs["status"], servo.logs["command"]
     last_occlusion = max((o.end for o in scenario.camera.occlusions), default=0.0)
     window = scenario.controller.settle_time + 2.0 * servo.spec.period
     window_rows = math.ceil(window / servo.spec.period) + 1
-    calm_modes = (float(Mode.CONVERGED), float(Mode.HOLD))
+    converged, hold, ok = float(Mode.CONVERGED), float(Mode.HOLD), float(CarrierStatus.OK)
     checked = 0
+
+    def settled_row(log) -> int | None:
+        """The first row since the last call at which the servo has been calm for the
+        window, if any; only a calm row can be one."""
+        new = log.data()[Command.MODE, checked:]
+        if not ((new == converged) | (new == hold)).any():
+            return None
+        first = max(0, checked - window_rows)
+        times, modes = log.sample_times()[first:], log.data()[Command.MODE, first:]
+        calm = ((modes == converged) | (modes == hold)) & (times >= last_occlusion)
+        rows = np.arange(len(calm))
+        since = np.maximum.accumulate(np.where(calm, 0, rows + 1))  # the first row of each calm stretch
+        settled = np.flatnonzero(calm & (times - times[np.minimum(since, len(calm) - 1)] >= window))
+        return first + int(settled[0]) if len(settled) else None
 
     def end_row(context) -> int | None:
         nonlocal checked
         status = status_log.FindLog(context).data()[0]
-        stopped = checked + np.flatnonzero(status[checked:] != float(CarrierStatus.OK))
-        end = int(stopped[0]) if len(stopped) else None
-        if until_settled:
-            first = max(0, checked - window_rows)
-            log = mode_log.FindLog(context)
-            times, modes = log.sample_times()[first:], log.data()[0, first:]
-            calm = np.isin(modes, calm_modes) & (times >= last_occlusion)
-            rows = np.arange(len(calm))
-            since = np.maximum.accumulate(np.where(calm, 0, rows + 1))  # the first row of each calm stretch
-            settled = first + np.flatnonzero(calm & (times - times[np.minimum(since, len(calm) - 1)] >= window))
-            if len(settled) and (end is None or settled[0] < end):
-                end = int(settled[0])
+        stopped = np.flatnonzero(status[checked:] != ok)
+        end = checked + int(stopped[0]) if len(stopped) else None
+        settled = settled_row(command_log.FindLog(context)) if until_settled else None
+        if settled is not None and (end is None or settled < end):
+            end = settled
         checked = len(status)
         return end
 
@@ -159,7 +182,7 @@ def _end_of_run(servo: ServoDiagram, scenario: Scenario, until_settled: bool):
 
 
 WALL_PER_CHECK = 0.1  # s: wall time between two checks of should_stop and of the end of a run, at most
-CHECK_EVERY = 20  # ticks: the most simulated between two checks
+CHECK_EVERY = 50  # ticks: the most simulated between two checks (those past the end of a run are dropped)
 
 
 def simulate(
@@ -196,12 +219,12 @@ def simulate(
         raise ScenarioError(f"the simulation failed at t = {context.get_time():.3f} s: {drake_message(e)}") from None
     wall_time = time.perf_counter() - start
     # The loggers publish at each tick before that tick's discrete update: row k holds
-    # the measurements at t_k and the twist and mode commanded at t_(k-1). Re-align so
-    # that row k pairs the measurements at t_k with the command computed from them.
+    # the measurements at t_k and the command of t_(k-1). Re-align so that row k pairs
+    # the measurements at t_k with the command computed from them.
     kept = slice(None) if end is None else slice(end + 1)
     rows = {key: log.FindLog(context).data().T[kept] for key, log in servo.logs.items()}
     status = int(rows["status"][-1, 0])
-    rows = {key: data[1:] if key in CONTROLLER_LOGS else data[:-1] for key, data in rows.items()}
+    rows = {key: data[1:] if key == "command" else data[:-1] for key, data in rows.items()}
     pose = rows["pose"].reshape(-1, 3, 4)  # [R_WC | p_WC]
     rotations, positions = pose[:, :, :3].copy(), pose[:, :, 3].copy()
     image_points, depth = project_poses(scenario.points(), rotations, positions, scenario.K())
@@ -211,10 +234,7 @@ def simulate(
         camera_rotation=rotations,
         image_points=image_points,
         depth=depth,
-        state=rows["mode"][:, 0].astype(int),
-        omega=rows["twist"][:, :3].copy(),
-        v=rows["twist"][:, 3:].copy(),
-        **Estimate.unpack(rows["estimate"]),
+        **Command.unpack(rows["command"]),
         wall_time=wall_time,
         arm=servo.carrier.record(rows, status),
         camera_frames=servo.frame_keeper.frames if servo.frame_keeper else [],

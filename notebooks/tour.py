@@ -77,8 +77,8 @@ ax.set_axis_off()
 # %% [markdown]
 # ## Stepping a simulation
 #
-# The Simulator can be advanced tick by tick; the controller's mode and twist are state
-# outputs, held between ticks.
+# The Simulator can be advanced tick by tick; the controller's command (its twist and
+# mode, exported by the Diagram) is a state output, held between ticks.
 
 # %%
 simulator = Simulator(diagram)

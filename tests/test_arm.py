@@ -121,6 +121,21 @@ def test_arm_examples_keep_every_point_and_converge(name):
         assert summary["ticks"]["S3"] > 0
 
 
+def test_the_differential_ik_is_solved_once_a_tick(monkeypatch):
+    """The joint velocities are a cache of the held twist and the last tick's joints: the
+    plant's steps in between (two a tick) must not make it solve again."""
+    from drake_vs.carriers import arm_systems
+
+    solves = []
+    solve = arm_systems.DoDifferentialInverseKinematics
+    monkeypatch.setattr(arm_systems, "DoDifferentialInverseKinematics", lambda *a: solves.append(1) or solve(*a))
+    scenario = load_scenario(DIAGRAMS / "arm_example1.yaml")
+    scenario.simulation.duration = 1.0
+    trajectory = simulate(scenario)
+    assert len(trajectory.time) == 20
+    assert len(solves) <= len(trajectory.time) + 2  # and the start's
+
+
 def test_the_arm_images_equal_the_free_flying_ones():
     # Scaling the scene uniformly (and the translation gains alike) leaves the images unchanged.
     arm = simulate(dataclasses.replace(load_scenario(DIAGRAMS / "arm_example1.yaml"), simulation=_seconds(20)))

@@ -14,7 +14,7 @@ from test_adversarial import SIMULATE, assert_one_line, run
 
 from drake_vs.core.barrier import FILTERED_LAWS, Barrier, SafetyFilter, barrier_rows, depth_interval, shortfall
 from drake_vs.core.camera import interaction_matrix, normalize
-from drake_vs.core.servo import Estimate, Memory, control, estimate
+from drake_vs.core.servo import Command, Memory, control, estimate
 from drake_vs.core.switching import Mode
 from drake_vs.diagram import simulate
 from drake_vs.results.summary import summarize
@@ -38,8 +38,9 @@ def _cbf_spec(**cbf):
 def _control(spec, pixels):
     """One control decision on the pixels (all visible), from the estimate they give."""
     measurement = _measurement(pixels)
-    est = estimate(spec, measurement, np.zeros(Estimate.SIZE), np.zeros(6))
-    return control(spec, Memory.initial(len(pixels)), measurement, est), est
+    est = estimate(spec, measurement, Command.initial())
+    command, memory = control(spec, Memory.initial(len(pixels)), measurement, est)
+    return (*Command.split(command), memory), est
 
 
 def _true_barrier_rates(pixels, twist, depth, margin, alpha):

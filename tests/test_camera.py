@@ -12,6 +12,7 @@ from drake_vs.core.camera import (
     point_velocity_rotation,
     point_velocity_translation,
     project,
+    project_poses,
 )
 from drake_vs.core.motion import integrate_body_twist
 
@@ -35,6 +36,22 @@ def test_projection_from_a_moved_camera():
     pixels, depths = project(np.array([[0.5, 0.0, 1.0]]), X_WC, K_PAPER)
     np.testing.assert_allclose(depths, [2.0])
     np.testing.assert_allclose(pixels, [[240, 100]])
+
+
+def test_projecting_many_poses_at_once_is_projecting_each(rng):
+    p_WP = rng.uniform([-0.3, -0.3, 0.5], [0.3, 0.3, 1.5], (8, 3))
+    poses = [RigidTransform(RotationMatrix(AngleAxis(rng.uniform(0, 1), [0.6, 0.0, 0.8])), rng.normal(size=3) * 0.1)]
+    poses += [RigidTransform(RotationMatrix.MakeYRotation(np.pi / 2), [0.0, 0.0, 0.0]), RigidTransform()]
+    R_WC = np.array([X.rotation().matrix() for X in poses])
+    p_WC = np.array([X.translation() for X in poses])
+    pixels, depths = project_poses(p_WP, R_WC, p_WC, K_PAPER)
+    assert pixels.shape == (3, 8, 2) and depths.shape == (3, 8)
+    for k, X_WC in enumerate(poses):
+        expected_pixels, expected_depths = project(p_WP, X_WC, K_PAPER)
+        np.testing.assert_array_equal(pixels[k], expected_pixels)  # the same arithmetic, to the bit
+        np.testing.assert_array_equal(depths[k], expected_depths)
+    empty = project_poses(p_WP, np.empty((0, 3, 3)), np.empty((0, 3)), K_PAPER)
+    assert empty[0].shape == (0, 8, 2) and empty[1].shape == (0, 8)
 
 
 def test_normalize_inverts_the_intrinsics():

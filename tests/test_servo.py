@@ -9,7 +9,7 @@ from conftest import DIAGRAMS, K_PAPER
 
 from drake_vs.core.estimation import EssentialFit, EstimateStatus, RelativePose
 from drake_vs.core.rotation import rotation_exp
-from drake_vs.core.servo import Estimate, Memory, ServoCore, control, noise_image_error
+from drake_vs.core.servo import Command, Estimate, Memory, ServoCore, control, noise_image_error
 from drake_vs.core.switching import Mode
 from drake_vs.scenario import load_scenario, servo_spec
 
@@ -31,10 +31,17 @@ def _measurement(pixels, visible):
     return np.concatenate((pixels.ravel(), visible)).astype(float)
 
 
+def _decide(spec, memory, pixels, visible, estimate):
+    """(mode, twist, next memory) of one control decision."""
+    command, memory = control(spec, memory, _measurement(pixels, visible), estimate)
+    np.testing.assert_array_equal(command[Command.MODE + 1 :], estimate)  # the command carries its estimate
+    return *Command.split(command), memory
+
+
 def _tick(spec, memory, extra_pixel, visible=None, **estimate):
     pixels = np.vstack((INTERIOR, extra_pixel))
     visible = np.ones(8, bool) if visible is None else np.asarray(visible)
-    return control(spec, memory, _measurement(pixels, visible), _estimate(**estimate))
+    return _decide(spec, memory, pixels, visible, _estimate(**estimate))
 
 
 def _run(spec, memory, extra_pixels, **estimate):
@@ -101,9 +108,9 @@ def test_with_more_than_eight_points_an_occluded_one_does_not_stop_the_servo(spe
     spec = dataclasses.replace(spec, m_desired=np.vstack((spec.m_desired, spec.m_desired[:2])))
     pixels = np.vstack((INTERIOR, [[160, 50], [150, 120], [170, 80]]))
     spec = dataclasses.replace(spec, depths_desired=np.append(spec.depths_desired, spec.depths_desired[:2]))
-    memory = control(spec, Memory.initial(10), _measurement(pixels, np.ones(10, bool)), _estimate())[2]
+    memory = _decide(spec, Memory.initial(10), pixels, np.ones(10, bool), _estimate())[2]
     visible = np.array([True] * 9 + [False])
-    mode, twist, _ = control(spec, memory, _measurement(pixels, visible), _estimate())
+    mode, twist, _ = _decide(spec, memory, pixels, visible, _estimate())
     assert mode == Mode.S1
     assert np.linalg.norm(twist) > 0
 
@@ -172,6 +179,20 @@ def test_the_estimate_survives_its_vector():
     np.testing.assert_array_equal(back.warm_start.t_dir, fit.t_dir)
     assert back.warm_start.cost == 0.25
     assert Estimate.from_vector(Estimate(pose, 0.07, None).as_vector()).warm_start is None
+
+
+def test_the_command_holds_the_twist_the_mode_and_the_estimate(spec):
+    measurement = _measurement(np.vstack((INTERIOR, [[160, 50]])), np.ones(8, bool))
+    command, _ = control(spec, Memory.initial(8), measurement, _estimate())
+    assert len(command) == Command.SIZE
+    mode, twist = Command.split(command)
+    assert mode == Mode.S1 and np.linalg.norm(twist) > 0
+    rows = Command.unpack(np.vstack((command, Command.initial())))
+    np.testing.assert_array_equal(rows["state"], [Mode.S1, Mode.S1])
+    np.testing.assert_array_equal(np.hstack((rows["omega"][0], rows["v"][0])), twist)
+    np.testing.assert_array_equal(rows["r_estimate"][0], [0.0, -0.5, 0.0])
+    assert rows["image_error"][0] == 0.2 and rows["estimate_status"][0] == EstimateStatus.OK
+    np.testing.assert_array_equal(np.hstack((rows["omega"][1], rows["v"][1])), np.zeros(6))  # before the first tick
 
 
 def test_the_core_is_deterministic(spec):

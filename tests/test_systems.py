@@ -12,7 +12,7 @@ from drake_vs.carriers.free_flying import FreeFlyingCamera
 from drake_vs.core.camera import normalize, project, split_measurement
 from drake_vs.core.estimation import EstimateStatus
 from drake_vs.core.motion import integrate_body_twist
-from drake_vs.core.servo import Estimate, ServoCore
+from drake_vs.core.servo import Command, Estimate, ServoCore
 from drake_vs.core.switching import Mode
 from drake_vs.diagram import build_diagram, simulate
 from drake_vs.results.trajectory import CarrierStatus
@@ -110,8 +110,7 @@ def test_pose_estimator_uses_only_the_visible_points(example2):
     context = estimator.CreateDefaultContext()
     corrupted = pixels.copy()
     corrupted[[3, 7]] = [[1e4, -1e4], [0.0, 0.0]]  # garbage on the two missing points
-    estimator.GetInputPort("twist").FixValue(context, np.zeros(6))
-    estimator.GetInputPort("prior").FixValue(context, np.zeros(Estimate.SIZE))  # none
+    estimator.GetInputPort("prior").FixValue(context, Command.initial())  # no warm start
     visible = np.ones(10)
     visible[[3, 7]] = 0
     estimator.GetInputPort("measurement").FixValue(context, np.concatenate((corrupted.ravel(), visible)))
@@ -125,8 +124,8 @@ def test_pose_estimator_uses_only_the_visible_points(example2):
 
 
 def test_the_controller_keeps_the_estimate_as_the_estimators_next_prior(example2):
-    """The estimator has no state: its prior is the controller's ``estimate`` state, the
-    estimate of the last tick, which its warm start is taken from."""
+    """The estimator has no state: its prior is the controller's ``command`` state, which
+    holds the twist and the estimate of the last tick, whose warm start it moves."""
     example2.simulation.duration = 0.2
     servo = build_diagram(example2)
     simulator = Simulator(servo.diagram)
@@ -137,10 +136,13 @@ def test_the_controller_keeps_the_estimate_as_the_estimators_next_prior(example2
         simulator.AdvanceTo(t)
         computed = estimator.GetOutputPort("estimate").Eval(estimator.GetMyContextFromRoot(context))
         simulator.AdvanceTo(t + 0.01)
-        kept = controller.GetOutputPort("estimate").Eval(controller.GetMyContextFromRoot(context))
+        command = controller.GetOutputPort("command").Eval(controller.GetMyContextFromRoot(context))
+        kept = command[Command.MODE + 1 :]
         np.testing.assert_allclose(kept, computed, rtol=0, atol=1e-12)  # AdvanceTo(t) may stop a hair off t
         prior = estimator.GetInputPort("prior").Eval(estimator.GetMyContextFromRoot(context))
-        np.testing.assert_array_equal(prior, kept)
+        np.testing.assert_array_equal(prior, command)
+        twist = servo.diagram.GetOutputPort("twist").Eval(context)
+        np.testing.assert_array_equal(twist, Command.split(command)[1])
         assert Estimate.from_vector(kept).warm_start is not None
 
 

@@ -63,12 +63,16 @@ def split_measurement(x: np.ndarray):
     return x[: 2 * n].reshape(n, 2), x[2 * n :] > 0.5
 
 
+@numba.njit(cache=True, error_model="numpy")
 def project_poses(p_WP: np.ndarray, R_WC: np.ndarray, p_WC: np.ndarray, K: np.ndarray):
-    """`project` for N camera poses at once: rotations R_WC (N, 3, 3) and positions p_WC
-    (N, 3) [m]. Returns (pixels (N, n, 2) [px], depths (N, n) [m])."""
-    p_CP = np.einsum("nk,tkj->tnj", p_WP, R_WC) - np.einsum("tk,tkj->tj", p_WC, R_WC)[:, None, :]
-    uvw = p_CP @ K.T
-    return uvw[..., :2] / uvw[..., 2:3], p_CP[..., 2]
+    """`project` for N camera poses at once, with its arithmetic: rotations R_WC (N, 3, 3)
+    and positions p_WC (N, 3) [m]. Returns (pixels (N, n, 2) [px], depths (N, n) [m])."""
+    pixels, depths = np.empty((R_WC.shape[0], p_WP.shape[0], 2)), np.empty((R_WC.shape[0], p_WP.shape[0]))
+    X = np.empty((3, 4))
+    for k in range(R_WC.shape[0]):
+        X[:, :3], X[:, 3] = R_WC[k], p_WC[k]
+        pixels[k], depths[k] = project_matrix34(p_WP, X, K)
+    return pixels, depths
 
 
 def normalize(pixels: np.ndarray, K_inv: np.ndarray) -> np.ndarray:

@@ -11,9 +11,10 @@ measurement, so that the LeafSystems, plain loops and tests all run the same tic
 
 Everything a tick carries is a flat vector, the form a Diagram's ports and discrete
 state hold: the measurement (3n: the pixels (u, v) [px] of every point, then 1 for
-each visible point, else 0), the estimate (Estimate.SIZE), the controller's memory
-(3 + 3n) and the twist [omega; v] (frame C) [rad/s; m/s]. `Estimate` and
-`Memory` name their parts. `ServoCore` steps both halves for loops outside a Diagram.
+each visible point, else 0), the estimate (Estimate.SIZE), the command (Command.SIZE:
+the twist [omega; v] (frame C) [rad/s; m/s], the mode and the estimate it came from)
+and the controller's memory (3 + 3n). `Estimate`, `Command` and `Memory` name their
+parts. `ServoCore` steps both halves for loops outside a Diagram.
 """
 
 import functools
@@ -194,14 +195,62 @@ def _set_warm_start(x, R_CW, t_dir, cost) -> None:
     x[_HAS_FIT], x[_FIT_R : _FIT_R + 9], x[_FIT_T : _FIT_T + 3], x[_FIT_COST] = 1.0, R_CW.ravel(), t_dir, cost
 
 
-def estimate(spec: ServoSpec, measurement: np.ndarray, prior: np.ndarray, twist: np.ndarray) -> np.ndarray:
-    """The estimate (Estimate.SIZE) from a measurement (3n), the previous tick's estimate
-    `prior` (its warm start is used; zeros: none) and the twist [omega; v] held since."""
-    return _estimate(measurement, prior, twist, *spec._estimator_constants)
+# The command vector: the twist, the mode, then the estimate the twist was computed from.
+_TWIST, _MODE, _USED = 0, 6, 7
+COMMAND_SIZE = _USED + ESTIMATE_SIZE
+
+
+class Command:
+    """What the controller decides at a tick, as one vector (SIZE), the form its discrete
+    state and its output hold: [twist [omega; v] (frame C) [rad/s; m/s] (6), mode (a
+    Mode), the estimate vector it was computed from (Estimate.SIZE)]. The next tick's
+    estimate starts from it: the twist has been held since, and the estimate's warm start
+    is moved by it."""
+
+    SIZE = COMMAND_SIZE
+    TWIST, MODE = _TWIST, _MODE  # where the twist and the mode begin
+
+    @staticmethod
+    def initial() -> np.ndarray:
+        """The command before the first tick: no twist, S1, no estimate (no warm start)."""
+        x = np.zeros(COMMAND_SIZE)
+        x[_MODE] = S1
+        return x
+
+    @staticmethod
+    def split(x: np.ndarray) -> tuple[Mode, np.ndarray]:
+        """(mode, twist [omega; v]) of a command vector."""
+        return Mode(int(x[_MODE])), x[_TWIST : _TWIST + 6].copy()
+
+    @staticmethod
+    def unpack(rows: np.ndarray) -> dict:
+        """The logged vectors (N, SIZE) as named arrays (the Trajectory's fields)."""
+        return {
+            "state": rows[:, _MODE].astype(int),
+            "omega": rows[:, _TWIST : _TWIST + 3].copy(),
+            "v": rows[:, _TWIST + 3 : _TWIST + 6].copy(),
+            **Estimate.unpack(rows[:, _USED:]),
+        }
 
 
 @numba.njit(cache=True)
-def _estimate(measurement, prior, twist, period, K_hat_inv, m_desired, squared, K2, A, variance, angle_noise, chi2):
+def _command(mode, twist, estimate) -> np.ndarray:
+    """The command vector of a mode, a twist and the estimate vector they came from."""
+    x = np.empty(COMMAND_SIZE)
+    x[_TWIST : _TWIST + 6], x[_MODE], x[_USED:] = twist, mode, estimate
+    return x
+
+
+def estimate(spec: ServoSpec, measurement: np.ndarray, command: np.ndarray) -> np.ndarray:
+    """The estimate (Estimate.SIZE) from a measurement (3n) and the previous tick's
+    command (Command): the twist held since, and the estimate whose warm start it moves
+    (Command.initial(): none)."""
+    return _estimate(measurement, command, *spec._estimator_constants)
+
+
+@numba.njit(cache=True)
+def _estimate(measurement, command, period, K_hat_inv, m_desired, squared, K2, A, variance, angle_noise, chi2):
+    twist, prior = command[_TWIST : _TWIST + 6], command[_USED:]
     pixels, visible = split_measurement(measurement)
     m = normalize_visible(pixels, visible, K_hat_inv)
     m_desired = m_desired[visible]
@@ -288,8 +337,9 @@ def _memory_vector(state, held, retreat, last_margin, zones, given_up) -> np.nda
 
 
 def control(spec: ServoSpec, memory: np.ndarray, measurement: np.ndarray, estimate: np.ndarray):
-    """One control decision: (mode, twist [omega; v], next memory) from the memory vector,
-    the measurement (3n) and the tick's estimate vector.
+    """One control decision: (command, next memory) from the memory vector, the
+    measurement (3n) and the tick's estimate vector; the command (Command) holds the mode,
+    the twist and that estimate.
 
     A missing point last seen in the bands is escaping: the switching law backs off (S3,
     which needs no pose estimate) until it returns, for at most max_retreat seconds, after
@@ -301,10 +351,11 @@ def control(spec: ServoSpec, memory: np.ndarray, measurement: np.ndarray, estima
     FILTERED when it changed the twist (CONVERGED stays), FALLBACK (backward motion, law
     (5)) when its QP has no solution.
     """
-    mode, twist, memory = _control(memory, measurement, estimate, *spec._controller_constants)
+    command, memory = _control(memory, measurement, estimate, *spec._controller_constants)
     if spec.barrier is not None:
-        mode, twist = _filter(spec, mode, twist, measurement, estimate)
-    return Mode(mode), twist, memory
+        mode, twist = _filter(spec, int(command[_MODE]), command[_TWIST : _TWIST + 6].copy(), measurement, estimate)
+        command[_MODE], command[_TWIST : _TWIST + 6] = mode, twist
+    return command, memory
 
 
 def _filter(spec: ServoSpec, mode: int, nominal: np.ndarray, measurement: np.ndarray, estimate: np.ndarray):
@@ -394,7 +445,8 @@ def _control(
     held = held + 1 if state == last_state else 0
     if (mode == S1 or mode == _TERMINAL) and error < stop_threshold:
         mode = _CONVERGED
-    return mode, twist, _memory_vector(state, held, retreat, margins, zones, given_up.astype(np.float64))
+    memory = _memory_vector(state, held, retreat, margins, zones, given_up.astype(np.float64))
+    return _command(mode, twist, estimate), memory
 
 
 class ServoCore:
@@ -403,14 +455,13 @@ class ServoCore:
 
     def __init__(self, spec: ServoSpec):
         self.spec = spec
-        self.estimate = np.zeros(Estimate.SIZE)
+        self.command = Command.initial()
         self.memory = Memory.initial(len(spec.m_desired))
-        self.twist = np.zeros(6)
 
     def step(self, pixels: np.ndarray, visible: np.ndarray) -> tuple[Mode, np.ndarray, Estimate]:
         """One tick on measured pixels (n, 2) [px] and the visibility mask (n,), the
-        previous twist having been held for one period."""
+        previous twist having been held for one period: (mode, twist [omega; v], estimate)."""
         measurement = np.concatenate((np.ravel(pixels), visible)).astype(float)
-        self.estimate = estimate(self.spec, measurement, self.estimate, self.twist)
-        mode, self.twist, self.memory = control(self.spec, self.memory, measurement, self.estimate)
-        return mode, self.twist, Estimate.from_vector(self.estimate)
+        est = estimate(self.spec, measurement, self.command)
+        self.command, self.memory = control(self.spec, self.memory, measurement, est)
+        return *Command.split(self.command), Estimate.from_vector(est)

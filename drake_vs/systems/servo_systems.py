@@ -2,17 +2,16 @@
 
 The loop, once per control period: a carrier's camera pose X_WC (as a vector) ->
 CameraProjection -> measurement -> PoseEstimator -> estimate -> ServoController
-(discrete state: twist [omega; v], mode and memory) -> the carrier's twist input. Each
-system has one Python callback per tick (the controller's twist and mode are state
-outputs, so there is no algebraic loop).
+(discrete state: the command, of twist [omega; v], mode and estimate, and the memory)
+-> the carrier's twist input. Each system has one Python callback per tick (the
+controller's command is a state output, so there is no algebraic loop).
 """
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import LeafSystem
 
 from drake_vs.core.camera import measure
-from drake_vs.core.servo import Estimate, Memory, ServoSpec, control, estimate
-from drake_vs.core.switching import Mode
+from drake_vs.core.servo import Command, Estimate, Memory, ServoSpec, control, estimate
 
 
 class CameraProjection(LeafSystem):
@@ -55,62 +54,46 @@ class CameraProjection(LeafSystem):
 class PoseEstimator(LeafSystem):
     """Relative pose from the measured and the desired image points (servo.estimate).
 
-    Inputs ``measurement`` (3n); ``twist`` (6), the command held since the last tick;
-    ``prior`` (servo.Estimate.SIZE), the last tick's estimate, whose warm start the held
-    twist moves into this one's. Output ``estimate`` (servo.Estimate.SIZE). No state: the
-    controller holds the last estimate and the twist.
+    Inputs ``measurement`` (3n) and ``prior`` (servo.Command.SIZE), the controller's last
+    command: the twist held since, and the estimate whose warm start it moves into this
+    one's. Output ``estimate`` (servo.Estimate.SIZE). No state: the controller holds the
+    last command.
     """
 
     def __init__(self, spec: ServoSpec):
         super().__init__()
-        n = len(spec.m_desired)
         self._spec = spec
-        self._measurement = self.DeclareVectorInputPort("measurement", 3 * n)
-        self._twist = self.DeclareVectorInputPort("twist", 6)
-        self._prior = self.DeclareVectorInputPort("prior", Estimate.SIZE)
+        self._measurement = self.DeclareVectorInputPort("measurement", 3 * len(spec.m_desired))
+        self._prior = self.DeclareVectorInputPort("prior", Command.SIZE)
         self.DeclareVectorOutputPort("estimate", Estimate.SIZE, self._calc)
 
     def _calc(self, context, output):
-        measurement, prior, twist = (
-            self._measurement.Eval(context),
-            self._prior.Eval(context),
-            self._twist.Eval(context),
-        )
-        output.SetFromVector(estimate(self._spec, measurement, prior, twist))
+        output.SetFromVector(estimate(self._spec, self._measurement.Eval(context), self._prior.Eval(context)))
 
 
 class ServoController(LeafSystem):
     """The switching visual servo (or a baseline), sampled every `period` seconds (servo.control).
 
-    Inputs ``measurement`` (3n) and ``estimate`` (servo.Estimate.SIZE). State outputs
-    ``twist`` (6), [omega; v] in frame C [rad/s; m/s], held between updates; ``mode``
-    (1), a Mode; ``estimate`` (servo.Estimate.SIZE), the estimate the twist was
-    computed from (the estimator's next prior). The memory of servo.control is discrete
-    state too.
+    Inputs ``measurement`` (3n) and ``estimate`` (servo.Estimate.SIZE). State output
+    ``command`` (servo.Command.SIZE), held between updates: the twist [omega; v] in frame C
+    [rad/s; m/s], the mode and the estimate the twist was computed from (the estimator's
+    next prior). The memory of servo.control is discrete state too.
     """
 
     def __init__(self, spec: ServoSpec):
         super().__init__()
-        n = len(spec.m_desired)
         self._spec = spec
-        self._measurement = self.DeclareVectorInputPort("measurement", 3 * n)
+        self._measurement = self.DeclareVectorInputPort("measurement", 3 * len(spec.m_desired))
         self._estimate = self.DeclareVectorInputPort("estimate", Estimate.SIZE)
-        twist = self.DeclareDiscreteState(6)
-        mode = self.DeclareDiscreteState(BasicVector([float(Mode.S1)]))
-        used = self.DeclareDiscreteState(Estimate.SIZE)
-        memory = self.DeclareDiscreteState(Memory.initial(n))
-        self.DeclareStateOutputPort("twist", twist)
-        self.DeclareStateOutputPort("mode", mode)
-        self.DeclareStateOutputPort("estimate", used)
+        command = self.DeclareDiscreteState(Command.initial())
+        memory = self.DeclareDiscreteState(Memory.initial(len(spec.m_desired)))
+        self.DeclareStateOutputPort("command", command)
         self.DeclarePeriodicDiscreteUpdateEvent(spec.period, 0.0, self._update)
         # The groups' indices as ints, which pydrake takes fastest.
-        self._twist, self._mode, self._used, self._memory = map(int, (twist, mode, used, memory))
+        self._command, self._memory = int(command), int(memory)
 
     def _update(self, context, state):
-        est = self._estimate.Eval(context)
         memory = context.get_discrete_state().value(self._memory)
-        mode, twist, memory = control(self._spec, memory, self._measurement.Eval(context), est)
-        state.set_value(self._twist, twist)
-        state.set_value(self._mode, np.array([float(mode)]))
-        state.set_value(self._used, est)
+        command, memory = control(self._spec, memory, self._measurement.Eval(context), self._estimate.Eval(context))
+        state.set_value(self._command, command)
         state.set_value(self._memory, memory)

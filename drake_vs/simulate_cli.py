@@ -1,6 +1,7 @@
 """The simulate command: runs a scenario and writes its trajectory, summary and figures."""
 
 import argparse
+import gc
 import signal
 import sys
 import threading
@@ -145,6 +146,7 @@ def main(argv=None) -> int:
 
 
 def _run(argv, interrupted: threading.Event) -> int:
+    gc.disable()  # during the imports, whose objects all stay: see gc.freeze below
     from drake_vs.core.estimation import EstimateStatus
     from drake_vs.core.switching import LAWS
     from drake_vs.diagram import simulate
@@ -154,6 +156,9 @@ def _run(argv, interrupted: threading.Event) -> int:
     from drake_vs.scenario.checks import check_run_length, with_overrides
     from drake_vs.scenario.shipped import resolve
     from drake_vs.scenario.spec import servo_spec, tick_motion_bound
+
+    gc.freeze()  # the imports' objects live as long as the process: the collector skips them
+    gc.enable()
 
     def check_interrupt():
         if interrupted.is_set():

@@ -6,7 +6,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
-from matplotlib.ticker import MaxNLocator
+from matplotlib.ticker import LogLocator, MaxNLocator
 
 from drake_vs.core.camera import split_measurement
 from drake_vs.core.detection import detect_markers
@@ -197,6 +197,7 @@ def draw_errors(axes, trajectory, label=None) -> None:
     rotation = np.degrees(rotation_angles(tr.camera_rotation))
     for ax, values, ylabel in ((axes[0], position, "position error [mm]"), (axes[1], rotation, "rotation error [deg]")):
         ax.semilogy(tr.time, np.maximum(values, 1e-6), lw=1, label=label)
+        ax.yaxis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))  # 1-2-5 gridlines: readable, and quick to lay out
         ax.set_ylabel(ylabel)
         ax.set_title(f"true camera {ylabel.split()[0]} error", fontsize="medium")
         ax.set_xlabel("time [s]")

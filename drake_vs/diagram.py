@@ -8,7 +8,7 @@ import numpy as np
 from pydrake.geometry import Meshcat, MeshcatVisualizer
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort
-from pydrake.systems.primitives import LogVectorOutput, Selector, SelectorParams
+from pydrake.systems.primitives import LogVectorOutput, Multiplexer, Selector, SelectorParams, VectorLogSink
 
 from drake_vs.carriers import Carrier, build_carrier
 from drake_vs.carriers.robot import drake_message
@@ -80,11 +80,13 @@ def add_camera(builder: DiagramBuilder, scenario: Scenario, carrier: Carrier, bo
 
 @dataclass
 class ServoDiagram:
-    """The built Diagram, its loggers (one row per control tick) by name, and its carrier.
-    The Diagram exports ``X_WC``, ``twist``, ``mode`` and ``carrier_status``."""
+    """The built Diagram, its logger and its carrier. The logger holds one row per control
+    tick, the logged ports side by side: `columns` names the rows' slice of each. The
+    Diagram exports ``X_WC``, ``twist``, ``mode`` and ``carrier_status``."""
 
     diagram: Diagram
-    logs: dict
+    log: VectorLogSink
+    columns: dict[str, slice]
     carrier: Carrier
     spec: ServoSpec
     frame_keeper: FrameKeeper | None  # a rendered camera's kept images
@@ -101,22 +103,27 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> ServoDi
     measurement, keeper = add_camera(builder, scenario, carrier, body, spec.period)
     command, twist, mode = add_servo(builder, spec, measurement)
     builder.Connect(twist, body.GetInputPort("twist"))
-    logged = {"command": command, "pose": body.GetOutputPort("pose")}
-    logged["status"] = body.GetOutputPort("status")
+    logged = {"command": command, "pose": body.GetOutputPort("pose"), "status": body.GetOutputPort("status")}
     logged.update({name: body.GetOutputPort(name) for name in carrier.logged})
     if meshcat is not None:
         _add_view(builder, scenario, meshcat, carrier, body, measurement, spec.period)
-    logs = {}
-    for key, port in logged.items():
-        logs[key] = LogVectorOutput(port, builder, spec.period)
-        logs[key].set_name(f"{key}_log")
+    # One logger of the logged ports side by side: a periodic event costs as much as the
+    # copy it makes.
+    sizes = [port.size() for port in logged.values()]
+    row = builder.AddNamedSystem("logged_row", Multiplexer(sizes))
+    for i, port in enumerate(logged.values()):
+        builder.Connect(port, row.get_input_port(i))
+    log = LogVectorOutput(row.get_output_port(), builder, spec.period)
+    log.set_name("log")
+    ends = np.cumsum(sizes)
+    columns = {key: slice(end - size, end) for key, size, end in zip(logged, sizes, ends, strict=True)}
     builder.ExportOutput(body.GetOutputPort("X_WC"), "X_WC")
     builder.ExportOutput(body.GetOutputPort("status"), "carrier_status")
     builder.ExportOutput(twist, "twist")
     builder.ExportOutput(mode, "mode")
     diagram = builder.Build()
     diagram.set_name(name)
-    return ServoDiagram(diagram, logs, carrier, spec, keeper)
+    return ServoDiagram(diagram, log, columns, carrier, spec, keeper)
 
 
 def _add_view(builder, scenario: Scenario, meshcat: Meshcat, carrier: Carrier, body, measurement, period) -> None:
@@ -146,7 +153,7 @@ def _end_of_run(servo: ServoDiagram, scenario: Scenario, until_settled: bool):
     settle time and two ticks more (so that the logged ticks cover it). Each call looks at
     the rows logged since the last one and at the settle window before them: a calm
     stretch that began earlier would have ended the run at an earlier call."""
-    status_log, command_log = servo.logs["status"], servo.logs["command"]
+    status_row, mode_row = servo.columns["status"].start, servo.columns["command"].start + Command.MODE
     last_occlusion = max((o.end for o in scenario.camera.occlusions), default=0.0)
     window = scenario.controller.settle_time + 2.0 * servo.spec.period
     window_rows = math.ceil(window / servo.spec.period) + 1
@@ -156,11 +163,11 @@ def _end_of_run(servo: ServoDiagram, scenario: Scenario, until_settled: bool):
     def settled_row(log) -> int | None:
         """The first row since the last call at which the servo has been calm for the
         window, if any; only a calm row can be one."""
-        new = log.data()[Command.MODE, checked:]
+        new = log.data()[mode_row, checked:]
         if not ((new == converged) | (new == hold)).any():
             return None
         first = max(0, checked - window_rows)
-        times, modes = log.sample_times()[first:], log.data()[Command.MODE, first:]
+        times, modes = log.sample_times()[first:], log.data()[mode_row, first:]
         calm = ((modes == converged) | (modes == hold)) & (times >= last_occlusion)
         rows = np.arange(len(calm))
         since = np.maximum.accumulate(np.where(calm, 0, rows + 1))  # the first row of each calm stretch
@@ -169,10 +176,11 @@ def _end_of_run(servo: ServoDiagram, scenario: Scenario, until_settled: bool):
 
     def end_row(context) -> int | None:
         nonlocal checked
-        status = status_log.FindLog(context).data()[0]
+        log = servo.log.FindLog(context)
+        status = log.data()[status_row]
         stopped = np.flatnonzero(status[checked:] != ok)
         end = checked + int(stopped[0]) if len(stopped) else None
-        settled = settled_row(command_log.FindLog(context)) if until_settled else None
+        settled = settled_row(log) if until_settled else None
         if settled is not None and (end is None or settled < end):
             end = settled
         checked = len(status)
@@ -218,18 +226,20 @@ def simulate(
     except RuntimeError as e:  # e.g. a robot model whose mass matrix is singular
         raise ScenarioError(f"the simulation failed at t = {context.get_time():.3f} s: {drake_message(e)}") from None
     wall_time = time.perf_counter() - start
-    # The loggers publish at each tick before that tick's discrete update: row k holds
+    # The logger publishes at each tick before that tick's discrete update: row k holds
     # the measurements at t_k and the command of t_(k-1). Re-align so that row k pairs
     # the measurements at t_k with the command computed from them.
     kept = slice(None) if end is None else slice(end + 1)
-    rows = {key: log.FindLog(context).data().T[kept] for key, log in servo.logs.items()}
+    log = servo.log.FindLog(context)
+    data = log.data().T[kept]
+    rows = {key: data[:, columns] for key, columns in servo.columns.items()}
     status = int(rows["status"][-1, 0])
     rows = {key: data[1:] if key == "command" else data[:-1] for key, data in rows.items()}
     pose = rows["pose"].reshape(-1, 3, 4)  # [R_WC | p_WC]
     rotations, positions = pose[:, :, :3].copy(), pose[:, :, 3].copy()
     image_points, depth = project_poses(scenario.points(), rotations, positions, scenario.K())
     return Trajectory(
-        time=servo.logs["pose"].FindLog(context).sample_times()[kept][:-1],
+        time=log.sample_times()[kept][:-1],
         camera_position=positions,
         camera_rotation=rotations,
         image_points=image_points,

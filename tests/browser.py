@@ -32,11 +32,15 @@ CHROMIUM = shutil.which("chromium")
 # Flags for a quiet, reproducible headless run. WebGL needs --enable-unsafe-swiftshader:
 # without it the software fallback still works today but Chromium logs that it is
 # deprecated. The network flags stop Chromium's own background traffic (updates,
-# sync, QUIC probes), so a run only fetches the page under test.
+# sync, QUIC probes), so a run only fetches the page under test. Without
+# --run-all-compositor-stages-before-draw, on a loaded machine (a sweep running beside
+# it) the virtual time of the replay page never ran out in 3 of 14 tries, and Chromium
+# hung; with it, 20 of 20 finished.
 FLAGS = (
     "--headless",
     "--no-sandbox",
     "--enable-unsafe-swiftshader",
+    "--run-all-compositor-stages-before-draw",
     "--disable-background-networking",
     "--disable-component-update",
     "--disable-sync",

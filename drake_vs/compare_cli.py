@@ -4,11 +4,10 @@ Runs the scenario under each law (its own controller settings otherwise) and wri
 figure of the true image trajectories, a panel per law, and prints each run's summary.
 """
 
-import gc
 import sys
 from pathlib import Path
 
-from drake_vs.simulate_cli import Interrupted, OneLineParser, fail, positive, run_interruptible
+from drake_vs.simulate_cli import Interrupted, OneLineParser, fail, lasting_imports, positive, run_interruptible
 
 PROG = "drake-vs-compare"
 
@@ -39,18 +38,15 @@ def main(argv=None) -> int:
 
 
 def _run(argv, interrupted) -> int:
-    gc.disable()  # during the imports, whose objects all stay: see gc.freeze below
-    from drake_vs.core.switching import LAWS
-    from drake_vs.diagram import simulate
-    from drake_vs.results.figures import law_comparison_figure
-    from drake_vs.results.summary import format_summary, summarize
-    from drake_vs.results.writing import write_file_atomically
-    from drake_vs.scenario import ScenarioError, load_scenario
-    from drake_vs.scenario.checks import check_run_length, with_overrides
-    from drake_vs.scenario.shipped import resolve
-
-    gc.freeze()  # the imports' objects live as long as the process: the collector skips them
-    gc.enable()
+    with lasting_imports():
+        from drake_vs.core.switching import LAWS
+        from drake_vs.diagram import simulate
+        from drake_vs.results.figures import law_comparison_figure
+        from drake_vs.results.summary import format_summary, summarize
+        from drake_vs.results.writing import write_file_atomically
+        from drake_vs.scenario import ScenarioError, load_scenario
+        from drake_vs.scenario.checks import check_run_length, with_overrides
+        from drake_vs.scenario.shipped import resolve
 
     def check_interrupt():
         if interrupted.is_set():

@@ -160,14 +160,14 @@ def _end_of_run(servo: ServoDiagram, scenario: Scenario, until_settled: bool):
     converged, hold, ok = float(Mode.CONVERGED), float(Mode.HOLD), float(CarrierStatus.OK)
     checked = 0
 
-    def settled_row(log) -> int | None:
+    def settled_row(log, modes) -> int | None:
         """The first row since the last call at which the servo has been calm for the
-        window, if any; only a calm row can be one."""
-        new = log.data()[mode_row, checked:]
+        window, if any, from the logged modes; only a calm row can be one."""
+        new = modes[checked:]
         if not ((new == converged) | (new == hold)).any():
             return None
         first = max(0, checked - window_rows)
-        times, modes = log.sample_times()[first:], log.data()[mode_row, first:]
+        times, modes = log.sample_times()[first:], modes[first:]
         calm = ((modes == converged) | (modes == hold)) & (times >= last_occlusion)
         rows = np.arange(len(calm))
         since = np.maximum.accumulate(np.where(calm, 0, rows + 1))  # the first row of each calm stretch
@@ -177,10 +177,11 @@ def _end_of_run(servo: ServoDiagram, scenario: Scenario, until_settled: bool):
     def end_row(context) -> int | None:
         nonlocal checked
         log = servo.log.FindLog(context)
-        status = log.data()[status_row]
+        data = log.data()
+        status = data[status_row]
         stopped = np.flatnonzero(status[checked:] != ok)
         end = checked + int(stopped[0]) if len(stopped) else None
-        settled = settled_row(log) if until_settled else None
+        settled = settled_row(log, data[mode_row]) if until_settled else None
         if settled is not None and (end is None or settled < end):
             end = settled
         checked = len(status)

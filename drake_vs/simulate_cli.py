@@ -1,6 +1,7 @@
 """The simulate command: runs a scenario and writes its trajectory, summary and figures."""
 
 import argparse
+import contextlib
 import gc
 import signal
 import sys
@@ -141,24 +142,34 @@ def run_interruptible(prog: str, run) -> int:
             signal.signal(signum, handler)
 
 
+@contextlib.contextmanager
+def lasting_imports():
+    """Around a command's heavy imports, whose objects live as long as the process: the
+    garbage collector is off while they are made, and its full passes skip them after
+    (gc.freeze)."""
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.freeze()
+        gc.enable()
+
+
 def main(argv=None) -> int:
     return run_interruptible(PROG, lambda interrupted: _run(argv, interrupted))
 
 
 def _run(argv, interrupted: threading.Event) -> int:
-    gc.disable()  # during the imports, whose objects all stay: see gc.freeze below
-    from drake_vs.core.estimation import EstimateStatus
-    from drake_vs.core.switching import LAWS
-    from drake_vs.diagram import simulate
-    from drake_vs.results.summary import format_summary, summarize
-    from drake_vs.results.writing import check_out_dir, commit_file, write_results
-    from drake_vs.scenario import ScenarioError, assumption_1_warning, load_scenario
-    from drake_vs.scenario.checks import check_run_length, with_overrides
-    from drake_vs.scenario.shipped import resolve
-    from drake_vs.scenario.spec import servo_spec, tick_motion_bound
-
-    gc.freeze()  # the imports' objects live as long as the process: the collector skips them
-    gc.enable()
+    with lasting_imports():
+        from drake_vs.core.estimation import EstimateStatus
+        from drake_vs.core.switching import LAWS
+        from drake_vs.diagram import simulate
+        from drake_vs.results.summary import format_summary, summarize
+        from drake_vs.results.writing import check_out_dir, commit_file, write_results
+        from drake_vs.scenario import ScenarioError, assumption_1_warning, load_scenario
+        from drake_vs.scenario.checks import check_run_length, with_overrides
+        from drake_vs.scenario.shipped import resolve
+        from drake_vs.scenario.spec import servo_spec, tick_motion_bound
 
     def check_interrupt():
         if interrupted.is_set():

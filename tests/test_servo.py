@@ -34,7 +34,7 @@ def _measurement(pixels, visible):
 def _decide(spec, memory, pixels, visible, estimate):
     """(mode, twist, next memory) of one control decision."""
     command, memory = control(spec, memory, _measurement(pixels, visible), estimate)
-    np.testing.assert_array_equal(command[Command.MODE + 1 :], estimate)  # the command carries its estimate
+    np.testing.assert_array_equal(command[Command.ESTIMATE :], estimate)  # the command carries its estimate
     return *Command.split(command), memory
 
 

@@ -277,3 +277,20 @@ def test_unwritable_output_is_one_line(tmp_path):
     assert result.returncode == 2
     assert len(result.stderr.strip().splitlines()) == 1
     assert math.isfinite(os.path.getsize(blocker))
+
+
+def test_lasting_imports_freeze_what_they_make_and_leave_the_collector_on_even_if_an_import_fails():
+    import gc
+
+    from drake_vs.simulate_cli import lasting_imports
+
+    frozen = gc.get_freeze_count()
+    try:
+        with pytest.raises(ImportError), lasting_imports():
+            assert not gc.isenabled()
+            kept = [[] for _ in range(100)]  # stand-ins for an import's objects (lists, which gc tracks)
+            import drake_vs.no_such_module  # noqa: F401
+        assert gc.isenabled()
+        assert gc.get_freeze_count() >= frozen + len(kept)
+    finally:
+        gc.unfreeze()

@@ -137,7 +137,7 @@ def test_the_controller_keeps_the_estimate_as_the_estimators_next_prior(example2
         computed = estimator.GetOutputPort("estimate").Eval(estimator.GetMyContextFromRoot(context))
         simulator.AdvanceTo(t + 0.01)
         command = controller.GetOutputPort("command").Eval(controller.GetMyContextFromRoot(context))
-        kept = command[Command.MODE + 1 :]
+        kept = command[Command.ESTIMATE :]
         np.testing.assert_allclose(kept, computed, rtol=0, atol=1e-12)  # AdvanceTo(t) may stop a hair off t
         prior = estimator.GetInputPort("prior").Eval(estimator.GetMyContextFromRoot(context))
         np.testing.assert_array_equal(prior, command)

@@ -208,7 +208,7 @@ class Command:
     is moved by it."""
 
     SIZE = COMMAND_SIZE
-    TWIST, MODE = _TWIST, _MODE  # where the twist and the mode begin
+    TWIST, MODE, ESTIMATE = _TWIST, _MODE, _USED  # where the twist, the mode and the estimate begin
 
     @staticmethod
     def initial() -> np.ndarray:

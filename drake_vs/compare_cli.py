@@ -5,9 +5,17 @@ figure of the true image trajectories, a panel per law, and prints each run's su
 """
 
 import sys
-from pathlib import Path
 
-from drake_vs.simulate_cli import Interrupted, OneLineParser, fail, lasting_imports, positive, run_interruptible
+from drake_vs.command_line import (
+    OneLineParser,
+    StopRequest,
+    fail,
+    lasting_imports,
+    output_path,
+    positive,
+    run_interruptible,
+)
+from drake_vs.results.png import is_our_png
 
 PROG = "drake-vs-compare"
 
@@ -27,30 +35,31 @@ def parse_args(argv, laws):
     args = parser.parse_args(argv)
     if len(set(args.laws)) != len(args.laws):
         parser.error(f"--laws lists a law twice: {' '.join(args.laws)}")
-    out = Path(args.out)
-    if out.suffix.lower() != ".png" or out.is_dir() or not out.absolute().parent.is_dir():
+    args.out_path = out = output_path(args.out)
+    if out.suffix.lower() != ".png" or out.is_dir() or not out.parent.is_dir():
         parser.error(f"--out must be a PNG file in an existing folder, got {args.out}")
+    if out.is_symlink():
+        parser.error(f"--out: {args.out} is a symbolic link; give the file itself")
+    if out.exists() and not is_our_png(out):
+        parser.error(f"--out: {args.out} exists and is not a figure of this command; it is left as it is")
     return args
 
 
 def main(argv=None) -> int:
-    return run_interruptible(PROG, lambda interrupted: _run(argv, interrupted))
+    return run_interruptible(PROG, lambda stops: _run(argv, stops))
 
 
-def _run(argv, interrupted) -> int:
-    with lasting_imports():
+def _run(argv, stops: StopRequest) -> int:
+    with stops.deferred(), lasting_imports():  # a signal during an import would break it
         from drake_vs.core.switching import LAWS
         from drake_vs.diagram import simulate
         from drake_vs.results.figures import law_comparison_figure
+        from drake_vs.results.png import save_png
         from drake_vs.results.summary import format_summary, summarize
         from drake_vs.results.writing import write_file_atomically
         from drake_vs.scenario import ScenarioError, load_scenario
         from drake_vs.scenario.checks import check_run_length, with_overrides
         from drake_vs.scenario.shipped import resolve
-
-    def check_interrupt():
-        if interrupted.is_set():
-            raise Interrupted
 
     args = parse_args(argv, LAWS)
     try:
@@ -62,13 +71,12 @@ def _run(argv, interrupted) -> int:
             check_run_length(scenario)
         runs = []
         for scenario in scenarios:
-            trajectory = simulate(scenario, should_stop=interrupted.is_set)
-            check_interrupt()
+            with stops.deferred():
+                trajectory = simulate(scenario, should_stop=stops.is_set)
             runs.append((scenario, trajectory, summarize(trajectory, scenario)))
             print(format_summary(runs[-1][2]).splitlines()[0], flush=True)
         fig = law_comparison_figure(runs)
-        check_interrupt()
-        write_file_atomically(Path(args.out), lambda f: fig.savefig(f, format="png", dpi=110), binary=True)
+        write_file_atomically(args.out_path, lambda f: save_png(fig, f, dpi=110), binary=True)
     except ScenarioError as e:
         return fail(PROG, str(e))
     except OSError as e:

@@ -207,8 +207,11 @@ def simulate(
     WALL_PER_CHECK of wall time), with no Python callback between ticks; after each
     stretch it checks should_stop() and the logs for the tick at which the run ends
     (_end_of_run), and the ticks simulated beyond it are dropped."""
-    servo = build_diagram(scenario, meshcat)
-    simulator = Simulator(servo.diagram)
+    try:
+        servo = build_diagram(scenario, meshcat)
+        simulator = Simulator(servo.diagram)
+    except RuntimeError as e:  # a setting Drake refuses only once the systems are made
+        raise ScenarioError(f"the diagram could not be built: {drake_message(e)}") from None
     simulator.set_target_realtime_rate(realtime_rate)
     context = simulator.get_context()
     stop = should_stop or (lambda: False)

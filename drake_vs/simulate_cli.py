@@ -1,49 +1,23 @@
 """The simulate command: runs a scenario and writes its trajectory, summary and figures."""
 
-import argparse
-import contextlib
-import gc
-import signal
+import os
+import stat
 import sys
-import threading
 from pathlib import Path
+
+from drake_vs.command_line import (
+    OneLineParser,
+    StopRequest,
+    compile_notice,
+    fail,
+    lasting_imports,
+    output_path,
+    positive,
+    run_interruptible,
+)
 
 DEFAULT_SCENARIO = "example2"  # shipped with the package
 PROG = "drake-vs-simulate"
-COMPILE_NOTICE_AFTER = 2.0  # s: a first tick slower than this is numba compiling the kernels
-
-
-class OneLineParser(argparse.ArgumentParser):
-    """An argument parser whose errors are one line on stderr and exit status 2."""
-
-    def error(self, message):
-        self.exit(2, one_line(f"{self.prog}: error: {message}") + "\n")
-
-
-def one_line(message: str) -> str:
-    """A message as one line (a path may hold a newline)."""
-    return message.replace("\n", "\\n")
-
-
-def fail(prog: str, message: str) -> int:
-    """Prints `prog: error: message` as one line on stderr; the exit status of bad input, 2."""
-    print(one_line(f"{prog}: error: {message}"), file=sys.stderr)
-    return 2
-
-
-def positive(kind=float, at_most=float("inf")):
-    """An argparse type: a finite, positive number of `kind`, at most `at_most`."""
-
-    def parse(text: str):
-        value = kind(text)
-        if not 0 < value < float("inf"):
-            raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
-        if value > at_most:
-            raise argparse.ArgumentTypeError(f"must be at most {at_most:g}, got {text}")
-        return value
-
-    parse.__name__ = kind.__name__  # argparse names the type in its messages
-    return parse
 
 
 def parse_args(argv, laws):
@@ -66,15 +40,33 @@ def parse_args(argv, laws):
         "--allow-long", action="store_true", help="allow a run beyond the tick and trajectory-size limits (README)"
     )
     args = parser.parse_args(argv)
+    args.out_path = output_path(args.out)
     if args.record:
-        record, out = Path(args.record).absolute(), Path(args.out).absolute()
+        args.record_path = record = output_path(args.record)
+        if record.suffix.lower() != ".html":
+            parser.error(f"--record: the replay is an HTML file (FILE.html), got {args.record}")
         if not record.parent.is_dir():
             parser.error(f"--record: folder {Path(args.record).parent} does not exist")
-        if record.is_dir():
-            parser.error(f"--record: {args.record} is a folder")
-        if record == out or out in record.parents:
+        if record.is_symlink():
+            parser.error(f"--record: {args.record} is a symbolic link; give the file itself")
+        if record.exists() and not _is_replay(record):
+            parser.error(f"--record: {args.record} exists and is not a Meshcat replay; it is left as it is")
+        if record == args.out_path or args.out_path in record.parents:
             parser.error("--record: the replay must be written outside the --out folder")
     return args
+
+
+REPLAY_MARK = b"<title>Drake MeshCat</title>"  # in the head of what Meshcat.StaticHtml writes
+
+
+def _is_replay(path: Path) -> bool:
+    """Whether path is a regular file that an earlier --record wrote (a Meshcat replay)."""
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    except OSError:
+        return False
+    with os.fdopen(fd, "rb") as f:
+        return stat.S_ISREG(os.fstat(fd).st_mode) and REPLAY_MARK in f.read(1024)
 
 
 def _start_meshcat(args):
@@ -110,57 +102,12 @@ def _stage_recording(meshcat, path: Path) -> Path:
         raise ScenarioError(f"cannot write the replay {path}: {e.strerror or e}") from None
 
 
-class Interrupted(Exception):
-    """Ctrl-C or SIGTERM: the run stops within a tenth of a second, and nothing is written."""
-
-
-STOP_SIGNALS = {signal.SIGINT: ("interrupted", 130), signal.SIGTERM: ("terminated", 143)}
-
-
-def run_interruptible(prog: str, run) -> int:
-    """run(interrupted) -> exit status, with Ctrl-C and SIGTERM setting the event
-    `interrupted` instead of raising inside compiled or C++ code; the run checks it
-    between phases (raising Interrupted), `simulate` between its stretches of ticks. One line
-    and exit status 130 or 143 when it stops so. The handlers are in place before the
-    heavy imports, which `run` therefore makes."""
-    interrupted = threading.Event()
-    received = []
-
-    def stop(signum, _frame):
-        received.append(signum)
-        interrupted.set()
-
-    previous = {signum: signal.signal(signum, stop) for signum in STOP_SIGNALS}
-    try:
-        return run(interrupted)
-    except Interrupted:
-        what, status = STOP_SIGNALS[received[0]]
-        print(f"{prog}: {what}; no results written", file=sys.stderr)
-        return status
-    finally:
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
-
-
-@contextlib.contextmanager
-def lasting_imports():
-    """Around a command's heavy imports, whose objects live as long as the process: the
-    garbage collector is off while they are made, and its full passes skip them after
-    (gc.freeze)."""
-    gc.disable()
-    try:
-        yield
-    finally:
-        gc.freeze()
-        gc.enable()
-
-
 def main(argv=None) -> int:
-    return run_interruptible(PROG, lambda interrupted: _run(argv, interrupted))
+    return run_interruptible(PROG, lambda stops: _run(argv, stops))
 
 
-def _run(argv, interrupted: threading.Event) -> int:
-    with lasting_imports():
+def _run(argv, stops: StopRequest) -> int:
+    with stops.deferred(), lasting_imports():  # a signal during an import would break it
         from drake_vs.core.estimation import EstimateStatus
         from drake_vs.core.switching import LAWS
         from drake_vs.diagram import simulate
@@ -171,40 +118,28 @@ def _run(argv, interrupted: threading.Event) -> int:
         from drake_vs.scenario.shipped import resolve
         from drake_vs.scenario.spec import servo_spec, tick_motion_bound
 
-    def check_interrupt():
-        if interrupted.is_set():
-            raise Interrupted
-
     args = parse_args(argv, LAWS)
-    # The checks fit the start's pose and step the servo core once, which compiles its
-    # kernels on a first run: say so if that takes long.
-    notice = threading.Timer(
-        COMPILE_NOTICE_AFTER,
-        lambda: print(f"{PROG}: compiling the servo's kernels (numba, first run only)...", file=sys.stderr),
-    )
-    notice.start()
+    compile_notice(PROG)  # the checks step the servo core once, which compiles it on a first run
     try:
         scenario_path = resolve(args.scenario)
         scenario = with_overrides(load_scenario(scenario_path), law=args.law, duration=args.duration)
         if not args.allow_long:
             check_run_length(scenario)
-        check_out_dir(Path(args.out))
+        check_out_dir(args.out_path)
         warning = assumption_1_warning(scenario)
-        notice.cancel()
         if warning:
             print(f"{PROG}: warning: {warning}", file=sys.stderr)
-        check_interrupt()
         meshcat = _start_meshcat(args)
         rate = args.rate if args.meshcat else 0.0
-        trajectory = simulate(scenario, should_stop=interrupted.is_set, meshcat=meshcat, realtime_rate=rate)
-        check_interrupt()
+        with stops.deferred():
+            trajectory = simulate(scenario, should_stop=stops.is_set, meshcat=meshcat, realtime_rate=rate)
         summary = summarize(trajectory, scenario)
         # The replay is staged first, so that its failure leaves the earlier results too.
-        record = _stage_recording(meshcat, Path(args.record)) if args.record else None
+        record = _stage_recording(meshcat, args.record_path) if args.record else None
         try:
-            write_results(args.out, trajectory, summary, scenario, before_commit=check_interrupt)
+            write_results(args.out_path, trajectory, summary, scenario, before_commit=stops.check)
             if record is not None:
-                commit_file(record, Path(args.record))
+                commit_file(record, args.record_path)
         finally:
             if record is not None:
                 record.unlink(missing_ok=True)
@@ -212,8 +147,6 @@ def _run(argv, interrupted: threading.Event) -> int:
         return fail(PROG, str(e))
     except OSError as e:
         return fail(PROG, f"cannot write results to {args.out}: {e.strerror or e}")
-    finally:
-        notice.cancel()
     print(f"{scenario_path.name} -> {args.out}/")
     print(format_summary(summary))
     if not summary["assumption_1_held"]:

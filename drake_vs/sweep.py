@@ -9,10 +9,11 @@ start and perturbations, whichever process or machine runs it.
 import contextlib
 import dataclasses
 import fcntl
+import functools
 import itertools
 import math
 import os
-from concurrent.futures import as_completed
+from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,15 +22,17 @@ from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.math import RigidTransform, RotationMatrix
 
+from drake_vs.carriers.renderer_trial import check_renderer
 from drake_vs.core.camera import project
 from drake_vs.core.switching import LAWS
 from drake_vs.diagram import simulate
 from drake_vs.results.report import write_report
 from drake_vs.results.summary import summarize
-from drake_vs.results.table import append_rows, read_table, row_key, write_table
+from drake_vs.results.table import GrowingTable, read_table, row_key
 from drake_vs.results.writing import write_file_atomically
 from drake_vs.scenario.checks import ScenarioError, check_magnitudes, check_run_length, check_scenario, load_scenario
-from drake_vs.scenario.schema import OcclusionConfig, Scenario
+from drake_vs.scenario.files import check_unquoted_numbers, parse_yaml, read_text, regular_file
+from drake_vs.scenario.schema import OcclusionConfig, Scenario, scenario_from_yaml
 
 MAX_DRAWS = 10_000  # rejection-sampling attempts per start
 MAX_TRIALS = 1_000_000  # random starts in one sweep
@@ -59,9 +62,10 @@ class SweepConfig:
     settle_time: float = 2.0  # overrides controller.settle_time: a trial ends once converged this long [s]
     start: StartConfig = field(default_factory=StartConfig)
     # Sweep dimensions: every combination of these values is run for every start and law.
+    # Every other setting of the base scenario is kept: a dimension left out is the base's.
     intrinsics_error: list[float] = field(default_factory=lambda: [0.0])  # K_hat off by up to +-X (fraction)
-    pixel_noise: list[float] = field(default_factory=lambda: [0.0])  # px
-    lost_points: list[int] = field(default_factory=lambda: [0])  # points hidden during feature_loss
+    pixel_noise: list[float] | None = None  # px; default: the base's camera.pixel_noise
+    lost_points: list[int] = field(default_factory=lambda: [0])  # points hidden during feature_loss, beside the base's
     feature_loss: FeatureLossConfig = field(default_factory=FeatureLossConfig)
 
 
@@ -81,25 +85,32 @@ class Trial:
 
 
 def load_sweep(path) -> tuple[SweepConfig, Scenario]:
-    """Reads a sweep file and its base scenario; raises ScenarioError naming the problem."""
+    """Reads a sweep file and its base scenario; raises ScenarioError naming the problem.
+    The sweep is returned with every dimension given (a dimension it leaves out holds
+    the base's value), as it is run and recorded."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as e:
-        raise ScenarioError(f"{path}: cannot read sweep file: {getattr(e, 'strerror', None) or e}") from None
+    text = read_text(path, "sweep file")
+    check_unquoted_numbers(path, SweepConfig, parse_yaml(path, text))
     try:
         sweep = yaml_load_typed(schema=SweepConfig, data=text)
     except Exception as e:  # the loader raises many types; each means the file does not fit the schema
         raise ScenarioError(
             f"{path}: invalid sweep: {(str(e).strip().splitlines() or [type(e).__name__])[0]}"
         ) from None
-    try:
-        _check_sweep_values(sweep)
+    try:  # the base's pixel noise, where the sweep has none, is checked with the base
+        _check_sweep_values(sweep if sweep.pixel_noise is not None else dataclasses.replace(sweep, pixel_noise=[0.0]))
     except ScenarioError as e:
         raise ScenarioError(f"{path}: {e}") from None
     base = load_scenario(path.parent / sweep.base)
+    if sweep.pixel_noise is None:
+        sweep.pixel_noise = [base.camera.pixel_noise]
     if base.robot is not None:
         raise ScenarioError(f"{path}: the base scenario must use the free-flying camera")
+    if base.camera.measurement == "rendered":
+        try:
+            check_renderer(base)  # once here, not in every worker
+        except ScenarioError as e:
+            raise ScenarioError(f"{path}: the base scenario: {e}") from None
     if max(sweep.lost_points) > len(base.points()):
         raise ScenarioError(f"{path}: lost_points exceeds the number of target points")
     # Every law and dimension value on the first start: what the overrides make of the
@@ -173,7 +184,8 @@ def sample_start(base: Scenario, sweep: SweepConfig, index: int) -> RigidTransfo
 
 
 def trial_scenario(base: Scenario, sweep: SweepConfig, trial: Trial) -> Scenario:
-    """The base scenario with the trial's start, law and perturbations."""
+    """The base scenario with the trial's start, law and perturbations; its noise seed
+    drawn from the base's, the sweep's and the trial's; all else the base's."""
     rng = np.random.default_rng([sweep.seed, trial.index, 1])  # the perturbations' own stream
     X_WC = sample_start(base, sweep, trial.index)
     angle_axis = X_WC.rotation().ToAngleAxis()
@@ -185,7 +197,8 @@ def trial_scenario(base: Scenario, sweep: SweepConfig, trial: Trial) -> Scenario
         base.camera,
         K_estimate=K_hat.tolist() if trial.intrinsics_error > 0 else base.camera.K_estimate,
         pixel_noise=trial.pixel_noise,
-        occlusions=[OcclusionConfig(loss.start, loss.start + loss.duration, lost)] if lost else [],
+        occlusions=base.camera.occlusions
+        + ([OcclusionConfig(loss.start, loss.start + loss.duration, lost)] if lost else []),
     )
     controller = dataclasses.replace(
         base.controller,
@@ -196,7 +209,7 @@ def trial_scenario(base: Scenario, sweep: SweepConfig, trial: Trial) -> Scenario
     simulation = dataclasses.replace(
         base.simulation,
         duration=sweep.duration if sweep.duration is not None else base.simulation.duration,
-        seed=sweep.seed * 1_000_003 + trial.index,
+        seed=(base.simulation.seed * 1_000_003 + sweep.seed) * 1_000_003 + trial.index,
     )
     scenario = dataclasses.replace(
         base,
@@ -254,31 +267,88 @@ def resolved_sweep_text(sweep: SweepConfig, base: Scenario) -> str:
 def check_sweep(sweep_path, out_dir) -> tuple[SweepConfig, Scenario]:
     """Every check of a sweep into out_dir that can fail before a trial runs: the sweep
     file and the scenario of every law and dimension value (load_sweep), the output
-    folder and its table (read strictly), and that the table is this sweep's. Raises
-    ScenarioError naming the problem."""
+    folder (check_sweep_folder) and its table (read strictly), and that the table is this
+    sweep's. Raises ScenarioError naming the problem."""
     sweep, base = load_sweep(sweep_path)
     out_dir = Path(out_dir)
-    for name in ("", "results.csv", "report.md", "figures", RESOLVED_SWEEP, LOCK):
-        if (out_dir / name).is_symlink():
-            raise ScenarioError(f"{out_dir / name} is a symbolic link; use another --out")
-    if out_dir.exists() and not out_dir.is_dir():
-        raise ScenarioError(f"{out_dir} exists and is not a folder")
-    for name, kind in (("results.csv", "file"), (RESOLVED_SWEEP, "file"), ("report.md", "file"), ("figures", "folder")):
-        path = out_dir / name
-        if path.exists() and (path.is_dir() if kind == "file" else not path.is_dir()):
-            raise ScenarioError(f"{path} is not a {kind}; use another --out")
+    resolved_text = resolved_sweep_text(sweep, base)
+    check_sweep_folder(out_dir, resolved_text)
     table = out_dir / "results.csv"
     rows = read_table(table)
     resolved = out_dir / RESOLVED_SWEEP
     if table.exists():
         if not resolved.exists():
             raise ScenarioError(f"{table} has no {RESOLVED_SWEEP} beside it; use another --out")
-        if resolved.read_bytes() != resolved_sweep_text(sweep, base).encode():
+        if resolved.read_bytes() != resolved_text.encode():
             raise ScenarioError(f"{table} holds another sweep's trials (see {resolved}); use another --out")
     for number, row in enumerate(rows, start=2):
         if _position(sweep, row_key(row)) is None:
             raise ScenarioError(f"{table} line {number}: a trial that is not in this sweep")
     return sweep, base
+
+
+REPORT_FIGURES = ("outcomes.png", "convergence_times.png")
+REPORT_TITLE = "# Sweep report\n"  # the first line of every report.md a sweep writes
+
+
+def check_sweep_folder(out_dir: Path, resolved_text: str) -> None:
+    """Raises ScenarioError unless out_dir can take this sweep's files without a user's
+    file being replaced: absent or empty, or an earlier sweep's folder (results.csv and
+    resolved_sweep.yaml; check_sweep compares them) holding nothing but what a sweep
+    writes: report.md (a sweep's report), figures/ with the report's figures, its lock,
+    and the staging files of its writes. resolved_sweep.yaml alone, this sweep's, is one
+    killed before its table was written."""
+    if out_dir.is_symlink():
+        raise ScenarioError(f"{out_dir} is a symbolic link; use another --out")
+    if not out_dir.exists():
+        return
+    if not out_dir.is_dir():
+        raise ScenarioError(f"{out_dir} exists and is not a folder")
+    kinds = {"results.csv": "file", RESOLVED_SWEEP: "file", "report.md": "file", LOCK: "file", "figures": "folder"}
+    for entry in sorted(out_dir.iterdir()):
+        name = entry.name
+        if _is_staging(name, kinds):
+            continue
+        if name not in kinds:
+            raise ScenarioError(f"{out_dir} holds {name!r}, which is not a sweep's; use another --out")
+        if entry.is_symlink():
+            raise ScenarioError(f"{entry} is a symbolic link; use another --out")
+        if entry.is_dir() if kinds[name] == "file" else not entry.is_dir():
+            raise ScenarioError(f"{entry} is not a {kinds[name]} a sweep writes; use another --out")
+    figures = out_dir / "figures"
+    for entry in sorted(figures.iterdir()) if figures.is_dir() else ():
+        if entry.name not in REPORT_FIGURES and not _is_staging(entry.name, REPORT_FIGURES):
+            raise ScenarioError(
+                f"{out_dir} holds {'figures/' + entry.name!r}, which is not a sweep's; use another --out"
+            )
+        if entry.is_symlink() or not entry.is_file():
+            raise ScenarioError(
+                f"{entry} is a symbolic link or not a file, not a figure a sweep writes; use another --out"
+            )
+    report = out_dir / "report.md"
+    if report.is_file() and not _starts_with(report, REPORT_TITLE.encode()):
+        raise ScenarioError(f"{report} is not a sweep's report; use another --out")
+    if (out_dir / LOCK).is_file() and (out_dir / LOCK).stat().st_size:
+        raise ScenarioError(f"{out_dir / LOCK} is not a sweep's lock (it holds data); use another --out")
+    if not (out_dir / "results.csv").exists():
+        resolved = out_dir / RESOLVED_SWEEP
+        if resolved.is_file() and resolved.read_bytes() != resolved_text.encode():
+            raise ScenarioError(f"{resolved} is another sweep's, and there is no table beside it; use another --out")
+        for name in ("report.md", "figures"):
+            if (out_dir / name).exists():
+                raise ScenarioError(
+                    f"{out_dir} holds {name!r} but no results.csv: not a sweep's folder; use another --out"
+                )
+
+
+def _is_staging(name: str, names) -> bool:
+    """Whether name is a staging file of one of names (results.writing)."""
+    return any(name.startswith(f".{target}.staging-") for target in names)
+
+
+def _starts_with(path: Path, prefix: bytes) -> bool:
+    with open(regular_file(path, "file"), "rb") as f:
+        return f.read(len(prefix)) == prefix
 
 
 def _position(sweep: SweepConfig, key: tuple):
@@ -300,7 +370,7 @@ def _position(sweep: SweepConfig, key: tuple):
 def sweep_lock(out_dir: Path):
     """An exclusive lock on out_dir for the duration; ScenarioError at once if another
     process holds it."""
-    fd = os.open(out_dir / LOCK, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+    fd = os.open(out_dir / LOCK, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o666)  # less the umask: a group resumes
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -311,14 +381,22 @@ def sweep_lock(out_dir: Path):
         os.close(fd)
 
 
-def run_sweep(sweep_path, out_dir, executor, limit=None, progress=None, command=None) -> Path:
+HEALTH_EVERY = 1.0  # s between two calls of run_sweep's health check while it waits
+
+
+def run_sweep(sweep_path, out_dir, executor, limit=None, progress=None, command=None, health=None) -> Path:
     """Runs every trial not already in out_dir/results.csv through `executor` (any
-    concurrent.futures.Executor), appending each row, flushed, as it finishes; at the end
-    the table is sorted by trial and the report written. The folder is locked for the
-    duration. Returns the table's path.
+    concurrent.futures.Executor), appending each row, flushed, as it finishes
+    (results.table.GrowingTable, which keeps every row when the file is replaced or
+    removed meanwhile); at the end the table is sorted by trial, checked to hold every
+    trial, and the report written. The folder is locked for the duration. Returns the
+    table's path.
 
     `progress`, if given, is called with (done, total) at the start and after every row;
-    `command` is the command line the report quotes.
+    `command` is the command line the report quotes; `health`, if given, is called every
+    HEALTH_EVERY seconds while waiting and whenever a trial fails, and raises
+    ScenarioError when the executor can no longer run trials (a cluster without workers).
+    A trial that fails is a ScenarioError naming it; the rows before it are kept.
     """
     out_dir = Path(out_dir)
     check_sweep(sweep_path, out_dir)
@@ -327,21 +405,55 @@ def run_sweep(sweep_path, out_dir, executor, limit=None, progress=None, command=
         sweep, base = check_sweep(sweep_path, out_dir)  # again, now that no other sweep can write
         path = out_dir / "results.csv"
         write_file_atomically(out_dir / RESOLVED_SWEEP, lambda f: f.write(resolved_sweep_text(sweep, base)))
-        rows = read_table(path)
-        write_table(path, rows)  # drops a row torn by an interrupt, keeps every complete one
         todo = trials(sweep, limit)
-        finished = {row_key(row) for row in rows}
-        missing = [t for t in todo if t.key not in finished]
-        futures = [executor.submit(run_trial, base, sweep, t) for t in missing]
-        if progress:
-            progress(len(todo) - len(missing), len(todo))
-        f, writer = append_rows(path)
-        with f:
-            for count, future in enumerate(as_completed(futures), start=len(todo) - len(missing) + 1):
-                writer.writerow(future.result())
-                f.flush()
+        belongs = lambda key: _position(sweep, key) is not None  # noqa: E731
+        with GrowingTable(path, belongs) as table:
+            missing = [t for t in todo if t.key not in table.rows]
+            base_text = yaml_dump_typed(base)
+            futures = {executor.submit(_run_trial_of, base_text, sweep, t): t for t in missing}
+            done = len(todo) - len(missing)
+            if progress:
+                progress(done, len(todo))
+            for future in _as_completed(futures, health):
+                table.append(_result(future, futures[future], health))
+                done += 1
                 if progress:
-                    progress(count, len(todo))
-        write_table(path, sorted(read_table(path), key=lambda row: _position(sweep, row_key(row))))
+                    progress(done, len(todo))
+            table.finish(key=lambda row: _position(sweep, row_key(row)), expected={t.key for t in todo})
         write_report(path, out_dir, command or f"drake-vs-sweep {sweep_path} --out {out_dir}")
     return path
+
+
+@functools.lru_cache(maxsize=4)
+def _base(text: str) -> Scenario:
+    """The base scenario of its YAML, parsed once a worker (run_trial does not change it)."""
+    return scenario_from_yaml(text)
+
+
+def _run_trial_of(base_text: str, sweep: SweepConfig, trial: Trial) -> dict:
+    """run_trial on the base scenario sent as its YAML: a few kB, not parsed again per trial."""
+    return run_trial(_base(base_text), sweep, trial)
+
+
+def _as_completed(futures, health):
+    """The futures as they finish, health() called between waits of HEALTH_EVERY."""
+    pending = set(futures)
+    while pending:
+        done, pending = wait(pending, timeout=HEALTH_EVERY, return_when=FIRST_COMPLETED)
+        yield from done
+        if health is not None:
+            health()
+
+
+def _result(future, trial: Trial, health) -> dict:
+    """A finished trial's row; its failure as one ScenarioError (the executor's health
+    first: a lost cluster is the cause, not the trial)."""
+    try:
+        return future.result()
+    except ScenarioError as e:
+        raise ScenarioError(f"trial {trial.index} ({trial.law}): {e}") from None
+    except Exception as e:  # a worker killed, a cluster lost, or a fault: each stops the sweep
+        if health is not None:
+            health()
+        what = " ".join(str(e).split()) or "no message"
+        raise ScenarioError(f"trial {trial.index} ({trial.law}) failed: {type(e).__name__}: {what}") from None

@@ -1,16 +1,21 @@
-"""The sweep command: drake-vs-sweep SWEEP.yaml --out DIR [--trials N] [--workers N] [--scheduler ADDRESS]."""
+"""The sweep command: drake-vs-sweep SWEEP.yaml --out DIR [--trials N] [--workers N]
+[--scheduler ADDRESS [--scheduler-timeout S] [--worker-timeout S]]."""
 
+import logging
 import signal
 import sys
 import threading
+import time
+import warnings
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from drake_vs.command_line import STOP_SIGNALS, Interrupted, OneLineParser, StopRequest, one_line, output_path, positive
 from drake_vs.scenario.checks import ScenarioError
-from drake_vs.simulate_cli import OneLineParser, one_line, positive
 
 PROG = "drake-vs-sweep"
 MAX_WORKERS = 256  # local processes
+WORKER_GRACE = 5.0  # s for a stopped worker process to exit
 
 
 def parse_args(argv):
@@ -28,23 +33,81 @@ def parse_args(argv):
         default=5.0,
         help="seconds to reach the scheduler (default 5)",
     )
-    return parser.parse_args(argv)
+    parser.add_argument(
+        "--worker-timeout",
+        type=positive(at_most=86400.0),
+        default=60.0,
+        help="seconds the sweep waits while the scheduler has no worker, at the start or later (default 60)",
+    )
+    args = parser.parse_args(argv)
+    args.out_path = output_path(args.out)
+    return args
 
 
-def _executor(args):
-    """(executor, close) for the arguments: a local process pool, or a Dask client that
-    must connect within --scheduler-timeout."""
-    if args.scheduler:
-        return _dask_executor(args.scheduler, args.scheduler_timeout)
-    executor = ProcessPoolExecutor(max_workers=args.workers)
-    return executor, lambda: executor.shutdown(cancel_futures=True)
+def _ignore_stop_signals():
+    """A local worker's start: Ctrl-C and SIGTERM, which a terminal sends to the whole
+    group, are the sweep's to act on; it stops its workers itself (LocalPool.stop)."""
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, signal.SIG_IGN)
 
 
-def _dask_executor(address: str, timeout: float):
+class LocalPool(ProcessPoolExecutor):
+    """Local worker processes that leave Ctrl-C and SIGTERM to the sweep, and that stop(),
+    at once, kills: a trial under way is lost (its row is not written), the finished rows
+    are in the table."""
+
+    def __init__(self, workers: int):
+        super().__init__(max_workers=workers, initializer=_ignore_stop_signals)
+
+    def stop(self) -> None:
+        processes = list((self._processes or {}).values())
+        self.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            process.kill()
+        for process in processes:
+            process.join(WORKER_GRACE)
+
+
+class DaskHealth:
+    """The Dask cluster's health, for run_sweep: ScenarioError naming the cause when the
+    scheduler is lost, or when it has had no worker for `worker_timeout` seconds (all
+    killed, or none that can import drake_vs: such a worker closes at its first trial)."""
+
+    def __init__(self, client, address: str, worker_timeout: float):
+        self._client, self._address, self._timeout = client, address, worker_timeout
+        self._last_worker = time.monotonic()
+
+    def __call__(self) -> None:
+        try:
+            if self._client.status != "running":
+                raise OSError(self._client.status)
+            workers = self._client.scheduler_info()["workers"]
+        except Exception:  # the connection's errors are many; each means it is gone
+            raise ScenarioError(f"lost the Dask scheduler at {self._address}") from None
+        now = time.monotonic()
+        if workers:
+            self._last_worker = now
+        elif now - self._last_worker > self._timeout:
+            raise ScenarioError(
+                f"the Dask scheduler at {self._address} has had no worker for {self._timeout:g} s (--worker-timeout): "
+                "its workers were stopped, or cannot import drake_vs"
+            )
+
+
+def _dask_executor(address: str, timeout: float, worker_timeout: float):
+    """(executor, close, health) of a Dask cluster: connected within `timeout`, with a
+    worker within `worker_timeout`, every worker able to import drake_vs."""
     try:
         from distributed import Client
+        from distributed.versions import VersionMismatchWarning
     except ImportError:
         raise ScenarioError("--scheduler needs Dask's distributed: pip install 'drake_vs[cluster]'") from None
+    # Dask's client logs a lost scheduler as tracebacks, and warns of workers without
+    # numpy: the sweep says what went wrong itself, in one line.
+    for name in ["distributed", *logging.root.manager.loggerDict]:
+        if name.split(".")[0] == "distributed":
+            logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+    warnings.filterwarnings("ignore", category=VersionMismatchWarning)
     # Client's own timeout covers the TCP connection, not a service that accepts it and
     # never answers as a scheduler would: connect in a daemon thread, and give up on it.
     connected = []
@@ -62,30 +125,52 @@ def _dask_executor(address: str, timeout: float):
         why = f": {connected[0]}" if connected else f" within {timeout:g} s"
         raise ScenarioError(f"cannot reach a Dask scheduler at {address}{why}".splitlines()[0])
     client = connected[0]
-    return client.get_executor(), client.close
+    try:
+        client.wait_for_workers(1, timeout=worker_timeout)
+    except TimeoutError:
+        client.close()
+        raise ScenarioError(
+            f"no Dask worker joined the scheduler at {address} within {worker_timeout:g} s (--worker-timeout); "
+            f"start one with: dask worker {address}"
+        ) from None
+    # exec is pickled by name, so a worker without drake_vs can run it and answer.
+    answers = client.run(exec, "import drake_vs.sweep", on_error="return")
+    for worker, answer in answers.items():
+        if isinstance(answer, BaseException):
+            client.close()
+            raise ScenarioError(
+                f"the Dask worker {worker} cannot import drake_vs ({type(answer).__name__}: {answer}); "
+                "install drake_vs on every worker"
+            )
+    return client.get_executor(), lambda: _close_client(client), DaskHealth(client, address, worker_timeout)
 
 
-class Terminated(Exception):
-    """SIGTERM: the sweep stops; the finished trials stay in the table."""
-
-
-def _terminate(_signum, _frame):
-    raise Terminated
+def _close_client(client) -> None:
+    try:
+        client.close(timeout=WORKER_GRACE)
+    except Exception:  # a scheduler already gone: there is nothing left to close
+        pass
 
 
 def main(argv=None) -> int:
-    from tqdm import tqdm
-
-    from drake_vs.scenario.shipped import resolve
-    from drake_vs.sweep import check_sweep, run_sweep
-
     args = parse_args(argv)
-    args.sweep = str(resolve(args.sweep))
-    previous = signal.signal(signal.SIGTERM, _terminate)
-    executor, bars = None, []
+    stops = StopRequest()
+    previous = {signum: signal.signal(signum, stops.handle) for signum in STOP_SIGNALS}
+    pool = client_close = None
+    bars, finished = [], False
     try:
-        check_sweep(args.sweep, args.out)  # bad input fails here, before any worker starts
-        executor, close = _executor(args)
+        from tqdm import tqdm
+
+        from drake_vs.scenario.shipped import resolve
+        from drake_vs.sweep import check_sweep, run_sweep
+
+        sweep = str(resolve(args.sweep))
+        check_sweep(sweep, args.out_path)  # bad input fails here, before any worker starts
+        if args.scheduler:
+            executor, client_close, health = _dask_executor(args.scheduler, args.scheduler_timeout, args.worker_timeout)
+        else:
+            executor = pool = LocalPool(args.workers)
+            health = None
 
         def progress(done, total):
             if not bars:  # made at the first row; erased when closed, so that an error stays one line
@@ -95,25 +180,34 @@ def main(argv=None) -> int:
             bars[0].refresh()
 
         command = " ".join(["drake-vs-sweep", *(argv if argv is not None else sys.argv[1:])])
-        table = run_sweep(args.sweep, args.out, executor, limit=args.trials, progress=progress, command=command)
-    except (ScenarioError, OSError, KeyboardInterrupt, Terminated) as e:
+        table = run_sweep(
+            sweep, args.out_path, executor, limit=args.trials, progress=progress, command=command, health=health
+        )
+        finished = True
+    except (ScenarioError, OSError, Interrupted) as e:
+        stops.silence()
         for bar in bars:
             bar.close()
+        if isinstance(e, Interrupted):
+            what, status = STOP_SIGNALS[stops.received[0]]
+            print(one_line(f"{PROG}: {what}; finished trials are in {Path(args.out) / 'results.csv'}"), file=sys.stderr)
+            return status
         if isinstance(e, ScenarioError):
-            print(one_line(f"{PROG}: error: {e}"), file=sys.stderr)
-            return 2
-        if isinstance(e, OSError):
+            kept = f"; finished trials are in {Path(args.out) / 'results.csv'}" if bars else ""
+            print(one_line(f"{PROG}: error: {e}{kept}"), file=sys.stderr)
+        else:
             print(one_line(f"{PROG}: error: {args.out}: {e.strerror or e}"), file=sys.stderr)
-            return 2
-        what, status = ("terminated", 143) if isinstance(e, Terminated) else ("interrupted", 130)
-        print(one_line(f"{PROG}: {what}; finished trials are in {Path(args.out) / 'results.csv'}"), file=sys.stderr)
-        return status
+        return 2
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        stops.silence()
         for bar in bars:
             bar.close()
-        if executor is not None:
-            close()
+        if pool is not None:
+            pool.shutdown(wait=True) if finished else pool.stop()
+        if client_close is not None:
+            client_close()
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
     report = Path(args.out) / "report.md"
     print(f"{table}\n{report}")
     print(report.read_text().split("\n\n")[2])

@@ -13,7 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import DIAGRAMS, ROOT, stopped_run
+from matplotlib.figure import Figure
 
+from drake_vs.results.png import save_png
 from drake_vs.results.table import read_table
 from drake_vs.sweep import sweep_lock
 
@@ -171,7 +173,7 @@ def test_5_a_scheduler_address_that_is_not_dask_is_one_line_within_the_timeout(t
 def test_6_a_run_replaces_the_earlier_results_as_a_whole(tmp_path):
     out = tmp_path / "out"
     assert run(SIMULATE, "--duration", 1, "--out", out).returncode == 0
-    (out / "figures" / "stale.png").write_bytes(b"from an earlier version")
+    save_png(Figure(), out / "figures" / "stale.png")  # a figure an earlier version drew
     assert run(SIMULATE, "--duration", 2, "--out", out).returncode == 0
     assert not (out / "figures" / "stale.png").exists()
     assert len(np.load(out / "trajectory.npz")["time"]) == 40
@@ -205,9 +207,12 @@ def test_6_a_failure_while_writing_leaves_the_earlier_results_whole(tmp_path, mo
 def test_7_planted_symlinks_are_never_followed(tmp_path, tiny_sweep):
     victim = tmp_path / "victim"
     victim.write_text("precious")
-    # --record: a symlink at the record's path and at the old staging name
+    # --record: a symlink at the record's path is refused; one at the old staging name
+    # is not followed
     record = tmp_path / "rec.html"
     record.symlink_to(victim)
+    assert_one_line(run(SIMULATE, "--duration", 0.5, "--out", tmp_path / "run", "--record", record), "symbolic link")
+    record.unlink()
     (tmp_path / ".rec.html.partial").symlink_to(victim)
     assert run(SIMULATE, "--duration", 0.5, "--out", tmp_path / "run", "--record", record).returncode == 0
     assert victim.read_text() == "precious"

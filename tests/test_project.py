@@ -53,11 +53,11 @@ def test_cached_kernels_are_dropped_when_any_source_of_theirs_changes(tmp_path):
     other = cache / "a.cpython-311.pyc"
     for path in (*kernels, other):
         path.write_bytes(b"cached")
-    assert drop_stale_kernels(tmp_path)  # no digest yet
+    assert drop_stale_kernels(cache, tmp_path)  # no digest yet
     assert not any(path.exists() for path in kernels) and other.exists()
     assert (cache / KERNELS_DIGEST).is_file()
     kernels[0].write_bytes(b"cached")
-    assert not drop_stale_kernels(tmp_path) and kernels[0].exists()  # nothing changed
+    assert not drop_stale_kernels(cache, tmp_path) and kernels[0].exists()  # nothing changed
     (tmp_path / "b.py").write_text("y = 3\n")  # another file than the kernel's
-    assert drop_stale_kernels(tmp_path) and not kernels[0].exists()
-    assert not drop_stale_kernels(tmp_path)
+    assert drop_stale_kernels(cache, tmp_path) and not kernels[0].exists()
+    assert not drop_stale_kernels(cache, tmp_path)

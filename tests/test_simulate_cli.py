@@ -282,7 +282,7 @@ def test_unwritable_output_is_one_line(tmp_path):
 def test_lasting_imports_freeze_what_they_make_and_leave_the_collector_on_even_if_an_import_fails():
     import gc
 
-    from drake_vs.simulate_cli import lasting_imports
+    from drake_vs.command_line import lasting_imports
 
     frozen = gc.get_freeze_count()
     try:

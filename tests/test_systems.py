@@ -1,9 +1,13 @@
 import dataclasses
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 from conftest import DIAGRAMS, K_PAPER, ROOT
-from pin_runs import EXAMPLES, pinned_run
+from pin_runs import EXAMPLES, arithmetic_settings, check_against_pins, pin_arrays, pinned_run, tolerances
 from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.analysis import Simulator
@@ -154,17 +158,45 @@ def test_modes_are_logged_as_integers(example2):
 
 @pytest.mark.parametrize("name", EXAMPLES)
 def test_the_examples_run_as_pinned(name):
-    """The paper's examples, free-flying and on the arm, give the pinned mode sequence and
-    trajectory (every 10th tick) to 1e-9, and on the arm the joints to 1e-8 rad (the
-    inverse kinematics of the start solves to about that). The pins are
+    """The paper's examples, free-flying and on the arm, give the pinned modes (in the same
+    order, each switch within a tick) and trajectory (every 10th tick; on the arm the
+    joints too) within SPREAD_MARGIN times the spread measured across CPUs' arithmetic
+    (tests/data/pin_spread.json, by tests/pin_runs.py --spread). The pins are
     tests/data/pinned_runs.npz, written by tests/pin_runs.py; rewrite one only for a
     change of behaviour that is meant, and say so."""
+    check_against_pins(name, pinned_run(name), np.load(DATA / "pinned_runs.npz"), tolerances())
+
+
+def test_the_pins_catch_a_change_of_behaviour():
+    """A rotation gain changed by one part in 10^5 moves Example 1 by more than the pins'
+    tolerance: what they forgive of the arithmetic is far below a change of behaviour."""
+    from drake_vs.scenario.schema import GainsConfig
+
     pinned = np.load(DATA / "pinned_runs.npz")
-    run = pinned_run(name)
-    np.testing.assert_array_equal(run[f"{name}_state"], pinned[f"{name}_state"])
-    for key, atol in {"pose": 1e-9, "twist": 1e-9, "q": 1e-8}.items():
-        if f"{name}_{key}" in run:
-            np.testing.assert_allclose(run[f"{name}_{key}"], pinned[f"{name}_{key}"], rtol=0, atol=atol, err_msg=key)
+    scenario = load_scenario(DIAGRAMS / "example1.yaml")
+    gains = scenario.controller.gains
+    scenario.controller.gains = GainsConfig(gains.rotation * (1 + 1e-5), gains.translation, gains.backward, gains.image)
+    with pytest.raises(AssertionError, match="pose"):
+        check_against_pins("example1", pin_arrays("example1", simulate(scenario)), pinned, tolerances())
+
+
+def test_the_pins_hold_under_another_cpus_arithmetic():
+    """The pinned examples pass with this machine's arithmetic changed as an older CPU's
+    would be (pin_runs.ARITHMETIC: numba's generic target, OpenBLAS's Prescott kernels,
+    numpy without its AVX loops, the C library's maths without FMA), in a process of
+    their own: their last bits differ, and the pins still hold."""
+    settings = arithmetic_settings()
+    env = os.environ | settings[list(settings)[-1]]
+    test = f"{Path(__file__).relative_to(ROOT)}::test_the_examples_run_as_pinned"
+    result = subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", test],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env=env,
+        timeout=1800,
+    )
+    assert result.returncode == 0, result.stdout[-3000:]
 
 
 def _same_run(a, b):

@@ -25,6 +25,7 @@ from pydrake.geometry import (
 )
 from pydrake.math import RigidTransform
 
+from drake_vs.carriers.renderer_trial import check_renderer
 from drake_vs.core.detection import marker_colours
 from drake_vs.scenario.schema import Scenario
 
@@ -53,12 +54,21 @@ def marker_instance(name: str, X_WP: RigidTransform, shape: Mesh, rgba: np.ndarr
 
 
 def add_renderer(scene_graph: SceneGraph, scenario: Scenario) -> None:
-    """The rendered camera's renderer (RenderEngineVtk, with camera.render's name and
-    background) in scene_graph, unless it has one of that name."""
+    """The rendered camera's renderer (make_renderer) in scene_graph, under camera.render's
+    name, unless it has one of that name; its settings tried first in a child process
+    (renderer_trial), since VTK crashes on some rather than raising."""
+    name = scenario.render_config().renderer_name
+    if not scene_graph.HasRenderer(name):
+        check_renderer(scenario)
+        scene_graph.AddRenderer(name, make_renderer(scenario))
+
+
+def make_renderer(scenario: Scenario):
+    """RenderEngineVtk with camera.render's settings (renderer_class: "", "RenderEngineVtk",
+    or Drake's RenderEngineVtkParams) and its background as the clear colour."""
     config = scenario.render_config()
-    if not scene_graph.HasRenderer(config.renderer_name):
-        background = config.background
-        given = config.renderer_class  # "", "RenderEngineVtk", or Drake's RenderEngineVtkParams
-        params = copy.copy(given) if isinstance(given, RenderEngineVtkParams) else RenderEngineVtkParams()
-        params.default_clear_color = [background.r(), background.g(), background.b()]
-        scene_graph.AddRenderer(config.renderer_name, MakeRenderEngineVtk(params))
+    background = config.background
+    given = config.renderer_class
+    params = copy.copy(given) if isinstance(given, RenderEngineVtkParams) else RenderEngineVtkParams()
+    params.default_clear_color = [background.r(), background.g(), background.b()]
+    return MakeRenderEngineVtk(params)

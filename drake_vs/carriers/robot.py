@@ -11,16 +11,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pydrake.multibody.parsing import (
-    LoadModelDirectives,
-    ModelDirectives,
-    PackageMap,
-    Parser,
-    ProcessModelDirectives,
-)
+from pydrake.multibody.parsing import ModelDirectives, Parser, ProcessModelDirectives
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, ModelInstanceIndex
 
+from drake_vs.carriers.model_files import check_model_files
 from drake_vs.scenario.checks import ScenarioError
 from drake_vs.scenario.schema import RobotConfig
 
@@ -46,7 +41,7 @@ def add_robot(plant: MultibodyPlant, robot: RobotConfig) -> Robot:
             parser.package_map().AddPackageXml(package_xml)
     except RuntimeError as e:
         raise ScenarioError(f"robot.packages: {drake_message(e)}") from None
-    _check_included_directives(parser.package_map(), robot.directives, [])
+    check_model_files(parser.package_map(), robot.directives)
     drake_log = logging.getLogger("drake")
     level = drake_log.level
     drake_log.setLevel(logging.ERROR)  # a model's warnings would break the one line of an error
@@ -59,22 +54,6 @@ def add_robot(plant: MultibodyPlant, robot: RobotConfig) -> Robot:
     plant.mutable_gravity_field().set_gravity_vector(np.asarray(robot.gravity, dtype=float))
     model = _model_instance(plant, robot, [info.model_name for info in added])
     return Robot(model, _camera_frame(plant, robot, model))
-
-
-def _check_included_directives(package_map: PackageMap, directives, included: list[str]) -> None:
-    """Raises ScenarioError for add_directives files that include themselves (Drake would
-    recurse until it crashes); a file that cannot be read is left to Drake's own message."""
-    for d in directives:
-        if d.add_directives is None:
-            continue
-        try:
-            path = package_map.ResolveUrl(d.add_directives.file)
-            nested = LoadModelDirectives(path).directives
-        except RuntimeError:
-            continue
-        if path in included:
-            raise ScenarioError(f"robot.directives: {d.add_directives.file} includes itself (add_directives)")
-        _check_included_directives(package_map, nested, included + [path])
 
 
 def check_robot(plant: MultibodyPlant, robot: Robot) -> None:

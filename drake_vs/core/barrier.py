@@ -26,6 +26,7 @@ import numba
 import numpy as np
 from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
 
+from drake_vs.core import CACHE_KERNELS
 from drake_vs.core.camera import interaction_matrix, normalize_visible, split_measurement
 
 # The CBF laws, each the baseline it filters.
@@ -53,7 +54,7 @@ def depth_interval(depths_desired: np.ndarray, ratio: float) -> tuple[float, flo
     return float(np.min(depths_desired)) / ratio, float(np.max(depths_desired)) * ratio
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def barrier_rows(measurement, K_hat, K_hat_inv, width, height, barrier):
     """The filter's rows (A (8n, 6), lower (8n,)): A xi >= lower, xi = [omega; v] (frame C)
     [rad/s; m/s], for every visible point of a measurement (3n, as servo's: pixels, then
@@ -86,7 +87,7 @@ def barrier_rows(measurement, K_hat, K_hat_inv, width, height, barrier):
     return A, lower
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def shortfall(A, lower, twist) -> float:
     """How far [px/s] a twist misses the rows A twist >= lower at worst (0 if it meets them)."""
     worst = 0.0

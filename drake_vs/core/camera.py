@@ -10,7 +10,9 @@ import numba
 import numpy as np
 from pydrake.math import RigidTransform
 
-# The functions that run at every control tick are compiled with numba (cache=True: once
+from drake_vs.core import CACHE_KERNELS
+
+# The functions that run at every control tick are compiled with numba (cached: once
 # per machine), so that a tick is a few compiled calls and not dozens of numpy ones.
 
 
@@ -23,7 +25,7 @@ def project(p_WP: np.ndarray, X_WC: RigidTransform, K: np.ndarray):
     return project_matrix34(p_WP, X_WC.GetAsMatrix34(), K)
 
 
-@numba.njit(cache=True, error_model="numpy")  # a point in the camera plane: inf, not an exception
+@numba.njit(cache=CACHE_KERNELS, error_model="numpy")  # a point in the camera plane: inf, not an exception
 def project_matrix34(p_WP: np.ndarray, X: np.ndarray, K: np.ndarray):
     """`project` for a camera pose given as X = [R_WC | p_WC] (3, 4)."""
     n = p_WP.shape[0]
@@ -41,7 +43,7 @@ def project_matrix34(p_WP: np.ndarray, X: np.ndarray, K: np.ndarray):
     return pixels, depths
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def measure(p_WP: np.ndarray, X: np.ndarray, K: np.ndarray, width: float, height: float) -> np.ndarray:
     """The exact measurement (3n) of points p_WP (n, 3) [m] by a camera at X = [R_WC | p_WC]
     (3, 4) with intrinsics K and an image of width x height [px]: the pixels (u, v) of
@@ -56,14 +58,14 @@ def measure(p_WP: np.ndarray, X: np.ndarray, K: np.ndarray, width: float, height
     return x
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def split_measurement(x: np.ndarray):
     """A measurement vector (3n) as (pixels (n, 2) [px], visible (n,) bool)."""
     n = x.shape[0] // 3
     return x[: 2 * n].reshape(n, 2), x[2 * n :] > 0.5
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=CACHE_KERNELS, error_model="numpy")
 def project_poses(p_WP: np.ndarray, R_WC: np.ndarray, p_WC: np.ndarray, K: np.ndarray):
     """`project` for N camera poses at once, with its arithmetic: rotations R_WC (N, 3, 3)
     and positions p_WC (N, 3) [m]. Returns (pixels (N, n, 2) [px], depths (N, n) [m])."""
@@ -83,7 +85,7 @@ def normalize(pixels: np.ndarray, K_inv: np.ndarray) -> np.ndarray:
     return pixels @ K_inv[:2, :2].T + K_inv[:2, 2]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def normalize_visible(pixels: np.ndarray, visible: np.ndarray, K_inv: np.ndarray) -> np.ndarray:
     """`normalize` for the visible pixels only (visible (n,) bool), in their order."""
     m = np.empty((visible.sum(), 2))
@@ -97,14 +99,14 @@ def normalize_visible(pixels: np.ndarray, visible: np.ndarray, K_inv: np.ndarray
     return m
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def border_distance(pixels: np.ndarray, width: float, height: float) -> np.ndarray:
     """Distance [px] of each pixel (n, 2) to the nearest image side; negative outside."""
     u, v = pixels[:, 0], pixels[:, 1]
     return np.minimum(np.minimum(u, width - u), np.minimum(v, height - v))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def point_velocity_rotation(m: np.ndarray, omega: np.ndarray) -> np.ndarray:
     """Velocity (n, 2) of normalised points m (n, 2) under a camera angular velocity omega.
 
@@ -118,7 +120,7 @@ def point_velocity_rotation(m: np.ndarray, omega: np.ndarray) -> np.ndarray:
     return velocity
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def point_velocity_translation(m: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Velocity (n, 2) of normalised points m (n, 2) times their depth, under a camera
     linear velocity v: the true velocity is this divided by each point's depth Z > 0,
@@ -130,7 +132,7 @@ def point_velocity_translation(m: np.ndarray, v: np.ndarray) -> np.ndarray:
     return velocity
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def interaction_matrix(m: np.ndarray, depths: np.ndarray) -> np.ndarray:
     """Stacked interaction matrix (2n, 6) of normalised points m (n, 2) at depths (n,) [m].
 

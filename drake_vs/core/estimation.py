@@ -31,6 +31,7 @@ import numba
 import numpy as np
 from scipy.special import chdtri
 
+from drake_vs.core import CACHE_KERNELS
 from drake_vs.core.rotation import nearest_rotation, rotation_exp, rotation_log
 
 MIN_POINTS = 8
@@ -89,7 +90,7 @@ _ZERO = np.zeros(3)
 # times more (python -m drake_vs.bench).
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def _hartley(m: np.ndarray):
     """Hartley's normalisation of points m (n, 2): (T, x, y) with (x, y) = T m, the
     centroid at the origin and the mean distance from it sqrt(2)."""
@@ -103,7 +104,7 @@ def _hartley(m: np.ndarray):
     return T, scale * x, scale * y
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def essential_matrix(m: np.ndarray, m_desired: np.ndarray, rank_tolerance: float):
     """Least-squares E with m^T E m* = 0, projected onto the essential manifold.
 
@@ -131,13 +132,13 @@ def essential_matrix(m: np.ndarray, m_desired: np.ndarray, rank_tolerance: float
     return full_rank, np.ascontiguousarray(U), np.ascontiguousarray(Vt)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def _cross(a0, a1, a2, b0, b1, b2):
     """a x b for vectors given by their components: a tuple, no allocation."""
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def _turned(R: np.ndarray, m_desired: np.ndarray, i: int):
     """R (x*, y*, 1) for the desired point i: its ray turned into frame C, a tuple."""
     xd, yd = m_desired[i, 0], m_desired[i, 1]
@@ -148,7 +149,7 @@ def _turned(R: np.ndarray, m_desired: np.ndarray, i: int):
     )
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def _cheirality(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.ndarray):
     """(in_front, behind): how many points lie in front of both cameras for (R_CW, t), and
     for (R_CW, -t)."""
@@ -170,7 +171,7 @@ def _cheirality(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.ndarr
     return in_front, behind
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def _most_in_front(rotations, t: np.ndarray, m: np.ndarray, m_desired: np.ndarray):
     """Among (R, +-t) for R in rotations, the pair that puts the most points in front of
     both cameras (cheirality)."""
@@ -184,7 +185,7 @@ def _most_in_front(rotations, t: np.ndarray, m: np.ndarray, m_desired: np.ndarra
     return best_R, best_sign * t
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def decompose_essential(U: np.ndarray, Vt: np.ndarray, m: np.ndarray, m_desired: np.ndarray):
     """Picks, among the four (R_CW, t_dir) factors of E = U diag(1, 1, 0) Vt, the one
     that puts the most points in front of both cameras (cheirality)."""
@@ -193,7 +194,7 @@ def decompose_essential(U: np.ndarray, Vt: np.ndarray, m: np.ndarray, m_desired:
     return _most_in_front(rotations, np.ascontiguousarray(U[:, 2]), m, m_desired)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def resolve_cheirality(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.ndarray):
     """The factor of E = [t]x R_CW, among (R, +-t) and its twisted pair (R turned by pi
     about t, +-t), that puts the most points in front of both cameras. All four have the
@@ -201,7 +202,7 @@ def resolve_cheirality(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: n
     return _most_in_front((R, rotation_exp(np.pi * t) @ R), t, m, m_desired)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def _tangent_basis(t: np.ndarray) -> np.ndarray:
     """Two unit vectors (2, 3) orthogonal to the unit vector t and to each other."""
     B = np.empty((2, 3))
@@ -213,7 +214,7 @@ def _tangent_basis(t: np.ndarray) -> np.ndarray:
     return B
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def _sampson(R: np.ndarray, t: np.ndarray, B: np.ndarray, m: np.ndarray, m_desired: np.ndarray, A: np.ndarray, e, J):
     """Fills e (n) with the Sampson residuals [px] of the current points for E = [t]x R and
     J (n, 5) with their derivatives in (dtheta (3), beta (2)): R -> exp(dtheta) R and
@@ -250,7 +251,7 @@ def _sampson(R: np.ndarray, t: np.ndarray, B: np.ndarray, m: np.ndarray, m_desir
     return cost
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def _solve_damped(H: np.ndarray, g: np.ndarray, damping: float, ridge: float) -> np.ndarray:
     """x with (H + damping diag(H) + ridge I) x = g, for a symmetric positive semi-definite
     H (k, k) and ridge > 0: a Cholesky solve, which at k = 3 or 5 costs a fraction of a
@@ -277,7 +278,7 @@ def _solve_damped(H: np.ndarray, g: np.ndarray, damping: float, ridge: float) ->
     return x
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def refine_essential(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.ndarray, A: np.ndarray, iterations):
     """Levenberg-Marquardt on the Sampson error over (R_CW, t_dir), from a start (R, t).
 
@@ -314,7 +315,7 @@ def refine_essential(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.
     return R, t, cost
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def fit_rotation(m: np.ndarray, m_desired: np.ndarray, K2: np.ndarray, iterations):
     """The rotation-only model m ~ R_CW m*: Kabsch on the bearing vectors, then Gauss-Newton
     on the reprojection error in pixels (K2: the focal block of K_hat).
@@ -347,7 +348,7 @@ def fit_rotation(m: np.ndarray, m_desired: np.ndarray, K2: np.ndarray, iteration
     return R, cost
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def _reprojection(R: np.ndarray, m: np.ndarray, m_desired: np.ndarray, K2: np.ndarray, r, J) -> float:
     """Fills r (2n) with the residuals [px] of m against the desired points turned by R,
     and J (2n, 3) with their derivatives for R -> exp(dtheta) R. Returns r.r, infinite
@@ -376,7 +377,7 @@ def _reprojection(R: np.ndarray, m: np.ndarray, m_desired: np.ndarray, K2: np.nd
     return cost
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def signed_parallax(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.ndarray):
     """(parallax, lowest, highest) [rad]: the mean angle between each point's current ray
     m and its desired ray turned into frame C, R_CW m*, weighted by |t x m| (a point at
@@ -448,7 +449,7 @@ _OK, _NO_TRANSLATION = int(EstimateStatus.OK), int(EstimateStatus.NO_TRANSLATION
 _DEGENERATE, _TOO_FEW_POINTS = int(EstimateStatus.DEGENERATE), int(EstimateStatus.TOO_FEW_POINTS)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def _refined(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.ndarray, A: np.ndarray):
     """The refinement from (R_CW, t_dir), resolved by cheirality: (R_CW, t_dir, cost [px^2])."""
     R, t, cost = refine_essential(np.ascontiguousarray(R), np.ascontiguousarray(t), m, m_desired, A, REFINE_ITERATIONS)
@@ -456,7 +457,7 @@ def _refined(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.ndarray,
     return R, t, cost
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def _physical(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.ndarray, angle_noise: float) -> bool:
     """Whether no point lies behind a camera by more than the noise can explain: for the
     sign of t that the mean parallax favours, no parallax angle below -RESOLVED_PARALLAX
@@ -468,7 +469,7 @@ def _physical(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.ndarray
     return worst >= -RESOLVED_PARALLAX * angle_noise
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def _best_restart(m, m_desired, A, R_rotation, use_rotation: bool, angle_noise: float):
     """A refinement from scratch: (found, R_CW, t_dir, cost). The starts are the 8-point
     solution, then its rotation and (if use_rotation) the rotation-only fit's, each with
@@ -493,7 +494,7 @@ def _best_restart(m, m_desired, A, R_rotation, use_rotation: bool, angle_noise: 
     return True, best_R, best_t, best_cost
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def relative_pose(m, m_desired, K2, A, variance, angle_noise, chi2, has_prior, R_prior, t_prior, cost_prior):
     """The compiled estimate_relative_pose, on the noise model's arrays and scalars and the
     chi2_thresholds for n = len(m). Returns (status, r, t_dir, parallax, residual_px,
@@ -573,7 +574,7 @@ def estimate_relative_pose(
     return RelativePose(EstimateStatus(status), r, t_dir, parallax, residual, essential)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def image_error(m: np.ndarray, m_desired: np.ndarray, squared: bool = False) -> float:
     """The paper's eq. (2): the mean over points of |m_i - m_i*| (normalised units),
     or of its square when `squared` (the literal reading)."""

@@ -6,6 +6,7 @@ import numba
 import numpy as np
 from pydrake.math import RigidTransform
 
+from drake_vs.core import CACHE_KERNELS
 from drake_vs.core.rotation import rotation_exp
 
 
@@ -16,7 +17,7 @@ def integrate_body_twist(X_WC: RigidTransform, twist_C: np.ndarray, dt: float) -
     return RigidTransform(X)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def moved_matrix34(X: np.ndarray, twist_C: np.ndarray, dt: float) -> np.ndarray:
     """integrate_body_twist for a pose given as X = [R_WC | p_WC] (3, 4).
 

@@ -8,8 +8,10 @@ import numpy as np
 from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RotationMatrix
 
+from drake_vs.core import CACHE_KERNELS
 
-@numba.njit(cache=True)
+
+@numba.njit(cache=CACHE_KERNELS)
 def rotation_exp(w: np.ndarray) -> np.ndarray:
     """R = exp([w]x) (3, 3) for exponential coordinates w (3,) [rad] (Rodrigues)."""
     angle = np.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
@@ -30,7 +32,7 @@ def rotation_exp(w: np.ndarray) -> np.ndarray:
 POLAR_ITERATIONS = 30  # Newton steps of nearest_rotation before it falls back to the SVD
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def nearest_rotation(H: np.ndarray) -> np.ndarray:
     """The rotation R (3, 3) maximising trace(R^T H) for a (3, 3) matrix H (Kabsch): U
     diag(1, 1, det(U V^T)) V^T of H = U S V^T. For det(H) > 0 this is the orthogonal
@@ -60,7 +62,7 @@ def nearest_rotation(H: np.ndarray) -> np.ndarray:
     return U @ Vt
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def _det3(A: np.ndarray) -> float:
     return (
         A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1])
@@ -69,7 +71,7 @@ def _det3(A: np.ndarray) -> float:
     )
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def rotation_log(R: np.ndarray) -> np.ndarray:
     """Exponential coordinates w (3,) [rad], |w| <= pi, of a rotation matrix R (3, 3)."""
     s = 0.5 * np.array((R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]))  # sin(angle) axis

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from drake_vs.core import CACHE_KERNELS
 from drake_vs.core.barrier import FILTERED_LAWS, ROWS_PER_POINT, Barrier, SafetyFilter, barrier_rows, shortfall
 from drake_vs.core.camera import border_distance, normalize_visible, split_measurement
 from drake_vs.core.estimation import (
@@ -181,7 +182,7 @@ class Estimate:
         }
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def _estimate_vector(status, r, t_dir, parallax, residual, error) -> np.ndarray:
     """An estimate vector without a warm start."""
     x = np.zeros(ESTIMATE_SIZE)
@@ -190,7 +191,7 @@ def _estimate_vector(status, r, t_dir, parallax, residual, error) -> np.ndarray:
     return x
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def _set_warm_start(x, R_CW, t_dir, cost) -> None:
     x[_HAS_FIT], x[_FIT_R : _FIT_R + 9], x[_FIT_T : _FIT_T + 3], x[_FIT_COST] = 1.0, R_CW.ravel(), t_dir, cost
 
@@ -233,7 +234,7 @@ class Command:
         }
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def _command(mode, twist, estimate) -> np.ndarray:
     """The command vector of a mode, a twist and the estimate vector they came from."""
     x = np.empty(COMMAND_SIZE)
@@ -248,7 +249,7 @@ def estimate(spec: ServoSpec, measurement: np.ndarray, command: np.ndarray) -> n
     return _estimate(measurement, command, *spec._estimator_constants)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def _estimate(measurement, command, period, K_hat_inv, m_desired, squared, K2, A, variance, angle_noise, chi2):
     twist, prior = command[_TWIST : _TWIST + 6], command[_USED:]
     pixels, visible = split_measurement(measurement)
@@ -318,7 +319,7 @@ class Memory:
         return Memory(Mode(state), held, last_margin.copy(), zones, given_up, retreat)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def _memory_parts(x: np.ndarray):
     """(state, held, retreat, last_margin, zones, given_up) of a memory vector (3 + 3n):
     [state, held, retreat, then n values of each per-point part]."""
@@ -326,7 +327,7 @@ def _memory_parts(x: np.ndarray):
     return int(x[0]), int(x[1]), int(x[2]), x[3 : 3 + n], x[3 + n : 3 + 2 * n].astype(np.int64), x[3 + 2 * n :] > 0.5
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def _memory_vector(state, held, retreat, last_margin, zones, given_up) -> np.ndarray:
     """The memory vector of _memory_parts."""
     n = last_margin.shape[0]
@@ -381,7 +382,7 @@ _FILTERED, _FALLBACK = int(Mode.FILTERED), int(Mode.FALLBACK)
 _UNUSABLE = (int(EstimateStatus.TOO_FEW_POINTS), int(EstimateStatus.DEGENERATE))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def _control(
     memory,
     measurement,

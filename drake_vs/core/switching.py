@@ -10,6 +10,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from drake_vs.core import CACHE_KERNELS
 from drake_vs.core.camera import (
     border_distance,
     interaction_matrix,
@@ -40,7 +41,7 @@ class Mode(enum.IntEnum):
 S1, S2R, S2T, S3 = int(Mode.S1), int(Mode.S2R), int(Mode.S2T), int(Mode.S3)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def restriction(mode: int) -> int:
     """How much a state of Table I restricts the motion: 0 for S1 (and the modes beside
     Table I), 1 for S2R and S2T, 2 for S3. A dwell delays only switches that do not
@@ -77,13 +78,13 @@ class ImageBands(NamedTuple):
         return border_distance(pixels, self.width, self.height)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def a0_edge(bands: ImageBands) -> float:
     """Distance [px] from the border at which A0 begins: the inner and outer bands."""
     return bands.inner + bands.outer
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def moves_inward(pixels: np.ndarray, pixel_velocity: np.ndarray, bands: ImageBands, margin: float) -> bool:
     """True when every point moves, for each image side it is closer than `margin` [px]
     to, away from that side."""
@@ -97,7 +98,7 @@ def moves_inward(pixels: np.ndarray, pixel_velocity: np.ndarray, bands: ImageBan
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def point_zones(margins: np.ndarray, previous: np.ndarray, bands: ImageBands, hysteresis: float) -> np.ndarray:
     """Where each point lies, with hysteresis: 0 in A0, 1 in A1, 2 in A2 (or beyond).
 
@@ -116,7 +117,7 @@ def point_zones(margins: np.ndarray, previous: np.ndarray, bands: ImageBands, hy
     return zones
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def switching_mode(pixels, m, zones, r, t_dir, bands: ImageBands, K_hat, rotation_threshold, hysteresis=0.0) -> int:
     """Table I: the state S1, S2R, S2T or S3 for the measured pixels (n, 2) of the points
     that count, their normalised coordinates m (n, 2), their zones (point_zones) and the
@@ -139,7 +140,7 @@ def switching_mode(pixels, m, zones, r, t_dir, bands: ImageBands, K_hat, rotatio
     return S3
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def pose_twist(mode: int, r: np.ndarray, t_dir: np.ndarray, parallax: float, error: float, gains: Gains):
     """The twist [omega; v] of laws (1), (3), (4), (5) for a mode of Table I, from the
     estimate's r, t_dir and parallax and the image error.
@@ -159,7 +160,7 @@ def pose_twist(mode: int, r: np.ndarray, t_dir: np.ndarray, parallax: float, err
     return twist
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=CACHE_KERNELS)
 def ibvs_twist(m: np.ndarray, m_desired: np.ndarray, depths_desired: np.ndarray, gain: float):
     """Classic IBVS: [omega; v] = -gain L^+ (m - m*), with the interaction matrix at the
     current points and the desired depths [m] (the depths are not measured)."""

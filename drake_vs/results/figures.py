@@ -12,6 +12,7 @@ from drake_vs.core.camera import split_measurement
 from drake_vs.core.detection import detect_markers
 from drake_vs.core.rotation import rotation_angles
 from drake_vs.core.switching import Mode
+from drake_vs.results.png import save_png
 from drake_vs.scenario.spec import servo_spec
 
 MODE_COLORS = {
@@ -51,12 +52,6 @@ def _shade_states(ax, time: np.ndarray, state: np.ndarray) -> None:
         runs = [(start, width) for m, start, width in spans if m == mode]
         if runs:
             ax.broken_barh(runs, (0, 1), transform=ax.get_xaxis_transform(), color=color, lw=0)
-
-
-def _save(fig, path: Path) -> None:
-    # Laid out by the figure's constrained layout as it is drawn; light PNG compression
-    # (files a little larger, written in a fraction of the time).
-    fig.savefig(path, dpi=120, pil_kwargs={"compress_level": 2})
 
 
 def _state_legend(ax, state: np.ndarray) -> None:
@@ -266,6 +261,10 @@ def draw_camera_frames(fig, trajectory, scenario) -> None:
     fig.suptitle(f"what the rendered camera sees ({bands.width:g} x {bands.height:g} px)", fontsize="medium")
 
 
+# What save_figures writes.
+FIGURE_NAMES = ("velocities.png", "camera_view.png", "path_3d.png", "states.png", "errors.png", "camera_frames.png")
+
+
 def save_figures(trajectory, scenario, folder: Path) -> None:
     """Writes velocities.png, camera_view.png, path_3d.png, states.png and errors.png into
     folder, and camera_frames.png for a rendered camera."""
@@ -274,25 +273,25 @@ def save_figures(trajectory, scenario, folder: Path) -> None:
     fig = Figure(figsize=(10, 5), layout="constrained")
     axes = fig.subplots(2, 1, sharex=True)
     draw_velocities(axes, trajectory)
-    _save(fig, folder / "velocities.png")
+    save_png(fig, folder / "velocities.png")
     cam = scenario.camera
     fig = Figure(figsize=(8, 8 * cam.height / cam.width + 1.0), layout="constrained")
     ax = fig.subplots()
     draw_camera_view(ax, trajectory, scenario)
-    _save(fig, folder / "camera_view.png")
+    save_png(fig, folder / "camera_view.png")
     fig = Figure(figsize=(7, 7), layout="constrained")
     draw_path_3d(fig.add_subplot(projection="3d"), trajectory, scenario)
-    _save(fig, folder / "path_3d.png")
+    save_png(fig, folder / "path_3d.png")
     fig = Figure(figsize=(10, 3.0), layout="constrained")
     ax = fig.subplots()
     draw_state_timeline(ax, trajectory)
-    _save(fig, folder / "states.png")
+    save_png(fig, folder / "states.png")
     fig = Figure(figsize=(10, 3.2), layout="constrained")
     axes = fig.subplots(1, 2)
     draw_errors(axes, trajectory)
-    _save(fig, folder / "errors.png")
+    save_png(fig, folder / "errors.png")
     if trajectory.camera_frames:
         rows = -(-len(trajectory.camera_frames) // 3)
         fig = Figure(figsize=(10, rows * 10 / 3 * cam.height / cam.width + 1.0), layout="constrained")
         draw_camera_frames(fig, trajectory, scenario)
-        _save(fig, folder / "camera_frames.png")
+        save_png(fig, folder / "camera_frames.png")

@@ -9,6 +9,7 @@ from matplotlib.ticker import MaxNLocator
 
 from drake_vs.core.barrier import FILTERED_LAWS
 from drake_vs.core.switching import LAWS, Mode
+from drake_vs.results.png import save_png
 from drake_vs.results.table import read_table
 from drake_vs.results.writing import write_file_atomically
 
@@ -175,4 +176,4 @@ def write_report(table: Path, out_dir: Path, command: str) -> Path:
 
 def _save(fig, path: Path) -> None:
     fig.tight_layout()
-    write_file_atomically(path, lambda f: fig.savefig(f, format="png", dpi=110), binary=True)
+    write_file_atomically(path, lambda f: save_png(fig, f, dpi=110), binary=True)

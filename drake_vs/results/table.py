@@ -5,6 +5,7 @@ a corrupt or duplicated row, and a row torn by a kill is dropped."""
 import csv
 import os
 import re
+import time
 from pathlib import Path
 
 from drake_vs.core.switching import LAWS, Mode
@@ -144,7 +145,99 @@ def write_table(path: Path, rows: list[dict]) -> None:
     write_file_atomically(path, write)
 
 
-def append_rows(path: Path):
-    """The table opened for appending rows, never through a symbolic link: (file, writer)."""
-    f = os.fdopen(os.open(path, os.O_WRONLY | os.O_APPEND | os.O_NOFOLLOW), "a", newline="")
-    return f, csv.DictWriter(f, fieldnames=COLUMNS)
+class GrowingTable:
+    """A results table that a sweep appends to, row by row, flushed: the rows known to this
+    process (those read at the start, and those appended since, keyed by row_key) and the
+    file they are appended to. When the file at the path is no longer the one being
+    appended to (an editor's save, a sync tool's copy, a removal), that is noticed at
+    the next row: the rows known and those of the file now there are written at the path
+    together, and appending goes on in that file. A file there that is not this sweep's
+    table (`belongs` says which keys are) is left as it is: ScenarioError, with the rows
+    known written beside it, in a new results.recovered-TIME.csv.
+
+    Used as a context manager: the file is closed at the end."""
+
+    def __init__(self, path: Path, belongs):
+        self.path = Path(path)
+        self._belongs = belongs
+        self.rows = {row_key(row): row for row in read_table(self.path)}
+        write_table(self.path, list(self.rows.values()))  # drops a row torn by an interrupt
+        self._open()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self._file.close()
+
+    def _open(self) -> None:
+        fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_NOFOLLOW)
+        self._file = os.fdopen(fd, "a", newline="")
+        self._writer = csv.DictWriter(self._file, fieldnames=COLUMNS)
+        self._identity = _identity(os.fstat(fd))
+
+    def _replaced(self) -> bool:
+        try:
+            return _identity(os.stat(self.path, follow_symlinks=False)) != self._identity
+        except FileNotFoundError:
+            return True
+
+    def append(self, row: dict) -> None:
+        """Appends a row, flushed, after joining the table again if it was replaced."""
+        if self._replaced():
+            self._rejoin()
+        self._writer.writerow(row)
+        self._file.flush()
+        self.rows[row_key(row)] = row
+        if self._replaced():  # while the row was written
+            self._rejoin()
+
+    def _rejoin(self) -> None:
+        """Writes the rows known, and those of the file now at the path, at the path."""
+        self._file.close()
+        self._write(self._merged(), key=None)
+        self._open()
+
+    def _merged(self) -> list[dict]:
+        try:
+            found = read_table(self.path)
+            strangers = [row for row in found if not self._belongs(row_key(row))]
+            if strangers:
+                raise ScenarioError(f"{self.path}: a trial that is not in this sweep ({row_key(strangers[0])})")
+        except ScenarioError as e:
+            recovered = self.path.with_name(f"results.recovered-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}.csv")
+            write_table(recovered, list(self.rows.values()))
+            raise ScenarioError(
+                f"{self.path} was replaced during the sweep by a file that is not its table ({e}); the "
+                f"{len(self.rows)} trials known are in {recovered}"
+            ) from None
+        return list(({row_key(row): row for row in found} | self.rows).values())
+
+    def _write(self, rows: list[dict], key) -> tuple:
+        write_table(self.path, sorted(rows, key=key) if key else rows)
+        return _identity(os.stat(self.path, follow_symlinks=False))
+
+    def finish(self, key, expected: set, attempts: int = 3) -> None:
+        """Writes the table sorted by `key`, and checks that the file at the path is the
+        one written and holds every `expected` trial (row keys); it is written again
+        while it is not, `attempts` times at most, then ScenarioError."""
+        self._file.close()
+        for _ in range(attempts):
+            written = self._write(self._merged() if self._replaced() else list(self.rows.values()), key)
+            try:
+                same = _identity(os.stat(self.path, follow_symlinks=False)) == written
+                present = {row_key(row) for row in read_table(self.path)}
+            except (OSError, ScenarioError):
+                same, present = False, set()
+            missing = expected - present
+            if same and not missing:
+                return
+            self._identity = written
+        raise ScenarioError(
+            f"{self.path} kept being replaced while the sweep wrote it ({len(missing)} trials missing); "
+            "run the sweep again to fill it in"
+        )
+
+
+def _identity(info: os.stat_result) -> tuple:
+    return info.st_dev, info.st_ino

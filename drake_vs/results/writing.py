@@ -20,7 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_vs.results.figures import save_figures
+from drake_vs.results.figures import FIGURE_NAMES, save_figures
+from drake_vs.results.png import is_our_png
 from drake_vs.results.trajectory import Trajectory
 from drake_vs.scenario.checks import ScenarioError
 from drake_vs.scenario.schema import Scenario
@@ -46,14 +47,15 @@ def check_out_dir(out_dir: Path) -> None:
 
 def _is_result(out_dir: Path, path: Path) -> bool:
     """Whether path, inside out_dir, is what a run writes there: the two files, the
-    figures folder, and PNG files in it (nothing a user would lose in the swap)."""
+    figures folder, and in it the figures a run draws or any PNG that says it is ours
+    (nothing a user would lose in the swap)."""
     relative = path.relative_to(out_dir)
     if path.is_symlink():
         return False
     if relative.parts == ("figures",):
         return path.is_dir()
     if len(relative.parts) == 2 and relative.parts[0] == "figures":
-        return path.is_file() and path.suffix == ".png"
+        return path.is_file() and (relative.name in FIGURE_NAMES or is_our_png(path))
     return len(relative.parts) == 1 and relative.name in RESULT_NAMES and path.is_file()
 
 

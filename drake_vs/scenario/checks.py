@@ -5,6 +5,9 @@ Every problem is a ScenarioError whose message names it in one line.
 
 import dataclasses
 import math
+import os
+import re
+import sys
 import typing
 from dataclasses import field
 from pathlib import Path
@@ -13,15 +16,25 @@ import numpy as np
 import yaml
 from pydrake.common.schema import Transform
 from pydrake.common.yaml import yaml_dump, yaml_load, yaml_load_typed
-from pydrake.geometry import RenderEngineVtkParams
+from pydrake.geometry import EquirectangularMap, RenderEngineVtkParams
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import AddModel, AddWeld, ModelDirective
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+from pydrake.systems.framework import DiagramBuilder
 
 from drake_vs.core.barrier import FILTERED_LAWS
 from drake_vs.core.camera import normalize, project
 from drake_vs.core.estimation import EstimateStatus, estimate_relative_pose
 from drake_vs.core.rotation import rotation_from_exponential
 from drake_vs.core.switching import LAWS
+from drake_vs.scenario.files import (
+    ScenarioError,
+    check_unquoted_numbers,
+    parse_yaml,
+    read_text,
+    regular_file,
+    yaml_error,
+)
 from drake_vs.scenario.schema import (
     IMAGE_ERRORS,
     MEASUREMENTS,
@@ -41,21 +54,13 @@ MAX_TICKS = 200_000  # control ticks in one run (10,000 s at 50 ms) unless asked
 MAX_TRAJECTORY_BYTES = 256 * 2**20  # the trajectory's arrays in one run, unless asked for more
 
 
-class ScenarioError(ValueError):
-    """A scenario that cannot be simulated; the message names the problem."""
-
-
 def load_scenario(path) -> Scenario:
     """Reads and checks a scenario file; raises ScenarioError naming the problem."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as e:
-        raise ScenarioError(f"{path}: cannot read scenario file: {e.strerror}") from None
-    except UnicodeDecodeError:
-        raise ScenarioError(f"{path}: cannot read scenario file: not UTF-8 text") from None
+    text = read_text(path, "scenario file")
     if not text.strip():
         raise ScenarioError(f"{path}: empty scenario file")
+    check_unquoted_numbers(path, Scenario, parse_yaml(path, text))
     raw = _raw_yaml(path, text)
     try:
         scenario = yaml_load_typed(schema=Scenario, data=text)
@@ -141,14 +146,11 @@ def _migrate_robot(robot: RobotConfig) -> None:
 
 
 def _raw_yaml(path: Path, text: str):
-    """The file as plain YAML data; a syntax error is a ScenarioError naming its line."""
+    """The file as plain YAML data (parse_yaml has checked its syntax and shape)."""
     try:
         return yaml_load(data=text)
     except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
-        what = str(getattr(e, "problem", None) or e).splitlines()[0]
-        raise ScenarioError(f"{path}: invalid YAML: {where}{what}") from None
+        raise yaml_error(path, e) from None
 
 
 def _first_bad_field(schema, data, prefix: str = ""):
@@ -331,6 +333,7 @@ def _check_cbf(s: Scenario) -> None:
 
 MAX_RENDERED_SIDE = 4096  # px: a rendered image is held in memory at every tick
 MAX_RENDERED_POINTS = 32  # markers the detector tells apart by hue (closer hues run together)
+MIN_MARKER_RADIUS = 1e-6  # m: Drake scales the marker's mesh by it and refuses a scale below 1e-8
 
 
 def _check_rendered(s: Scenario) -> None:
@@ -349,19 +352,81 @@ def _check_rendered(s: Scenario) -> None:
             "camera.pixel_noise and camera.occlusions are for the analytic camera "
             "(a rendered camera's points are hidden by the scene itself)"
         )
-    if not cam.marker_radius > 0:
-        raise ScenarioError(f"camera.marker_radius must be positive, got {cam.marker_radius}")
-    renderer = cam.render.renderer_class if cam.render is not None else ""
-    if renderer not in ("", "RenderEngineVtk") and not isinstance(renderer, RenderEngineVtkParams):
-        raise ScenarioError("camera.render.renderer_class: the rendered camera uses RenderEngineVtk (headless)")
-    try:
-        s.render_config().MakeCameras()
-    except (RuntimeError, ValueError) as e:
-        raise ScenarioError(f"camera.render: {str(e).strip().splitlines()[0]}") from None
+    if not MIN_MARKER_RADIUS <= cam.marker_radius:
+        raise ScenarioError(f"camera.marker_radius must be at least {MIN_MARKER_RADIUS:g} m, got {cam.marker_radius}")
     try:
         import cv2  # noqa: F401
     except ImportError:
         raise ScenarioError("camera.measurement rendered needs OpenCV: pip install 'drake_vs[vision]'") from None
+    renderer = cam.render.renderer_class if cam.render is not None else ""
+    if renderer not in ("", "RenderEngineVtk") and not isinstance(renderer, RenderEngineVtkParams):
+        raise ScenarioError("camera.render.renderer_class: the rendered camera uses RenderEngineVtk (headless)")
+    if isinstance(renderer, RenderEngineVtkParams):
+        _check_vtk_params(renderer)
+    try:
+        s.render_config().MakeCameras()
+    except (RuntimeError, ValueError) as e:
+        raise ScenarioError(f"camera.render: {str(e).strip().splitlines()[0]}") from None
+
+
+MAX_SHADOW_MAP = 8192  # px a side: VTK smashes its stack on a map of 10^9
+MAX_ENVIRONMENT_MAP = 16384  # px a side of an environment map's image
+VTK_BACKENDS = ("", "EGL", "GLX", "Cocoa") if sys.platform == "darwin" else ("", "EGL", "GLX")
+
+
+def _check_vtk_params(params: RenderEngineVtkParams) -> None:
+    """camera.render.renderer_class's RenderEngineVtkParams where VTK would crash (a
+    segmentation fault, a smashed stack) or print errors instead of raising."""
+    where = "camera.render.renderer_class"
+    if params.backend not in VTK_BACKENDS:
+        raise ScenarioError(f"{where}.backend must be one of {VTK_BACKENDS}, got {params.backend!r}")
+    if params.backend == "GLX" and not os.environ.get("DISPLAY"):
+        raise ScenarioError(f"{where}.backend GLX needs an X display, and DISPLAY is not set (EGL renders headless)")
+    if not 1 <= params.shadow_map_size <= MAX_SHADOW_MAP:
+        raise ScenarioError(
+            f"{where}.shadow_map_size must be in [1, {MAX_SHADOW_MAP}] px, got {params.shadow_map_size}"
+        )
+    texture = params.environment_map.texture if params.environment_map is not None else None
+    if isinstance(texture, EquirectangularMap):
+        _check_environment_image(f"{where}.environment_map.texture.path", texture.path)
+
+
+def _check_environment_image(where: str, path: str) -> None:
+    """An environment map VTK can read: a regular PNG, JPEG or Radiance HDR file holding an
+    image of at most MAX_ENVIRONMENT_MAP px a side (on anything else VTK crashes)."""
+    try:
+        regular_file(path, "environment map")
+    except ScenarioError as e:
+        raise ScenarioError(f"{where}: {e}") from None
+    size = image_size(path)
+    if size is None:
+        raise ScenarioError(f"{where}: {path} is not a PNG, JPEG or Radiance HDR image")
+    if max(size) > MAX_ENVIRONMENT_MAP:
+        raise ScenarioError(f"{where}: {path} is {size[0]} x {size[1]} px; at most {MAX_ENVIRONMENT_MAP} a side")
+    import cv2
+
+    if cv2.imread(path, cv2.IMREAD_UNCHANGED) is None:
+        raise ScenarioError(f"{where}: {path} is not an image that can be read")
+
+
+def image_size(path: str) -> tuple[int, int] | None:
+    """(width, height) [px] of a PNG, JPEG or Radiance HDR file from its header alone, or
+    None for anything else: a size is known before an image is decoded."""
+    with open(path, "rb") as f:
+        head = f.read(65536)
+    if head.startswith(b"\x89PNG\r\n\x1a\n") and head[12:16] == b"IHDR":
+        return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+    if head.startswith((b"#?RADIANCE", b"#?RGBE")):
+        found = re.search(rb"\n\n[-+]Y (\d+) [-+]X (\d+)\n", head)
+        return (int(found.group(2)), int(found.group(1))) if found else None
+    if head.startswith(b"\xff\xd8"):
+        i = 2
+        while i + 9 < len(head) and head[i] == 0xFF:
+            marker, length = head[i + 1], int.from_bytes(head[i + 2 : i + 4], "big")
+            if 0xC0 <= marker <= 0xCF and marker not in (0xC4, 0xC8, 0xCC):  # a start of frame
+                return int.from_bytes(head[i + 7 : i + 9], "big"), int.from_bytes(head[i + 5 : i + 7], "big")
+            i += 2 + length
+    return None
 
 
 def _check_robot(robot: RobotConfig) -> None:
@@ -402,9 +467,27 @@ def _check_robot(robot: RobotConfig) -> None:
             f"robot.plant.discrete_contact_approximation must be one of {', '.join(CONTACT_APPROXIMATIONS)}, "
             f"got {robot.plant.discrete_contact_approximation!r}"
         )
+    _check_plant_config(robot.plant)
     for name in ("joint_stiffness", "joint_damping"):
         if getattr(robot, name) <= 0:
             raise ScenarioError(f"robot.{name} must be positive, got {getattr(robot, name)}")
+
+
+def _check_plant_config(config: MultibodyPlantConfig) -> None:
+    """robot.plant as Drake takes it: its tolerances positive, and every field one that
+    Drake's AddMultibodyPlant accepts (it would throw, or fail an assertion, later)."""
+    for name in ("penetration_allowance", "stiction_tolerance"):
+        if not getattr(config, name) > 0:
+            raise ScenarioError(f"robot.plant.{name} must be positive, got {getattr(config, name)}")
+    if not config.sap_near_rigid_threshold >= 0:
+        raise ScenarioError(
+            f"robot.plant.sap_near_rigid_threshold must be non-negative, got {config.sap_near_rigid_threshold}"
+        )
+    try:
+        AddMultibodyPlant(config, DiagramBuilder())
+    except (RuntimeError, ValueError) as e:
+        message = re.sub(r"^Failure at \S+ in \S+: ", "", str(e).strip().splitlines()[0])
+        raise ScenarioError(f"robot.plant: {message}") from None
 
 
 def _finite_pose(X: Transform) -> bool:

@@ -9,6 +9,7 @@ import copy
 from dataclasses import dataclass, field
 
 import numpy as np
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import ModelDirective
 from pydrake.multibody.plant import MultibodyPlantConfig
@@ -165,6 +166,11 @@ class Scenario:
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
     robot: RobotConfig | None = None
 
+    def __reduce__(self):
+        """Pickled (for process pools and Dask) and copied as its YAML: Drake's configs
+        nested in it (CameraConfig, model directives) do not pickle."""
+        return scenario_from_yaml, (yaml_dump_typed(self),)
+
     # Derived quantities, in the types the systems use.
     def points(self) -> np.ndarray:
         """Target points p_WP (n, 3) [m]."""
@@ -208,3 +214,8 @@ class Scenario:
         config.focal = DrakeCameraConfig.FocalLength(x=K[0, 0], y=K[1, 1])
         config.center_x, config.center_y = K[0, 2], K[1, 2]
         return config
+
+
+def scenario_from_yaml(text: str) -> Scenario:
+    """A Scenario from the YAML that yaml_dump_typed wrote of one (Scenario.__reduce__)."""
+    return yaml_load_typed(schema=Scenario, data=text)

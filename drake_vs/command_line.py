@@ -56,8 +56,9 @@ def output_path(text: str) -> Path:
     return parent / path.name
 
 
-class Interrupted(Exception):
-    """Ctrl-C or SIGTERM: the command stops with nothing written."""
+class Interrupted(BaseException):
+    """Ctrl-C or SIGTERM: the command stops with nothing written. A BaseException, as
+    KeyboardInterrupt is, so that no `except Exception` of the code it unwinds keeps it."""
 
 
 STOP_SIGNALS = {signal.SIGINT: ("interrupted", 130), signal.SIGTERM: ("terminated", 143)}
@@ -118,8 +119,15 @@ def run_interruptible(prog: str, run) -> int:
         print(f"{prog}: {what}; no results written", file=sys.stderr)
         return status
     finally:
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
+        restore_signals(stops, previous)
+
+
+def restore_signals(stops: StopRequest, previous: dict) -> None:
+    """The handlers before the command's, unless a signal stopped it: then the process is
+    ending, and a second signal, while the interpreter tears down its modules (a fraction
+    of a second), is ignored rather than killing it with another exit status."""
+    for signum, handler in previous.items():
+        signal.signal(signum, signal.SIG_IGN if stops.is_set() else handler)
 
 
 @contextlib.contextmanager

@@ -22,7 +22,7 @@ from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.math import RigidTransform, RotationMatrix
 
-from drake_vs.carriers.renderer_trial import check_renderer
+from drake_vs.carriers.renderer import check_renderer
 from drake_vs.core.camera import project
 from drake_vs.core.switching import LAWS
 from drake_vs.diagram import simulate

@@ -10,7 +10,16 @@ import warnings
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from drake_vs.command_line import STOP_SIGNALS, Interrupted, OneLineParser, StopRequest, one_line, output_path, positive
+from drake_vs.command_line import (
+    STOP_SIGNALS,
+    Interrupted,
+    OneLineParser,
+    StopRequest,
+    one_line,
+    output_path,
+    positive,
+    restore_signals,
+)
 from drake_vs.scenario.checks import ScenarioError
 
 PROG = "drake-vs-sweep"
@@ -206,8 +215,7 @@ def main(argv=None) -> int:
             pool.shutdown(wait=True) if finished else pool.stop()
         if client_close is not None:
             client_close()
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
+        restore_signals(stops, previous)
     report = Path(args.out) / "report.md"
     print(f"{table}\n{report}")
     print(report.read_text().split("\n\n")[2])

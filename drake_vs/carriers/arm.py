@@ -17,7 +17,8 @@ from pydrake.systems.framework import DiagramBuilder
 
 from drake_vs.carriers import Carrier, upright
 from drake_vs.carriers.arm_systems import ArmCamera, CameraTwistToJoints, achieved_twists, joint_middle, redundant
-from drake_vs.carriers.rendering import add_renderer, markers
+from drake_vs.carriers.renderer import add_renderer
+from drake_vs.carriers.rendering import markers
 from drake_vs.carriers.robot import Robot, add_robot, base_body, check_robot, drake_message, joint_names
 from drake_vs.results.trajectory import ArmRecord
 from drake_vs.scenario.checks import ScenarioError

@@ -8,7 +8,8 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_vs.carriers import Carrier, upright
-from drake_vs.carriers.rendering import add_renderer, marker_instance, markers
+from drake_vs.carriers.renderer import add_renderer
+from drake_vs.carriers.rendering import marker_instance, markers
 from drake_vs.core.motion import moved_matrix34
 from drake_vs.results.trajectory import CarrierStatus
 from drake_vs.scenario.schema import DEFAULT_GRAVITY, Scenario

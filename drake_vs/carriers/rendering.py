@@ -1,5 +1,5 @@
-"""What every carrier gives the scene it draws: the target's markers, and, for a rendered
-camera, a renderer in its scene graph.
+"""What every carrier gives the scene it draws: the target's markers (the rendered camera's
+renderer is drake_vs.carriers.renderer).
 
 A marker is a ball of camera.marker_radius at each target point, in that point's own
 colour (core.detection.marker_colours), with the illustration role (Meshcat) and the
@@ -8,24 +8,19 @@ Drake's Sphere, which RenderEngineVtk draws as a fine mesh: on software OpenGL e
 those take about 4 ms a frame more, and the outline of either has the same centre.
 """
 
-import copy
 from pathlib import Path
 
 import numpy as np
 from pydrake.geometry import (
     GeometryInstance,
     MakePhongIllustrationProperties,
-    MakeRenderEngineVtk,
     Mesh,
     PerceptionProperties,
-    RenderEngineVtkParams,
     RenderLabel,
     Rgba,
-    SceneGraph,
 )
 from pydrake.math import RigidTransform
 
-from drake_vs.carriers.renderer_trial import check_renderer
 from drake_vs.core.detection import marker_colours
 from drake_vs.scenario.schema import Scenario
 
@@ -51,24 +46,3 @@ def marker_instance(name: str, X_WP: RigidTransform, shape: Mesh, rgba: np.ndarr
     perception.AddProperty("label", "id", RenderLabel(label))
     instance.set_perception_properties(perception)
     return instance
-
-
-def add_renderer(scene_graph: SceneGraph, scenario: Scenario) -> None:
-    """The rendered camera's renderer (make_renderer) in scene_graph, under camera.render's
-    name, unless it has one of that name; its settings tried first in a child process
-    (renderer_trial), since VTK crashes on some rather than raising."""
-    name = scenario.render_config().renderer_name
-    if not scene_graph.HasRenderer(name):
-        check_renderer(scenario)
-        scene_graph.AddRenderer(name, make_renderer(scenario))
-
-
-def make_renderer(scenario: Scenario):
-    """RenderEngineVtk with camera.render's settings (renderer_class: "", "RenderEngineVtk",
-    or Drake's RenderEngineVtkParams) and its background as the clear colour."""
-    config = scenario.render_config()
-    background = config.background
-    given = config.renderer_class
-    params = copy.copy(given) if isinstance(given, RenderEngineVtkParams) else RenderEngineVtkParams()
-    params.default_clear_color = [background.r(), background.g(), background.b()]
-    return MakeRenderEngineVtk(params)

@@ -48,6 +48,7 @@ from drake_vs.scenario.schema import (
 MAX_ROTATION = 1e3  # rad: a longer rotation vector has lost its precision (and is a typo)
 MAX_MAGNITUDE = 1e6  # every number of a scenario (m, px, s, gains): beyond this, a typo that overflows
 MAX_POINTS = 4096  # target points
+MAX_OCCLUSIONS = 1000  # entries of camera.occlusions (each checked at every tick)
 MAX_PLANT_STEPS = 400_000  # the arm's plant steps in one run (10,000 s at 25 ms), unless asked for more
 CONTACT_APPROXIMATIONS = ("tamsi", "sap", "similar", "lagged")
 MAX_TICKS = 200_000  # control ticks in one run (10,000 s at 50 ms) unless asked for more
@@ -266,9 +267,13 @@ def check_scenario(s: Scenario) -> None:
         _check_intrinsics("K_estimate", cam.K_estimate)
     if cam.pixel_noise < 0:
         raise ScenarioError("camera.pixel_noise must be non-negative")
+    if len(cam.occlusions) > MAX_OCCLUSIONS:
+        raise ScenarioError(f"camera.occlusions has {len(cam.occlusions)} entries; at most {MAX_OCCLUSIONS}")
     for o in cam.occlusions:
         if not 0 <= o.start < o.end or any(not 0 <= i < len(s.target.points) for i in o.points):
             raise ScenarioError("camera.occlusions need 0 <= start < end and indices of target points")
+        if len(o.points) > len(s.target.points):
+            raise ScenarioError("camera.occlusions: an entry lists more points than there are target points")
     if len(s.initial_camera.rotation) != 3 or len(s.initial_camera.position) != 3:
         raise ScenarioError("initial_camera.rotation and initial_camera.position must have 3 entries")
     _check_rotation("initial_camera.rotation", s.initial_camera.rotation)

@@ -1,4 +1,5 @@
-"""A first image rendered in a child process, before a run renders any.
+"""The rendered camera's renderer: RenderEngineVtk with camera.render's settings, tried in
+a child process before a scene graph is given it.
 
 On some settings VTK does not raise but crashes the process (a segmentation fault, a
 smashed stack), and on others it prints errors and goes on with blank images. The
@@ -6,9 +7,10 @@ child renders the scenario's markers with the scenario's renderer and camera; wh
 could not do is a ScenarioError naming it in one line. Each camera is tried once a
 process.
 
-    python -m drake_vs.carriers.renderer_trial < CAMERA.yaml   (the child)
+    python -m drake_vs.carriers.renderer < SCENARIO.yaml   (the child: camera and target)
 """
 
+import copy
 import os
 import signal
 import subprocess
@@ -16,11 +18,12 @@ import sys
 from pathlib import Path
 
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
-from pydrake.geometry import SceneGraph
+from pydrake.geometry import MakeRenderEngineVtk, RenderEngineVtkParams, SceneGraph
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.sensors import RgbdSensor
 
+from drake_vs.carriers.rendering import marker_instance, markers
 from drake_vs.scenario.files import ScenarioError
 from drake_vs.scenario.schema import Scenario
 
@@ -64,11 +67,29 @@ def _trial(text: str) -> str | None:
     return None
 
 
+def add_renderer(scene_graph: SceneGraph, scenario: Scenario) -> None:
+    """The rendered camera's renderer (make_renderer) in scene_graph, under camera.render's
+    name, unless it has one of that name; its settings tried first (check_renderer)."""
+    name = scenario.render_config().renderer_name
+    if not scene_graph.HasRenderer(name):
+        check_renderer(scenario)
+        scene_graph.AddRenderer(name, make_renderer(scenario))
+
+
+def make_renderer(scenario: Scenario):
+    """RenderEngineVtk with camera.render's settings (renderer_class: "", "RenderEngineVtk",
+    or Drake's RenderEngineVtkParams) and its background as the clear colour."""
+    config = scenario.render_config()
+    background = config.background
+    given = config.renderer_class
+    params = copy.copy(given) if isinstance(given, RenderEngineVtkParams) else RenderEngineVtkParams()
+    params.default_clear_color = [background.r(), background.g(), background.b()]
+    return MakeRenderEngineVtk(params)
+
+
 def render_one_image(scenario: Scenario) -> None:
     """Renders the scenario's markers once, as the run's camera would see them from the
     desired pose."""
-    from drake_vs.carriers.rendering import make_renderer, marker_instance, markers  # it calls check_renderer
-
     builder = DiagramBuilder()
     scene_graph = builder.AddSystem(SceneGraph())
     scene_graph.AddRenderer(scenario.render_config().renderer_name, make_renderer(scenario))

@@ -130,14 +130,18 @@ def sweep_trials_per_minute(trials: int, workers: int = 2) -> float:
     of worker processes, once the workers have started."""
     from concurrent.futures import ProcessPoolExecutor
 
-    from drake_vs.sweep import Trial, load_sweep, run_trial
+    from pydrake.common.yaml import yaml_dump_typed
+
+    from drake_vs.sweep import Trial, load_sweep, run_trial_of_text
 
     sweep, base = load_sweep(DIAGRAMS / "sweep_global.yaml")
+    text = yaml_dump_typed(base)  # as run_sweep sends it
     with ProcessPoolExecutor(workers) as executor:
-        list(executor.map(run_trial, [base] * workers, [sweep] * workers, [Trial(0, "switching", 0, 0, 0)] * workers))
+        first = [Trial(0, "switching", 0, 0, 0)] * workers
+        list(executor.map(run_trial_of_text, [text] * workers, [sweep] * workers, first))
         start = timeit.default_timer()
         batch = [Trial(k, "switching", 0.0, 0.0, 0) for k in range(trials)]
-        list(executor.map(run_trial, [base] * trials, [sweep] * trials, batch))
+        list(executor.map(run_trial_of_text, [text] * trials, [sweep] * trials, batch))
         return 60.0 * trials / (timeit.default_timer() - start)
 
 

@@ -410,7 +410,7 @@ def run_sweep(sweep_path, out_dir, executor, limit=None, progress=None, command=
         with GrowingTable(path, belongs) as table:
             missing = [t for t in todo if t.key not in table.rows]
             base_text = yaml_dump_typed(base)
-            futures = {executor.submit(_run_trial_of, base_text, sweep, t): t for t in missing}
+            futures = {executor.submit(run_trial_of_text, base_text, sweep, t): t for t in missing}
             done = len(todo) - len(missing)
             if progress:
                 progress(done, len(todo))
@@ -430,8 +430,9 @@ def _base(text: str) -> Scenario:
     return scenario_from_yaml(text)
 
 
-def _run_trial_of(base_text: str, sweep: SweepConfig, trial: Trial) -> dict:
-    """run_trial on the base scenario sent as its YAML: a few kB, not parsed again per trial."""
+def run_trial_of_text(base_text: str, sweep: SweepConfig, trial: Trial) -> dict:
+    """run_trial on the base scenario given as its YAML (yaml_dump_typed), as run_sweep
+    sends it to the workers: a few kB, parsed once a worker, not at every trial."""
     return run_trial(_base(base_text), sweep, trial)
 
 

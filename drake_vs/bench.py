@@ -159,7 +159,7 @@ def detector_accuracy(name: str = "example2.yaml", every: int = 10) -> dict:
     builder = DiagramBuilder()
     carrier = build_carrier(rendered, period=rendered.controller.period)
     body = builder.AddSystem(carrier.diagram)
-    measurement, _ = add_camera(builder, rendered, carrier, body, rendered.controller.period)
+    measurement, _, _ = add_camera(builder, rendered, carrier, body, rendered.controller.period)
     builder.ExportOutput(measurement, "measurement")
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()

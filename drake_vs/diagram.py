@@ -19,6 +19,7 @@ from drake_vs.results.trajectory import CarrierStatus, Trajectory
 from drake_vs.scenario.checks import ScenarioError
 from drake_vs.scenario.schema import Scenario
 from drake_vs.scenario.spec import servo_spec
+from drake_vs.systems.camera_chain import add_camera_chain
 from drake_vs.systems.meshcat_view import ServoView
 from drake_vs.systems.rendered_camera import FrameKeeper, add_rendered_camera
 from drake_vs.systems.servo_systems import CameraProjection, PoseEstimator, ServoController
@@ -27,55 +28,65 @@ FRAMES_KEPT = 6  # images a rendered camera keeps of a run, for figures/camera_f
 
 
 def add_servo(builder: DiagramBuilder, spec: ServoSpec, measurement: OutputPort):
-    """Adds estimation and control, fed by a ``measurement`` port (3n), and a Selector of
-    the parts of the controller's command. Returns the ports of the ``command``
-    (servo.Command), its ``twist`` (6) and its ``mode`` (1); the caller connects the twist
-    to whatever moves the camera."""
+    """Adds estimation and control, fed by a ``measurement`` port (3n + camera.STAMP), and
+    a Selector of the parts of the controller's command. Returns the ports of the logged
+    part of the ``command`` (servo.Command.logged: twist, mode, estimate), its ``twist``
+    (6) and its ``mode`` (1); the caller connects the twist to whatever moves the camera."""
     estimator = builder.AddNamedSystem("pose_estimator", PoseEstimator(spec))
     controller = builder.AddNamedSystem("controller", ServoController(spec))
-    parts = builder.AddNamedSystem("command_parts", Selector(_command_parts()))
+    parts = builder.AddNamedSystem("command_parts", Selector(_command_parts(spec)))
     command = controller.GetOutputPort("command")
     builder.Connect(measurement, estimator.GetInputPort("measurement"))
-    builder.Connect(measurement, controller.GetInputPort("measurement"))
     builder.Connect(estimator.GetOutputPort("estimate"), controller.GetInputPort("estimate"))
     builder.Connect(command, estimator.GetInputPort("prior"))
     builder.Connect(command, parts.get_input_port())
-    return command, parts.GetOutputPort("twist"), parts.GetOutputPort("mode")
+    return parts.GetOutputPort("logged"), parts.GetOutputPort("twist"), parts.GetOutputPort("mode")
 
 
-def _command_parts() -> SelectorParams:
-    """The twist and the mode of a command, as a Selector's outputs: they depend on the
-    command alone (a Demultiplexer's outputs depend on the time too, which would make the
-    arm's differential IK, cached on its twist input, solve again at every plant step)."""
+def _command_parts(spec: ServoSpec) -> SelectorParams:
+    """The twist, the mode and the logged part of a command, as a Selector's outputs: they
+    depend on the command alone (a Demultiplexer's outputs depend on the time too, which
+    would make the arm's differential IK, cached on its twist input, solve again at every
+    plant step)."""
 
     def output(name, offsets):
         picks = [SelectorParams.OutputSelection(input_port_index=0, input_offset=i) for i in offsets]
         return SelectorParams.OutputPortParams(name=name, selections=picks)
 
     return SelectorParams(
-        inputs=[SelectorParams.InputPortParams(name="command", size=Command.SIZE)],
-        outputs=[output("twist", range(Command.TWIST, Command.TWIST + 6)), output("mode", [Command.MODE])],
+        inputs=[SelectorParams.InputPortParams(name="command", size=Command.size(spec.n, spec.history))],
+        outputs=[
+            output("twist", range(Command.TWIST, Command.TWIST + 6)),
+            output("mode", [Command.MODE]),
+            output("logged", range(Command.logged(spec.n))),
+        ],
     )
 
 
 def add_camera(builder: DiagramBuilder, scenario: Scenario, carrier: Carrier, body, period: float):
-    """The camera on the carrier (added to builder as `body`): the analytic projection of
-    the points from its ``pose``, or, for camera.measurement rendered, the images
-    rendered at its camera mount and the markers found in them. Returns the
-    ``measurement`` port and, for a rendered camera, the FrameKeeper of a few images
+    """The camera on the carrier (added to builder as `body`) and its chain to the
+    controller: the analytic projection of the points from its ``pose``, or, for
+    camera.measurement rendered, the images rendered at its camera mount and the markers
+    found in them; then the chain's lost frames, wrong matches and latency
+    (systems.camera_chain). Returns the ``measurement`` port (3n + camera.STAMP), the
+    chain's ``faults`` port and, for a rendered camera, the FrameKeeper of a few images
     (FRAMES_KEPT, spread over the run), else None."""
     s = scenario
+    keeper = None
     if s.camera.measurement == "rendered":
         keep_times = np.linspace(0.0, s.simulation.duration, FRAMES_KEPT)
         query_object = body.GetOutputPort("query_object")
-        return add_rendered_camera(builder, s, carrier.camera_mount, query_object, keep_times, period)
-    occlusions = [(o.start, o.end, o.points) for o in s.camera.occlusions]
-    projection = CameraProjection(
-        s.points(), s.K(), s.camera.width, s.camera.height, s.camera.pixel_noise, s.simulation.seed, occlusions
-    )
-    projection = builder.AddNamedSystem("projection", projection)
-    builder.Connect(body.GetOutputPort("pose"), projection.GetInputPort("pose"))
-    return projection.GetOutputPort("measurement"), None
+        detections, keeper = add_rendered_camera(builder, s, carrier.camera_mount, query_object, keep_times, period)
+    else:
+        occlusions = [(o.start, o.end, o.points) for o in s.camera.occlusions]
+        projection = CameraProjection(
+            s.points(), s.K(), s.camera.width, s.camera.height, s.camera.pixel_noise, s.simulation.seed, occlusions
+        )
+        projection = builder.AddNamedSystem("projection", projection)
+        builder.Connect(body.GetOutputPort("pose"), projection.GetInputPort("pose"))
+        detections = projection.GetOutputPort("detections")
+    measurement, faults = add_camera_chain(builder, detections, s, period)
+    return measurement, faults, keeper
 
 
 @dataclass
@@ -100,10 +111,11 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> ServoDi
     carrier = build_carrier(scenario, period=spec.period)
     name = f"drake_vs_{carrier.diagram.get_name()}"
     body = builder.AddNamedSystem("carrier", carrier.diagram)
-    measurement, keeper = add_camera(builder, scenario, carrier, body, spec.period)
+    measurement, faults, keeper = add_camera(builder, scenario, carrier, body, spec.period)
     command, twist, mode = add_servo(builder, spec, measurement)
     builder.Connect(twist, body.GetInputPort("twist"))
     logged = {"command": command, "pose": body.GetOutputPort("pose"), "status": body.GetOutputPort("status")}
+    logged["faults"] = faults
     logged.update({name: body.GetOutputPort(name) for name in carrier.logged})
     if meshcat is not None:
         _add_view(builder, scenario, meshcat, carrier, body, measurement, spec.period)
@@ -249,6 +261,8 @@ def simulate(
         image_points=image_points,
         depth=depth,
         **Command.unpack(rows["command"]),
+        frame_dropped=rows["faults"][:, 0] > 0.5,
+        wrong_matches=rows["faults"][:, 1:] > 0.5,
         wall_time=wall_time,
         arm=servo.carrier.record(rows, status),
         camera_frames=servo.frame_keeper.frames if servo.frame_keeper else [],

@@ -116,7 +116,7 @@ def _run(argv, stops: StopRequest) -> int:
         from drake_vs.scenario import ScenarioError, assumption_1_warning, load_scenario
         from drake_vs.scenario.checks import check_run_length, with_overrides
         from drake_vs.scenario.shipped import resolve
-        from drake_vs.scenario.spec import servo_spec, tick_motion_bound
+        from drake_vs.scenario.spec import latency_ticks, servo_spec, tick_motion_bound
 
     args = parse_args(argv, LAWS)
     compile_notice(PROG)  # the checks step the servo core once, which compiles it on a first run
@@ -151,9 +151,11 @@ def _run(argv, stops: StopRequest) -> int:
     print(format_summary(summary))
     if not summary["assumption_1_held"]:
         name, bound = tick_motion_bound(servo_spec(scenario))
+        ticks = latency_ticks(scenario) + 1
+        over = "one tick" if ticks == 1 else f"{ticks} ticks (the latency and one)"
         print(
-            f"{PROG}: warning: assumption 1 did not hold: a point moved {summary['max_tick_shift_px']:.2f} px in one "
-            f"tick, more than {name} ({bound:g} px)",
+            f"{PROG}: warning: assumption 1 did not hold: a point moved {summary['max_latency_shift_px']:.2f} px in "
+            f"{over}, more than {name} ({bound:g} px)",
             file=sys.stderr,
         )
     if scenario.camera.measurement == "rendered" and trajectory.estimate_status[0] == EstimateStatus.TOO_FEW_POINTS:

@@ -28,7 +28,7 @@ from drake_vs.core.switching import LAWS
 from drake_vs.diagram import simulate
 from drake_vs.results.report import write_report
 from drake_vs.results.summary import summarize
-from drake_vs.results.table import GrowingTable, read_table, row_key
+from drake_vs.results.table import DIMENSIONS, GrowingTable, read_table, row_key
 from drake_vs.results.writing import write_file_atomically
 from drake_vs.scenario.checks import ScenarioError, check_magnitudes, check_run_length, check_scenario, load_scenario
 from drake_vs.scenario.files import check_unquoted_numbers, parse_yaml, read_text, regular_file
@@ -63,25 +63,38 @@ class SweepConfig:
     start: StartConfig = field(default_factory=StartConfig)
     # Sweep dimensions: every combination of these values is run for every start and law.
     # Every other setting of the base scenario is kept: a dimension left out is the base's.
+    # The dimensions (results.table.DIMENSIONS), in the order of the table's columns.
     intrinsics_error: list[float] = field(default_factory=lambda: [0.0])  # K_hat off by up to +-X (fraction)
     pixel_noise: list[float] | None = None  # px; default: the base's camera.pixel_noise
     lost_points: list[int] = field(default_factory=lambda: [0])  # points hidden during feature_loss, beside the base's
+    latency: list[float] | None = None  # camera.latency [s]; default: the base's
+    frame_drop: list[float] | None = None  # camera.frame_drop; default: the base's
+    outliers: list[float] | None = None  # camera.outliers; default: the base's
     feature_loss: FeatureLossConfig = field(default_factory=FeatureLossConfig)
+
+
+# The dimensions a sweep leaves out hold the base scenario's value: camera.NAME.
+FROM_BASE = ("pixel_noise", "latency", "frame_drop", "outliers")
 
 
 @dataclass(frozen=True)
 class Trial:
-    """One row of a sweep: a start index and a value of each dimension."""
+    """One row of a sweep: a start index, a law and a value of each dimension
+    (DIMENSIONS), in the order of the table's columns."""
 
     index: int
     law: str
-    intrinsics_error: float
-    pixel_noise: float
-    lost_points: int
+    intrinsics_error: float = 0.0
+    pixel_noise: float = 0.0
+    lost_points: int = 0
+    latency: float = 0.0
+    frame_drop: float = 0.0
+    outliers: float = 0.0
 
     @property
     def key(self) -> tuple:
-        return (self.index, self.law, self.intrinsics_error, self.pixel_noise, self.lost_points)
+        """(index, law, the dimensions' values): results.table.row_key of its row."""
+        return (self.index, self.law, *(getattr(self, name) for name in DIMENSIONS))
 
 
 def load_sweep(path) -> tuple[SweepConfig, Scenario]:
@@ -97,13 +110,12 @@ def load_sweep(path) -> tuple[SweepConfig, Scenario]:
         raise ScenarioError(
             f"{path}: invalid sweep: {(str(e).strip().splitlines() or [type(e).__name__])[0]}"
         ) from None
-    try:  # the base's pixel noise, where the sweep has none, is checked with the base
-        _check_sweep_values(sweep if sweep.pixel_noise is not None else dataclasses.replace(sweep, pixel_noise=[0.0]))
+    try:  # the base's values, where the sweep has none, are checked with the base
+        _check_sweep_values(dataclasses.replace(sweep, **{name: getattr(sweep, name) or [0.0] for name in FROM_BASE}))
     except ScenarioError as e:
         raise ScenarioError(f"{path}: {e}") from None
     base = load_scenario(path.parent / sweep.base)
-    if sweep.pixel_noise is None:
-        sweep.pixel_noise = [base.camera.pixel_noise]
+    with_base_values(sweep, base)
     if base.robot is not None:
         raise ScenarioError(f"{path}: the base scenario must use the free-flying camera")
     if base.camera.measurement == "rendered":
@@ -130,19 +142,19 @@ def _check_sweep_values(sweep: SweepConfig) -> None:
         raise ScenarioError(f"trials must be in 1..{MAX_TRIALS:,} and laws among {', '.join(LAWS)}")
     if sweep.seed < 0:
         raise ScenarioError(f"seed must be non-negative, got {sweep.seed}")
-    for name in ("laws", "intrinsics_error", "pixel_noise", "lost_points"):
+    for name in ("laws", *DIMENSIONS):
         values = getattr(sweep, name)
+        if not values:
+            raise ScenarioError(f"{name} needs at least one value")
         if len(set(values)) != len(values):
             raise ScenarioError(f"{name} lists a value twice: {values}")
+        if name != "laws" and min(values) < 0:
+            raise ScenarioError(f"{name} must be non-negative (perturbations), got {values}")
     if len(sweep.start.distance) != 2:
         raise ScenarioError("start.distance must be [low, high]")
     low, high = sweep.start.distance
     if not 0 < low <= high or not 0 < sweep.start.max_angle_deg <= 180 or sweep.start.lateral < 0:
         raise ScenarioError("start.distance must be 0 < low <= high, start.max_angle_deg in (0, 180], lateral >= 0")
-    if not sweep.intrinsics_error or not sweep.pixel_noise or not sweep.lost_points:
-        raise ScenarioError("intrinsics_error, pixel_noise and lost_points need at least one value each")
-    if min(sweep.intrinsics_error) < 0 or min(sweep.pixel_noise) < 0 or min(sweep.lost_points) < 0:
-        raise ScenarioError("perturbations must be non-negative")
     if max(sweep.intrinsics_error) >= 1:
         raise ScenarioError("intrinsics_error is a fraction of K and must be below 1")
     if sweep.duration is not None and sweep.duration <= 0:
@@ -158,8 +170,16 @@ def _check_sweep_values(sweep: SweepConfig) -> None:
 def trials(sweep: SweepConfig, limit: int | None = None) -> list[Trial]:
     """Every trial of the sweep (the first `limit` starts only, if given), in a fixed order."""
     starts = range(min(sweep.trials, limit) if limit else sweep.trials)
-    grid = itertools.product(starts, sweep.intrinsics_error, sweep.pixel_noise, sweep.lost_points, sweep.laws)
-    return [Trial(k, law, e, noise, lost) for k, e, noise, lost, law in grid]
+    grid = itertools.product(starts, *(getattr(sweep, name) for name in DIMENSIONS), sweep.laws)
+    return [Trial(k, law, *values) for k, *values, law in grid]
+
+
+def with_base_values(sweep: SweepConfig, base: Scenario) -> SweepConfig:
+    """The sweep with the dimensions it leaves out (FROM_BASE) set to the base's value."""
+    for name in FROM_BASE:
+        if getattr(sweep, name) is None:
+            setattr(sweep, name, [getattr(base.camera, name)])
+    return sweep
 
 
 def sample_start(base: Scenario, sweep: SweepConfig, index: int) -> RigidTransform:
@@ -196,7 +216,7 @@ def trial_scenario(base: Scenario, sweep: SweepConfig, trial: Trial) -> Scenario
     camera = dataclasses.replace(
         base.camera,
         K_estimate=K_hat.tolist() if trial.intrinsics_error > 0 else base.camera.K_estimate,
-        pixel_noise=trial.pixel_noise,
+        **{name: getattr(trial, name) for name in FROM_BASE},
         occlusions=base.camera.occlusions
         + ([OcclusionConfig(loss.start, loss.start + loss.duration, lost)] if lost else []),
     )
@@ -234,9 +254,7 @@ def run_trial(base: Scenario, sweep: SweepConfig, trial: Trial) -> dict:
     return {
         "trial": trial.index,
         "law": trial.law,
-        "intrinsics_error": trial.intrinsics_error,
-        "pixel_noise": trial.pixel_noise,
-        "lost_points": trial.lost_points,
+        **{name: getattr(trial, name) for name in DIMENSIONS},
         "start_angle_deg": math.degrees(float(np.linalg.norm(scenario.initial_camera.rotation))),
         "start_distance": float(np.linalg.norm(np.asarray(scenario.initial_camera.position) - centroid)),
         "fov_kept": summary["fov_kept"],
@@ -249,6 +267,8 @@ def run_trial(base: Scenario, sweep: SweepConfig, trial: Trial) -> dict:
         "final_rotation_error": summary["final_rotation_error"],
         "settled_image_error_px": summary["settled_image_error_px"],
         "switches": summary["switches"],
+        "wrong_matches_accepted": summary["wrong_matches_accepted"],
+        "max_frame_age": summary["max_frame_age"],
         **{f"ticks_{name}": count for name, count in summary["ticks"].items()},
         "wall_time": summary["wall_time"],
     }
@@ -262,6 +282,21 @@ def resolved_sweep_text(sweep: SweepConfig, base: Scenario) -> str:
     """The sweep as run: its settings and its base scenario's content (not file names).
     A table is resumed only by the sweep whose text this is."""
     return "# sweep\n" + yaml_dump_typed(dataclasses.replace(sweep, base="")) + "# base\n" + yaml_dump_typed(base)
+
+
+def _same_sweep(recorded: bytes, resolved_text: str) -> bool:
+    """Whether a recorded resolved_sweep.yaml is this sweep's: the same text, or, written by
+    an earlier version, the same once read with this version's schemas (a setting added
+    since takes its default, which behaves as the earlier version did)."""
+    if recorded == resolved_text.encode():
+        return True
+    try:
+        sweep_text, _, base_text = recorded.decode().removeprefix("# sweep\n").partition("# base\n")
+        sweep = yaml_load_typed(schema=SweepConfig, data=sweep_text)
+        base = yaml_load_typed(schema=Scenario, data=base_text)
+    except Exception:  # anything that does not read as a sweep is another one
+        return False
+    return resolved_sweep_text(with_base_values(sweep, base), base) == resolved_text
 
 
 def check_sweep(sweep_path, out_dir) -> tuple[SweepConfig, Scenario]:
@@ -279,7 +314,7 @@ def check_sweep(sweep_path, out_dir) -> tuple[SweepConfig, Scenario]:
     if table.exists():
         if not resolved.exists():
             raise ScenarioError(f"{table} has no {RESOLVED_SWEEP} beside it; use another --out")
-        if resolved.read_bytes() != resolved_text.encode():
+        if not _same_sweep(resolved.read_bytes(), resolved_text):
             raise ScenarioError(f"{table} holds another sweep's trials (see {resolved}); use another --out")
     for number, row in enumerate(rows, start=2):
         if _position(sweep, row_key(row)) is None:
@@ -332,7 +367,7 @@ def check_sweep_folder(out_dir: Path, resolved_text: str) -> None:
         raise ScenarioError(f"{out_dir / LOCK} is not a sweep's lock (it holds data); use another --out")
     if not (out_dir / "results.csv").exists():
         resolved = out_dir / RESOLVED_SWEEP
-        if resolved.is_file() and resolved.read_bytes() != resolved_text.encode():
+        if resolved.is_file() and not _same_sweep(resolved.read_bytes(), resolved_text):
             raise ScenarioError(f"{resolved} is another sweep's, and there is no table beside it; use another --out")
         for name in ("report.md", "figures"):
             if (out_dir / name).exists():
@@ -354,13 +389,9 @@ def _starts_with(path: Path, prefix: bytes) -> bool:
 def _position(sweep: SweepConfig, key: tuple):
     """Where a trial key sorts in the sweep's order (start, swept values, law), or None
     for a key that is not one of the sweep's trials."""
-    index, law, intrinsics_error, pixel_noise, lost_points = key
-    dimensions = (
-        (sweep.intrinsics_error, intrinsics_error),
-        (sweep.pixel_noise, pixel_noise),
-        (sweep.lost_points, lost_points),
-        (sweep.laws, law),
-    )
+    index, law, *values = key
+    dimensions = (*((getattr(sweep, name), value) for name, value in zip(DIMENSIONS, values, strict=True)),)
+    dimensions += ((sweep.laws, law),)
     if not 0 <= index < sweep.trials or any(value not in values for values, value in dimensions):
         return None
     return (index, *(values.index(value) for values, value in dimensions))

@@ -13,8 +13,9 @@ from conftest import DIAGRAMS, K_PAPER, stopped_run
 from test_adversarial import SIMULATE, assert_one_line, run
 
 from drake_vs.core.barrier import FILTERED_LAWS, Barrier, SafetyFilter, barrier_rows, depth_interval, shortfall
-from drake_vs.core.camera import interaction_matrix, normalize
-from drake_vs.core.servo import Command, Memory, control, estimate
+from drake_vs.core.camera import interaction_matrix, normalize, stamped
+from drake_vs.core.estimation import EstimateStatus, RelativePose
+from drake_vs.core.servo import CONSISTENT, Command, Estimate, Memory, control
 from drake_vs.core.switching import Mode
 from drake_vs.diagram import simulate
 from drake_vs.results.summary import summarize
@@ -26,7 +27,8 @@ INTERIOR = np.array([[100, 60], [220, 60], [160, 100], [100, 140], [220, 140], [
 
 
 def _measurement(pixels):
-    return np.concatenate((np.ravel(pixels), np.ones(len(pixels)))).astype(float)
+    """A frame of pixels (all visible) exposed and arrived at time 0."""
+    return stamped(np.concatenate((np.ravel(pixels), np.ones(len(pixels)))).astype(float), 0.0)
 
 
 def _cbf_spec(**cbf):
@@ -36,10 +38,13 @@ def _cbf_spec(**cbf):
 
 
 def _control(spec, pixels):
-    """One control decision on the pixels (all visible), from the estimate they give."""
-    measurement = _measurement(pixels)
-    est = estimate(spec, measurement, Command.initial())
-    command, memory = control(spec, Memory.initial(len(pixels)), measurement, est)
+    """One control decision on the pixels (all seen, consistent), of a pose estimate of a
+    rotation and a translation that both move the points left (the pixels come from no
+    pose: the filter's input is the law's twist), at an image error of 0.2."""
+    pose = RelativePose(EstimateStatus.OK, np.array([0.0, 0.5, 0.0]), np.array([1.0, 0.0, 0.0]), parallax=1.0)
+    est = Estimate(pose, 0.2, None, np.asarray(pixels, float), np.full(len(pixels), CONSISTENT)).as_vector()
+    initial = Command.initial(spec.n, spec.history, spec.period)
+    command, memory = control(spec, Memory.initial(len(pixels)), est, initial, 0.0)
     return (*Command.split(command), memory), est
 
 

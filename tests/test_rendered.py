@@ -16,6 +16,7 @@ from drake_vs.core.camera import project, split_measurement
 from drake_vs.core.detection import DETECTOR_PIXEL_NOISE, detect_markers, marker_colours
 from drake_vs.core.switching import Mode
 from drake_vs.diagram import add_camera, simulate
+from drake_vs.results.summary import summarize
 from drake_vs.scenario import load_scenario
 
 
@@ -63,7 +64,7 @@ def test_a_point_behind_another_really_disappears():
     builder = DiagramBuilder()
     carrier = build_carrier(scenario, period=0.05)
     body = builder.AddSystem(carrier.diagram)
-    measurement, _ = add_camera(builder, scenario, carrier, body, 0.05)
+    measurement, _, _ = add_camera(builder, scenario, carrier, body, 0.05)
     builder.ExportOutput(measurement, "measurement")
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
@@ -99,7 +100,8 @@ def test_a_short_closed_loop_on_rendered_images_follows_the_analytic_one(tmp_pat
 def test_the_robot_really_hides_a_point():
     """On the PA10-like arm placed as in arm_experiment.yaml, the rendered camera looks back
     at the arm early in Example 2's path: its links hide target.points[4] (inside the
-    image, in front of the camera), and with 7 points left the servo holds."""
+    image, in front of the camera). With 7 points left the servo goes on, the hidden
+    point counted where the estimate predicts it, and keeps every point in the image."""
     scenario = load_scenario(DIAGRAMS / "arm_experiment.yaml")
     scenario.camera.measurement = "rendered"
     scenario.camera.pixel_noise = 0.0
@@ -111,8 +113,8 @@ def test_the_robot_really_hides_a_point():
     exact, depth = run.image_points[-1], run.depth[-1]
     in_view = (depth > 0) & (scenario.bands().distances(exact) > 5.0)
     assert in_view.all()
-    np.testing.assert_array_equal(seen, np.arange(8) != 4)
-    assert run.state[-1] == Mode.HOLD
+    assert not seen[4] and seen.sum() >= 6  # the arm hides point 4 (and may hide another)
+    assert summarize(run, scenario)["fov_kept"]
 
 
 def test_no_shipped_robot_is_painted_in_a_marker_colour():

@@ -9,7 +9,17 @@ from conftest import DIAGRAMS, K_PAPER
 
 from drake_vs.core.estimation import EssentialFit, EstimateStatus, RelativePose
 from drake_vs.core.rotation import rotation_exp
-from drake_vs.core.servo import Command, Estimate, Memory, ServoCore, control, noise_image_error
+from drake_vs.core.servo import (
+    CONSISTENT,
+    INCONSISTENT,
+    NOT_SEEN,
+    Command,
+    Estimate,
+    Memory,
+    ServoCore,
+    control,
+    noise_image_error,
+)
 from drake_vs.core.switching import Mode
 from drake_vs.scenario import load_scenario, servo_spec
 
@@ -22,26 +32,24 @@ def spec():
     return servo_spec(load_scenario(DIAGRAMS / "example2.yaml"))
 
 
-def _estimate(r=(0.0, -0.5, 0.0), t_dir=(-1.0, 0.0, 0.0), error=0.2, status=EstimateStatus.OK):
+def _estimate(pixels, visible, r=(0.0, -0.5, 0.0), t_dir=(-1.0, 0.0, 0.0), error=0.2, status=EstimateStatus.OK):
+    """An estimate of the frame at time 0 with the points at `pixels`, seen where visible."""
     pose = RelativePose(status, np.asarray(r, float), np.asarray(t_dir, float), parallax=1.0)
-    return Estimate(pose, error, None).as_vector()
+    seen = np.where(np.asarray(visible, bool), CONSISTENT, NOT_SEEN)
+    return Estimate(pose, error, None, np.asarray(pixels, float), seen).as_vector()
 
 
-def _measurement(pixels, visible):
-    return np.concatenate((pixels.ravel(), visible)).astype(float)
-
-
-def _decide(spec, memory, pixels, visible, estimate):
-    """(mode, twist, next memory) of one control decision."""
-    command, memory = control(spec, memory, _measurement(pixels, visible), estimate)
-    np.testing.assert_array_equal(command[Command.ESTIMATE :], estimate)  # the command carries its estimate
+def _decide(spec, memory, estimate):
+    """(mode, twist, next memory) of one control decision at time 0 on that estimate."""
+    command, memory = control(spec, memory, estimate, Command.initial(spec.n, spec.history, spec.period), 0.0)
+    np.testing.assert_array_equal(command[Command.ESTIMATE : Command.logged(spec.n)], estimate)  # carried
     return *Command.split(command), memory
 
 
 def _tick(spec, memory, extra_pixel, visible=None, **estimate):
     pixels = np.vstack((INTERIOR, extra_pixel))
     visible = np.ones(8, bool) if visible is None else np.asarray(visible)
-    return _decide(spec, memory, pixels, visible, _estimate(**estimate))
+    return _decide(spec, memory, _estimate(pixels, visible, **estimate))
 
 
 def _run(spec, memory, extra_pixels, **estimate):
@@ -108,9 +116,9 @@ def test_with_more_than_eight_points_an_occluded_one_does_not_stop_the_servo(spe
     spec = dataclasses.replace(spec, m_desired=np.vstack((spec.m_desired, spec.m_desired[:2])))
     pixels = np.vstack((INTERIOR, [[160, 50], [150, 120], [170, 80]]))
     spec = dataclasses.replace(spec, depths_desired=np.append(spec.depths_desired, spec.depths_desired[:2]))
-    memory = _decide(spec, Memory.initial(10), pixels, np.ones(10, bool), _estimate())[2]
+    memory = _decide(spec, Memory.initial(10), _estimate(pixels, np.ones(10, bool)))[2]
     visible = np.array([True] * 9 + [False])
-    mode, twist, _ = _decide(spec, memory, pixels, visible, _estimate())
+    mode, twist, _ = _decide(spec, memory, _estimate(pixels, visible))
     assert mode == Mode.S1
     assert np.linalg.norm(twist) > 0
 
@@ -171,28 +179,40 @@ def test_the_memory_survives_its_vector():
 def test_the_estimate_survives_its_vector():
     fit = EssentialFit(rotation_exp(np.array([0.1, -0.2, 0.3])), np.array([0.0, 0.6, 0.8]), 0.25)
     pose = RelativePose(EstimateStatus.OK, np.array([0.1, -0.2, 0.3]), fit.t_dir, 0.04, 0.3, fit)
-    back = Estimate.from_vector(Estimate(pose, 0.07, fit).as_vector())
+    pixels, seen, depths = np.array([[10.0, 20.0], [30.0, 40.0]]), np.array([CONSISTENT, INCONSISTENT]), np.ones(2)
+    estimate = Estimate(pose, 0.07, fit, pixels, seen, depths, exposure=0.4, fresh=False, stamp=0.35, t=np.ones(3))
+    back = Estimate.from_vector(estimate.as_vector())
     assert back.pose.status == EstimateStatus.OK and back.image_error == 0.07
     assert (back.pose.parallax, back.pose.residual_px) == (0.04, 0.3)
     np.testing.assert_array_equal(back.pose.r, pose.r)
     np.testing.assert_array_equal(back.warm_start.R_CW, fit.R_CW)
     np.testing.assert_array_equal(back.warm_start.t_dir, fit.t_dir)
     assert back.warm_start.cost == 0.25
-    assert Estimate.from_vector(Estimate(pose, 0.07, None).as_vector()).warm_start is None
+    np.testing.assert_array_equal(back.pixels, pixels)
+    np.testing.assert_array_equal(back.seen, seen)
+    np.testing.assert_array_equal(back.depths, depths)
+    np.testing.assert_array_equal(back.t, np.ones(3))
+    assert (back.exposure, back.fresh, back.stamp) == (0.4, False, 0.35)
+    assert Estimate.from_vector(Estimate(pose, 0.07, None, pixels, seen).as_vector()).warm_start is None
 
 
-def test_the_command_holds_the_twist_the_mode_and_the_estimate(spec):
-    measurement = _measurement(np.vstack((INTERIOR, [[160, 50]])), np.ones(8, bool))
-    command, _ = control(spec, Memory.initial(8), measurement, _estimate())
-    assert len(command) == Command.SIZE
+def test_the_command_holds_the_twist_the_mode_the_estimate_the_time_and_the_twists_before(spec):
+    estimate = _estimate(np.vstack((INTERIOR, [[160, 50]])), np.ones(8, bool))
+    first, _ = control(spec, Memory.initial(8), estimate, Command.initial(8, spec.history, spec.period), 0.0)
+    command, _ = control(spec, Memory.initial(8), estimate, first, spec.period)
+    assert len(command) == Command.size(8, spec.history)
     mode, twist = Command.split(command)
     assert mode == Mode.S1 and np.linalg.norm(twist) > 0
-    rows = Command.unpack(np.vstack((command, Command.initial())))
+    assert command[Command.logged(8)] == spec.period  # its time
+    np.testing.assert_array_equal(command[Command.logged(8) + 1 : Command.logged(8) + 7], Command.split(first)[1])
+    logged = np.vstack((command, Command.initial(8, spec.history, spec.period)))[:, : Command.logged(8)]
+    rows = Command.unpack(logged)
     np.testing.assert_array_equal(rows["state"], [Mode.S1, Mode.S1])
     np.testing.assert_array_equal(np.hstack((rows["omega"][0], rows["v"][0])), twist)
     np.testing.assert_array_equal(rows["r_estimate"][0], [0.0, -0.5, 0.0])
     assert rows["image_error"][0] == 0.2 and rows["estimate_status"][0] == EstimateStatus.OK
     np.testing.assert_array_equal(np.hstack((rows["omega"][1], rows["v"][1])), np.zeros(6))  # before the first tick
+    np.testing.assert_array_equal(rows["point_status"][0], np.full(8, CONSISTENT))
 
 
 def test_the_core_is_deterministic(spec):

@@ -62,6 +62,11 @@ def test_default_run_is_example2_and_writes_every_output(tmp_path):
         "r_estimate": (n_ticks, 3),
         "t_dir_estimate": (n_ticks, 3),
         "parallax": (n_ticks,),
+        "frame_exposure": (n_ticks,),
+        "frame_fresh": (n_ticks,),
+        "point_status": (n_ticks, 8),
+        "frame_dropped": (n_ticks,),
+        "wrong_matches": (n_ticks, 8),
     }
     assert {k: data[k].shape for k in data.files} == shapes
     np.testing.assert_allclose(data["camera_position"][0], [-0.6, -0.1, 1.5])

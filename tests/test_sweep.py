@@ -14,6 +14,7 @@ from drake_vs.core.switching import Mode
 from drake_vs.diagram import simulate
 from drake_vs.results.report import leaders, markdown_table
 from drake_vs.results.table import COLUMNS, EARLIER_COLUMNS, read_table
+from drake_vs.scenario import servo_spec
 from drake_vs.sweep import Trial, load_sweep, run_sweep, run_trial, sample_start, trial_scenario
 
 SMALL_SWEEP = f"""
@@ -62,16 +63,29 @@ def test_intrinsics_errors_stay_within_the_bound():
 
 
 def test_a_trial_that_loses_too_many_points_holds_a_zero_twist(small_sweep):
+    """Three of 8 points hidden for 3 s from t = 5 s, five left: fewer than the estimate
+    goes on with (MIN_TRACKED_POINTS); the servo goes on from its prediction for the frame
+    timeout, then holds a zero twist until they are back."""
     sweep, base = load_sweep(small_sweep)
-    trial = Trial(0, "switching", 0.0, 0.0, 1)  # 8 points, one hidden for 3 s from t = 5 s
+    trial = Trial(0, "switching", lost_points=3)
     scenario = trial_scenario(base, sweep, trial)
     trajectory = simulate(scenario)
-    hidden = (trajectory.time >= 5.0) & (trajectory.time < 8.0)
+    timeout = servo_spec(scenario).frame_timeout * scenario.controller.period
+    hidden = (trajectory.time >= 5.0 + timeout + 0.01) & (trajectory.time < 8.0)
     assert np.all(trajectory.state[hidden] == Mode.HOLD)
     np.testing.assert_array_equal(trajectory.omega[hidden], 0.0)
     np.testing.assert_array_equal(trajectory.v[hidden], 0.0)
     assert np.any(trajectory.state[trajectory.time >= 8.0] != Mode.HOLD)  # it resumes
-    assert run_trial(base, sweep, trial)["ticks_HOLD"] == int(hidden.sum())
+    assert run_trial(base, sweep, trial)["ticks_HOLD"] >= int(hidden.sum())
+
+
+def test_with_six_points_left_the_servo_goes_on(small_sweep):
+    """Two of 8 hidden: six left, as many as the estimate needs with its warm start."""
+    sweep, base = load_sweep(small_sweep)
+    trajectory = simulate(trial_scenario(base, sweep, Trial(0, "switching", lost_points=2)))
+    hidden = (trajectory.time >= 5.0) & (trajectory.time < 8.0)
+    assert not np.any(trajectory.state[hidden] == Mode.HOLD)
+    assert np.all(np.linalg.norm(np.hstack((trajectory.omega, trajectory.v))[hidden], axis=1) > 0)
 
 
 def test_an_interrupted_sweep_resumes_to_the_same_table(small_sweep, tmp_path):
@@ -157,24 +171,29 @@ def test_a_table_with_other_columns_is_refused_and_left_untouched(small_sweep, t
     assert (out / "results.csv").read_text() == old
 
 
-def test_a_table_of_the_columns_before_the_cbf_modes_is_resumed_and_migrated(small_sweep, tmp_path):
-    # The table of a sweep stopped halfway by an earlier version, without ticks_FILTERED and
-    # ticks_FALLBACK: its rows are kept (as 0 ticks in those modes) and the rest is run.
+@pytest.mark.parametrize("earlier", EARLIER_COLUMNS, ids=["before the camera's chain", "before the CBF modes"])
+def test_a_table_of_earlier_columns_is_resumed_and_migrated(small_sweep, tmp_path, earlier):
+    # The table of a sweep stopped halfway by an earlier version, without the camera
+    # chain's columns (and without ticks_FILTERED and ticks_FALLBACK): its rows are kept (as
+    # 0 in those columns) and the rest is run.
     with ProcessPoolExecutor(2) as executor:
         reference = read_table(run_sweep(small_sweep, tmp_path / "whole", executor))
     out = tmp_path / "earlier"
     out.mkdir()
     (out / "resolved_sweep.yaml").write_bytes((tmp_path / "whole" / "resolved_sweep.yaml").read_bytes())
-    earlier = [{name: row[name] for name in EARLIER_COLUMNS} for row in reference[:7]]
+    rows = [{name: row[name] for name in earlier} for row in reference[:7]]
     with open(out / "results.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=EARLIER_COLUMNS)
+        writer = csv.DictWriter(f, fieldnames=earlier)
         writer.writeheader()
-        writer.writerows(earlier)
+        writer.writerows(rows)
     assert [row["ticks_FILTERED"] for row in read_table(out / "results.csv")] == ["0"] * 7
     with ProcessPoolExecutor(2) as executor:
         resumed = read_table(run_sweep(small_sweep, out, executor))
     assert (out / "results.csv").read_text().splitlines()[0].split(",") == COLUMNS
-    assert _without_wall_time(resumed) == _without_wall_time(reference)
+    kept = [{name: row[name] for name in earlier if name != "wall_time"} for row in resumed[:7]]
+    assert kept == [{name: row[name] for name in earlier if name != "wall_time"} for row in reference[:7]]
+    assert all(row["max_frame_age"] == "" for row in resumed[:7])  # not measured by the earlier version
+    assert _without_wall_time(resumed[7:]) == _without_wall_time(reference[7:])
     assert [row["wall_time"] for row in resumed[:7]] == [row["wall_time"] for row in reference[:7]]  # kept, not rerun
 
 
@@ -202,12 +221,11 @@ def test_the_report_puts_every_law_in_one_table_and_says_where_each_wins():
 
 
 def test_a_torn_row_of_an_earlier_table_is_dropped(tmp_path):
-    row = {
-        name: value for name, value in _row(0, "switching", True, True, 100.0, 0.01).items() if name in EARLIER_COLUMNS
-    }
+    earlier = EARLIER_COLUMNS[-1]
+    row = {name: value for name, value in _row(0, "switching", True, True, 100.0, 0.01).items() if name in earlier}
     table = tmp_path / "results.csv"
     with open(table, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=EARLIER_COLUMNS)
+        writer = csv.DictWriter(f, fieldnames=earlier)
         writer.writeheader()
         writer.writerow(row)
     line = table.read_text().splitlines()[1]

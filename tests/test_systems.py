@@ -13,10 +13,10 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.analysis import Simulator
 
 from drake_vs.carriers.free_flying import FreeFlyingCamera
-from drake_vs.core.camera import normalize, project, split_measurement
+from drake_vs.core.camera import normalize, project, split_measurement, stamped
 from drake_vs.core.estimation import EstimateStatus
 from drake_vs.core.motion import integrate_body_twist
-from drake_vs.core.servo import Command, Estimate, ServoCore
+from drake_vs.core.servo import CONSISTENT, Command, Estimate, ServoCore
 from drake_vs.core.switching import Mode
 from drake_vs.diagram import build_diagram, simulate
 from drake_vs.results.trajectory import CarrierStatus
@@ -86,7 +86,7 @@ def test_projection_noise_is_seeded_and_has_the_requested_spread():
         context = system.CreateDefaultContext()
         system.get_input_port().FixValue(context, RigidTransform().GetAsMatrix34().ravel())
         context.SetTime(t)
-        return split_measurement(system.GetOutputPort("measurement").Eval(context))[0].ravel().copy()
+        return split_measurement(system.GetOutputPort("detections").Eval(context))[0].ravel().copy()
 
     truth = project(p_WP, RigidTransform(), K_PAPER)[0].ravel()
     np.testing.assert_array_equal(measure(1, 0.05), measure(1, 0.05))
@@ -100,7 +100,7 @@ def test_projection_marks_points_behind_or_outside_as_not_visible():
     system = CameraProjection(p_WP, K_PAPER, 320, 200)
     context = system.CreateDefaultContext()
     system.get_input_port().FixValue(context, RigidTransform().GetAsMatrix34().ravel())
-    np.testing.assert_array_equal(split_measurement(system.GetOutputPort("measurement").Eval(context))[1], [1, 0, 0])
+    np.testing.assert_array_equal(split_measurement(system.GetOutputPort("detections").Eval(context))[1], [1, 0, 0])
 
 
 def test_pose_estimator_uses_only_the_visible_points(example2):
@@ -114,15 +114,16 @@ def test_pose_estimator_uses_only_the_visible_points(example2):
     context = estimator.CreateDefaultContext()
     corrupted = pixels.copy()
     corrupted[[3, 7]] = [[1e4, -1e4], [0.0, 0.0]]  # garbage on the two missing points
-    estimator.GetInputPort("prior").FixValue(context, Command.initial())  # no warm start
+    estimator.GetInputPort("prior").FixValue(context, Command.initial(10, spec.history, spec.period))  # no warm start
     visible = np.ones(10)
     visible[[3, 7]] = 0
-    estimator.GetInputPort("measurement").FixValue(context, np.concatenate((corrupted.ravel(), visible)))
+    estimator.GetInputPort("measurement").FixValue(context, stamped(np.concatenate((corrupted.ravel(), visible)), 0.0))
     est = Estimate.from_vector(estimator.GetOutputPort("estimate").Eval(context))
     assert est.pose.status == EstimateStatus.OK
     np.testing.assert_allclose(est.pose.r, [0.0, -0.2, 0.0], atol=1e-9)
-    visible[[0, 1]] = 0  # seven left
-    estimator.GetInputPort("measurement").FixValue(context, np.concatenate((corrupted.ravel(), visible)))
+    np.testing.assert_array_equal(est.seen == CONSISTENT, visible > 0)
+    visible[[0, 1]] = 0  # seven left, and no warm start: too few for a fit from scratch
+    estimator.GetInputPort("measurement").FixValue(context, stamped(np.concatenate((corrupted.ravel(), visible)), 0.0))
     est = Estimate.from_vector(estimator.GetOutputPort("estimate").Eval(context))
     assert est.pose.status == EstimateStatus.TOO_FEW_POINTS
 
@@ -141,7 +142,7 @@ def test_the_controller_keeps_the_estimate_as_the_estimators_next_prior(example2
         computed = estimator.GetOutputPort("estimate").Eval(estimator.GetMyContextFromRoot(context))
         simulator.AdvanceTo(t + 0.01)
         command = controller.GetOutputPort("command").Eval(controller.GetMyContextFromRoot(context))
-        kept = command[Command.ESTIMATE :]
+        kept = command[Command.ESTIMATE : Command.logged(servo.spec.n)]
         np.testing.assert_allclose(kept, computed, rtol=0, atol=1e-12)  # AdvanceTo(t) may stop a hair off t
         prior = estimator.GetInputPort("prior").Eval(estimator.GetMyContextFromRoot(context))
         np.testing.assert_array_equal(prior, command)

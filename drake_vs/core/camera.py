@@ -58,11 +58,30 @@ def measure(p_WP: np.ndarray, X: np.ndarray, K: np.ndarray, width: float, height
     return x
 
 
+# A measurement as the controller receives it (3n + STAMP): the detections (3n: the
+# pixels (u, v) [px] of every point, then 1 for each point seen, else 0), then the
+# frame's exposure time [s] and whether it arrived at this tick (1; 0: no new frame, and
+# the rest is not a frame).
+STAMP = 2
+
+
 @numba.njit(cache=CACHE_KERNELS)
 def split_measurement(x: np.ndarray):
-    """A measurement vector (3n) as (pixels (n, 2) [px], visible (n,) bool)."""
+    """Detections (3n) or a measurement (3n + STAMP) as (pixels (n, 2) [px], visible (n,) bool)."""
     n = x.shape[0] // 3
-    return x[: 2 * n].reshape(n, 2), x[2 * n :] > 0.5
+    return x[: 2 * n].reshape(n, 2), x[2 * n : 3 * n] > 0.5
+
+
+@numba.njit(cache=CACHE_KERNELS)
+def frame_stamp(x: np.ndarray):
+    """(exposure time [s], arrived) of a measurement (3n + STAMP)."""
+    n = x.shape[0] // 3
+    return x[3 * n], x[3 * n + 1] > 0.5
+
+
+def stamped(detections: np.ndarray, exposure: float, arrived: bool = True) -> np.ndarray:
+    """The measurement (3n + STAMP) of detections (3n) exposed at `exposure` [s]."""
+    return np.concatenate((detections, (exposure, 1.0 if arrived else 0.0)))
 
 
 @numba.njit(cache=CACHE_KERNELS, error_model="numpy")

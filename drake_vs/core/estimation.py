@@ -34,7 +34,10 @@ from scipy.special import chdtri
 from drake_vs.core import CACHE_KERNELS
 from drake_vs.core.rotation import nearest_rotation, rotation_exp, rotation_log
 
-MIN_POINTS = 8
+MIN_POINTS = 8  # correspondences the 8-point algorithm needs: a fit from scratch
+# With a warm start the refinement of its 5 degrees of freedom goes on with fewer: this
+# many leave one residual to test the fit with.
+MIN_TRACKED_POINTS = 6
 RANK_TOLERANCE = 1e-12  # 8-point system rank-deficient below this relative singular value
 NOISE_FLOOR_PX = 1e-3  # assumed noise never below this: exact data still carries rounding
 SIGNIFICANCE = 0.01  # false-alarm probability of the chi-squared tests on the residuals
@@ -416,8 +419,9 @@ def chi2_quantile(dof: int, significance: float = SIGNIFICANCE) -> float:
 def chi2_thresholds(n: int) -> np.ndarray:
     """The three quantiles `relative_pose` tests with, for n points: [translation
     significant (n + 2 dof), warm start abandoned (n - 5 dof, at RESTART_SIGNIFICANCE),
-    rotation-only fit within the noise (2n - 3 dof)]; zeros below MIN_POINTS (unused)."""
-    if n < MIN_POINTS:
+    rotation-only fit within the noise (2n - 3 dof)]; zeros below MIN_TRACKED_POINTS
+    (unused)."""
+    if n < MIN_TRACKED_POINTS:
         return np.zeros(3)
     return np.array((chi2_quantile(n + 2), chi2_quantile(n - 5, RESTART_SIGNIFICANCE), chi2_quantile(2 * n - 3)))
 
@@ -501,7 +505,7 @@ def relative_pose(m, m_desired, K2, A, variance, angle_noise, chi2, has_prior, R
     has_fit, R_CW, t_dir of the fit, cost): the fit meaningful only when has_fit."""
     n = m.shape[0]
     zero = np.zeros(3)
-    if n < MIN_POINTS:
+    if n < (MIN_TRACKED_POINTS if has_prior else MIN_POINTS):
         return _TOO_FEW_POINTS, zero, zero, 0.0, 0.0, False, np.eye(3), zero, 0.0
     R_rotation, rotation_cost = fit_rotation(m, m_desired, K2, 2)
     significant = variance * chi2[0]  # the translation explains the data better than chance would with a rotation
@@ -512,7 +516,7 @@ def relative_pose(m, m_desired, K2, A, variance, angle_noise, chi2, has_prior, R
         # The tracked fit still explains the views: its cost did not jump, and it is physical.
         if not cost > cost_prior + variance * chi2[1]:
             follows = not rotation_cost - cost > significant or _physical(R, t, m, m_desired, angle_noise)
-    if not follows:
+    if not follows and n >= MIN_POINTS:  # fewer keep the warm start: a restart needs the 8-point solution
         restarted, R_best, t_best, cost_best = _best_restart(
             m, m_desired, A, R_rotation, rotation_cost < np.inf, angle_noise
         )
@@ -527,6 +531,57 @@ def relative_pose(m, m_desired, K2, A, variance, angle_noise, chi2, has_prior, R
         return _DEGENERATE, zero, zero, 0.0, 0.0, False, R, t, cost
     residual = math.sqrt(rotation_cost / (2 * n))
     return _NO_TRANSLATION, rotation_log(R_rotation), zero, 0.0, residual, found, R, t, cost
+
+
+@numba.njit(cache=CACHE_KERNELS)
+def model_residuals(status, r, R, t, m, m_desired, K2, A) -> np.ndarray:
+    """Each point's residual [px] under the pose a fit reports: its Sampson error for
+    rotation and translation (status OK, R_CW and t_dir of the fit), its reprojection
+    error under the rotation exp(r) for a rotation only."""
+    n = m.shape[0]
+    e = np.empty(n)
+    if status == _OK:
+        _sampson(R, t, _tangent_basis(t), m, m_desired, A, e, np.empty((n, 5)))
+        return e
+    r2, J = np.empty(2 * n), np.empty((2 * n, 3))
+    if not _reprojection(rotation_exp(r), m, m_desired, K2, r2, J) < np.inf:
+        return np.full(n, np.inf)
+    for i in range(n):
+        e[i] = math.sqrt(r2[2 * i] ** 2 + r2[2 * i + 1] ** 2)
+    return e
+
+
+@numba.njit(cache=CACHE_KERNELS)
+def without_one_outlier(m, m_desired, candidates, K2, A, angle_noise, gate):
+    """A fit from scratch that one wrong match spoils, done again without each candidate
+    point in turn: (found, R_CW, t_dir, consistent). Each leave-one-out fit refines from
+    the rotation of the others and spread directions (the 8-point solution would need
+    every point); found when the one of lowest cost explains all the others to within
+    gate [px] and not the point left out. Some hundred refinements: a cold start only."""
+    n = m.shape[0]
+    best_cost, best_left, best_R, best_t = np.inf, -1, np.eye(3), np.zeros(3)
+    if candidates.sum() <= MIN_TRACKED_POINTS:
+        return False, best_R, best_t, candidates
+    for left in range(n):
+        if not candidates[left]:
+            continue
+        keep = candidates.copy()
+        keep[left] = False
+        R_rotation, rotation_cost = fit_rotation(m[keep], m_desired[keep], K2, 2)
+        if not rotation_cost < np.inf:
+            continue
+        for k in range(_START_DIRECTIONS.shape[0]):
+            R, t, cost = _refined(R_rotation, _START_DIRECTIONS[k], m[keep], m_desired[keep], A)
+            if cost < best_cost and _physical(R, t, m[keep], m_desired[keep], angle_noise):
+                best_cost, best_left, best_R, best_t = cost, left, R, t
+    if best_left < 0:
+        return False, best_R, best_t, candidates
+    e = np.empty(n)
+    _sampson(best_R, best_t, _tangent_basis(best_t), m, m_desired, A, e, np.empty((n, 5)))
+    consistent = candidates & (np.abs(e) <= gate)
+    if consistent[best_left] or consistent.sum() < candidates.sum() - 1:
+        return False, best_R, best_t, candidates
+    return True, best_R, best_t, consistent
 
 
 def estimate_relative_pose(

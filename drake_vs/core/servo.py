@@ -1,20 +1,26 @@
-"""The servo core: one control tick, from measured pixels to a commanded twist.
+"""The servo core: one control tick, from a camera's frame to a commanded twist.
 
 A tick has two halves, each a compiled function of the spec, its own memory and the
-measurement, so that the LeafSystems, plain loops and tests all run the same tick:
+frame, so that the LeafSystems, plain loops and tests all run the same tick:
 
-- `estimate`: the relative pose (r, t/|t|, parallax, quality) and the image error from
-  the visible points, the essential fit of the previous tick moved by the commanded
-  twist as a warm start;
-- `control`: the mode and the twist, from where the points lie, where the missing ones
-  were last seen, and the estimate.
+- `estimate`: from the frame that arrived (or none): the relative pose (r, t/|t|,
+  parallax, quality), the image error, and each point where it was at the frame's
+  exposure, told consistent or not. Each point is gated against where the last frame
+  and the twists commanded since put it, and against the fit; the essential fit of the
+  last frame, moved by those twists, is the warm start. Without a new frame, the last
+  estimate is carried.
+- `control`: the mode and the twist, from the estimate brought forward to now over the
+  latency (the twists commanded since the exposure: the rotation exactly, the
+  translation at the depths the desired view gives), where the missing points were last
+  seen, and Table I on the points brought forward. A frame older than the latency plus
+  the frame timeout is no frame: HOLD.
 
 Everything a tick carries is a flat vector, the form a Diagram's ports and discrete
-state hold: the measurement (3n: the pixels (u, v) [px] of every point, then 1 for
-each visible point, else 0), the estimate (Estimate.SIZE), the command (Command.SIZE:
-the twist [omega; v] (frame C) [rad/s; m/s], the mode and the estimate it came from)
-and the controller's memory (3 + 3n). `Estimate`, `Command` and `Memory` name their
-parts. `ServoCore` steps both halves for loops outside a Diagram.
+state hold: the measurement (3n + camera.STAMP), the estimate (Estimate.size(n)), the
+command (Command.size(n, history): the twist [omega; v] (frame C) [rad/s; m/s], the
+mode, the estimate it came from, its time and the twists commanded before it) and the
+controller's memory (3 + 3n). `Estimate`, `Command` and `Memory` name their parts.
+`ServoCore` steps both halves for loops outside a Diagram.
 """
 
 import functools
@@ -26,17 +32,22 @@ import numpy as np
 
 from drake_vs.core import CACHE_KERNELS
 from drake_vs.core.barrier import FILTERED_LAWS, ROWS_PER_POINT, Barrier, SafetyFilter, barrier_rows, shortfall
-from drake_vs.core.camera import border_distance, normalize_visible, split_measurement
+from drake_vs.core.camera import border_distance, frame_stamp, normalize_visible, split_measurement
 from drake_vs.core.estimation import (
+    MIN_POINTS,
+    MIN_TRACKED_POINTS,
     EssentialFit,
     EstimateStatus,
     NoiseModel,
     RelativePose,
     chi2_thresholds,
     image_error,
+    model_residuals,
     relative_pose,
+    without_one_outlier,
 )
-from drake_vs.core.rotation import rotation_exp
+from drake_vs.core.prediction import camera_motion, depths_from_pose, forward_pose, move_points, reproject, unit
+from drake_vs.core.rotation import rotation_exp, rotation_log
 from drake_vs.core.switching import (
     LAWS,
     S1,
@@ -52,6 +63,16 @@ from drake_vs.core.switching import (
     switching_mode,
 )
 
+# A point's prediction error, on top of the noise, that the gate forgives [px]: the
+# translation moved at an estimated depth, and K_hat's error, over a tick or a few
+# (measured on exact runs: tests/test_servo.py).
+GATE_PX = 8.0
+GATE_SIGMAS = 5.0  # noise standard deviations (of the difference of two views) the gate adds
+# A point without a prediction (the first frame, a point back in view), or one that
+# failed the gate, is consistent when the fit explains it to this many pixels
+# (Sampson's or the rotation's reprojection error), on top of GATE_SIGMAS of noise.
+FIT_GATE_PX = 4.0
+
 
 @dataclass(frozen=True)
 class ServoSpec:
@@ -63,7 +84,7 @@ class ServoSpec:
     K_hat: np.ndarray  # (3, 3) the controller's intrinsics estimate
     K_hat_inv: np.ndarray  # (3, 3) its inverse
     m_desired: np.ndarray  # (n, 2) desired normalised points (through K_hat)
-    depths_desired: np.ndarray  # (n,) desired depths [m], for IBVS only
+    depths_desired: np.ndarray  # (n,) desired depths [m], for IBVS and the depths of a moved point
     gains: Gains
     rotation_threshold: float  # |r| below which S1 is used with points in A1 [rad]
     stop_threshold: float  # image error below which the servo is at the goal [normalised units]
@@ -74,21 +95,51 @@ class ServoSpec:
     max_retreat: float  # longest backward motion waiting for missing points [s]
     terminal_error: float  # image error below which IBVS finishes inside A0; 0: never
     barrier: Barrier | None  # the safety filter of the CBF laws (core.barrier); None for the others
+    latency: int = 0  # control periods from a frame's exposure to its arrival, that the controller assumes
+    frame_timeout: int = 10  # control periods the controller goes on from its prediction without a frame
 
     def ticks(self, duration: float) -> int:
         """A duration [s] as a number of control ticks."""
         return round(duration / self.period)
 
+    @property
+    def history(self) -> int:
+        """The twists a command holds (its own and those before it): enough to bring
+        forward a frame as old as the latency and the frame timeout allow."""
+        return max(self.latency + self.frame_timeout, 1)
+
+    @property
+    def n(self) -> int:
+        return len(self.m_desired)
+
+    @functools.cached_property
+    def gates(self) -> tuple[float, float]:
+        """(prediction gate, fit gate) [px]: a point farther than the first from where it
+        was predicted, or than the second from what the fit explains, is inconsistent."""
+        noise = GATE_SIGMAS * math.sqrt(2.0) * self.pixel_noise
+        return GATE_PX + noise, FIT_GATE_PX + noise
+
     @functools.cached_property
     def _estimator_constants(self) -> tuple:
-        """The spec as the compiled estimate takes it: the noise model, and the chi-squared
-        thresholds for every number of visible points (rows n = 0 .. len(m_desired))."""
+        """The spec as the compiled estimate takes it: the noise model, the chi-squared
+        thresholds for every number of points (rows n = 0 .. len(m_desired)), the
+        desired depths, the gates and the history's length."""
         noise = NoiseModel.of(self.K_hat, self.pixel_noise)
         chi2 = np.array([chi2_thresholds(n) for n in range(len(self.m_desired) + 1)])
-        arrays = (self.K_hat_inv, self.m_desired)
-        K_hat_inv, m_desired = (np.ascontiguousarray(a, dtype=float) for a in arrays)
+        arrays = (self.K_hat, self.K_hat_inv, self.m_desired, self.depths_desired)
+        K_hat, K_hat_inv, m_desired, depths_desired = (np.ascontiguousarray(a, dtype=float) for a in arrays)
         noise_terms = (noise.K2, noise.A, noise.variance, noise.angle_noise, chi2)
-        return (self.period, K_hat_inv, m_desired, self.squared_error, *noise_terms)
+        return (
+            self.period,
+            K_hat,
+            K_hat_inv,
+            m_desired,
+            depths_desired,
+            self.squared_error,
+            *noise_terms,
+            *self.gates,
+            self.latency,
+        )
 
     @functools.cached_property
     def _controller_constants(self) -> tuple:
@@ -107,6 +158,13 @@ class ServoSpec:
             *ticks,
             float(self.terminal_error),
         )
+
+    @functools.cached_property
+    def _view_constants(self) -> tuple:
+        """The spec as the compiled bringing forward takes it."""
+        arrays = (self.K_hat, self.K_hat_inv, self.m_desired)
+        K_hat, K_hat_inv, m_desired = (np.ascontiguousarray(a, dtype=float) for a in arrays)
+        return (self.period, K_hat, K_hat_inv, m_desired, self.squared_error, self.latency + self.frame_timeout)
 
     @functools.cached_property
     def _safety_filter(self) -> SafetyFilter:
@@ -129,34 +187,61 @@ def noise_image_error(K_hat_inv: np.ndarray, pixel_noise: float, squared: bool =
 
 
 # The estimate vector: the offset at which each part begins, read by Estimate and by the
-# compiled kernels alike (numba cannot read Estimate's fields).
+# compiled kernels alike (numba cannot read Estimate's fields). After the fixed part,
+# each point: its pixel at the exposure (2n), its depth there (n, nan where unknown) and
+# whether it was seen (n: NOT_SEEN, CONSISTENT, or INCONSISTENT: seen, but not where the
+# prediction and the fit put it; its pixel is then the prediction).
 _STATUS, _R, _T_DIR, _PARALLAX, _RESIDUAL, _IMAGE_ERROR = 0, 1, 4, 7, 8, 9
 _HAS_FIT, _FIT_R, _FIT_T, _FIT_COST = 10, 11, 20, 23
-ESTIMATE_SIZE = 24
+_EXPOSURE, _STAMP, _FRESH, _T_FULL, _POINTS = 24, 25, 26, 27, 30
+NOT_SEEN, CONSISTENT, INCONSISTENT = 0, 1, 2
+
+
+@numba.njit(cache=CACHE_KERNELS)
+def estimate_size(n: int) -> int:
+    return _POINTS + 4 * n
 
 
 @dataclass(frozen=True)
 class Estimate:
     """What the estimator hands the controller at a tick, named.
 
-    As a vector (SIZE): [status, r (3), t_dir (3), parallax, residual_px, image_error],
-    then the warm start [has_fit, R_CW (9, row-major), t_dir (3), cost]. image_error is
-    eq. (2) over the visible points [normalised units], inf if none. warm_start: where
-    the next tick's fit starts (this tick's fit, or the prior if none).
+    As a vector (size(n)): [status, r (3), t_dir (3), parallax, residual_px, image_error],
+    the warm start [has_fit, R_CW (9, row-major), t_dir (3), cost], [exposure [s]: when
+    the controller takes the frame to have been exposed, its arrival less the latency it
+    assumes (-inf: no frame yet); stamp [s]: the exposure time the frame carried; fresh
+    (1: from a frame that arrived at this tick); t (3) [m] with the scale the desired
+    depths give (zeros: unknown)], then each point's pixel (2n) [px] and depth (n) [m] at
+    the exposure and whether it was seen (n: NOT_SEEN, CONSISTENT, INCONSISTENT).
+    image_error is eq. (2) over the consistent points [normalised units], inf if none.
+    warm_start: where the next frame's fit starts (this one's, or the prior if none).
     """
 
     pose: RelativePose
     image_error: float
     warm_start: EssentialFit | None
+    pixels: np.ndarray  # (n, 2) [px] at the exposure
+    seen: np.ndarray  # (n,) NOT_SEEN, CONSISTENT or INCONSISTENT
+    depths: np.ndarray | None = None  # (n,) [m]; None: unknown
+    exposure: float = 0.0  # [s], as the controller takes it
+    fresh: bool = True
+    stamp: float = 0.0  # [s], the exposure time the frame carried
+    t: np.ndarray | None = None  # (3,) [m]; None: unknown
 
-    SIZE = ESTIMATE_SIZE
+    @staticmethod
+    def size(n: int) -> int:
+        return estimate_size(n)
 
     def as_vector(self) -> np.ndarray:
-        p, fit = self.pose, self.warm_start
+        p, fit, n = self.pose, self.warm_start, len(self.seen)
         r, t_dir = np.asarray(p.r, dtype=float), np.asarray(p.t_dir, dtype=float)
-        x = _estimate_vector(int(p.status), r, t_dir, p.parallax, p.residual_px, self.image_error)
+        x = _estimate_vector(n, int(p.status), r, t_dir, p.parallax, p.residual_px, self.image_error)
         if fit is not None:
             _set_warm_start(x, np.ascontiguousarray(fit.R_CW, dtype=float), np.asarray(fit.t_dir, float), fit.cost)
+        x[_EXPOSURE], x[_STAMP], x[_FRESH] = self.exposure, self.stamp, float(self.fresh)
+        x[_T_FULL : _T_FULL + 3] = 0.0 if self.t is None else self.t
+        depths = np.full(n, np.nan) if self.depths is None else self.depths
+        x[_POINTS:] = np.concatenate((np.ravel(self.pixels), depths, self.seen))
         return x
 
     @staticmethod
@@ -167,11 +252,25 @@ class Estimate:
             fit = EssentialFit(R_CW, t_fit, float(x[_FIT_COST]))
         r, t_dir = x[_R : _R + 3].copy(), x[_T_DIR : _T_DIR + 3].copy()
         status, parallax, residual = EstimateStatus(int(x[_STATUS])), float(x[_PARALLAX]), float(x[_RESIDUAL])
-        return Estimate(RelativePose(status, r, t_dir, parallax, residual, fit), float(x[_IMAGE_ERROR]), fit)
+        pixels, depths, seen = _estimate_points(x)
+        t = x[_T_FULL : _T_FULL + 3].copy()
+        return Estimate(
+            RelativePose(status, r, t_dir, parallax, residual, fit),
+            float(x[_IMAGE_ERROR]),
+            fit,
+            pixels.copy(),
+            seen.astype(int),
+            depths.copy(),
+            float(x[_EXPOSURE]),
+            bool(x[_FRESH] > 0.5),
+            float(x[_STAMP]),
+            t if t.any() else None,
+        )
 
     @staticmethod
     def unpack(rows: np.ndarray) -> dict:
-        """The logged vectors (N, SIZE) as named arrays (the Trajectory's fields)."""
+        """The logged vectors (N, size(n)) as named arrays (the Trajectory's fields)."""
+        n = (rows.shape[1] - _POINTS) // 4
         return {
             "image_error": rows[:, _IMAGE_ERROR].copy(),
             "estimate_status": rows[:, _STATUS].astype(int),
@@ -179,15 +278,28 @@ class Estimate:
             "r_estimate": rows[:, _R : _R + 3].copy(),
             "t_dir_estimate": rows[:, _T_DIR : _T_DIR + 3].copy(),
             "parallax": rows[:, _PARALLAX].copy(),
+            "frame_exposure": rows[:, _STAMP].copy(),
+            "frame_fresh": rows[:, _FRESH] > 0.5,
+            "point_status": rows[:, _POINTS + 3 * n :].astype(np.int8),
         }
 
 
 @numba.njit(cache=CACHE_KERNELS)
-def _estimate_vector(status, r, t_dir, parallax, residual, error) -> np.ndarray:
-    """An estimate vector without a warm start."""
-    x = np.zeros(ESTIMATE_SIZE)
+def _estimate_points(x: np.ndarray):
+    """(pixels (n, 2), depths (n,), seen (n,)) of an estimate vector."""
+    n = (x.shape[0] - _POINTS) // 4
+    points = x[_POINTS:]
+    return points[: 2 * n].reshape(n, 2), points[2 * n : 3 * n], points[3 * n :]
+
+
+@numba.njit(cache=CACHE_KERNELS)
+def _estimate_vector(n, status, r, t_dir, parallax, residual, error) -> np.ndarray:
+    """An estimate vector for n points without a warm start, frame or points."""
+    x = np.zeros(estimate_size(n))
     x[_STATUS], x[_R : _R + 3], x[_T_DIR : _T_DIR + 3] = status, r, t_dir
     x[_PARALLAX], x[_RESIDUAL], x[_IMAGE_ERROR] = parallax, residual, error
+    x[_EXPOSURE] = x[_STAMP] = -np.inf
+    x[_POINTS + 2 * n : _POINTS + 3 * n] = np.nan
     return x
 
 
@@ -196,26 +308,43 @@ def _set_warm_start(x, R_CW, t_dir, cost) -> None:
     x[_HAS_FIT], x[_FIT_R : _FIT_R + 9], x[_FIT_T : _FIT_T + 3], x[_FIT_COST] = 1.0, R_CW.ravel(), t_dir, cost
 
 
-# The command vector: the twist, the mode, then the estimate the twist was computed from.
+# The command vector: the twist, the mode, the estimate the twist was computed from, the
+# time it was decided at, then the twists commanded before it (newest first).
 _TWIST, _MODE, _USED = 0, 6, 7
-COMMAND_SIZE = _USED + ESTIMATE_SIZE
+
+
+@numba.njit(cache=CACHE_KERNELS)
+def command_size(n: int, history: int) -> int:
+    return _USED + estimate_size(n) + 1 + 6 * (history - 1)
 
 
 class Command:
-    """What the controller decides at a tick, as one vector (SIZE), the form its discrete
-    state and its output hold: [twist [omega; v] (frame C) [rad/s; m/s] (6), mode (a
-    Mode), the estimate vector it was computed from (Estimate.SIZE)]. The next tick's
-    estimate starts from it: the twist has been held since, and the estimate's warm start
-    is moved by it."""
+    """What the controller decides at a tick, as one vector (size(n, history)), the form
+    its discrete state and its output hold: [twist [omega; v] (frame C) [rad/s; m/s] (6),
+    mode (a Mode), the estimate vector it was computed from (Estimate.size(n)), the time
+    of the tick [s], the twists of the history - 1 ticks before (newest first)]. The next
+    tick's estimate starts from it: the twists say how the camera moved since the
+    estimate's exposure. logged(n) entries, up to the time, are what a run records."""
 
-    SIZE = COMMAND_SIZE
     TWIST, MODE, ESTIMATE = _TWIST, _MODE, _USED  # where the twist, the mode and the estimate begin
 
     @staticmethod
-    def initial() -> np.ndarray:
-        """The command before the first tick: no twist, S1, no estimate (no warm start)."""
-        x = np.zeros(COMMAND_SIZE)
+    def size(n: int, history: int) -> int:
+        return command_size(n, history)
+
+    @staticmethod
+    def logged(n: int) -> int:
+        """The entries a run logs: the twist, the mode and the estimate."""
+        return _USED + estimate_size(n)
+
+    @staticmethod
+    def initial(n: int, history: int, period: float) -> np.ndarray:
+        """The command before the first tick: no twist, S1, no estimate (no frame, no
+        warm start), decided a period before time 0."""
+        x = np.zeros(command_size(n, history))
         x[_MODE] = S1
+        x[_USED : _USED + estimate_size(n)] = _estimate_vector(n, 0, np.zeros(3), np.zeros(3), 0.0, 0.0, np.inf)
+        x[_USED + estimate_size(n)] = -period
         return x
 
     @staticmethod
@@ -225,7 +354,7 @@ class Command:
 
     @staticmethod
     def unpack(rows: np.ndarray) -> dict:
-        """The logged vectors (N, SIZE) as named arrays (the Trajectory's fields)."""
+        """The logged vectors (N, logged(n)) as named arrays (the Trajectory's fields)."""
         return {
             "state": rows[:, _MODE].astype(int),
             "omega": rows[:, _TWIST : _TWIST + 3].copy(),
@@ -235,54 +364,327 @@ class Command:
 
 
 @numba.njit(cache=CACHE_KERNELS)
-def _command(mode, twist, estimate) -> np.ndarray:
-    """The command vector of a mode, a twist and the estimate vector they came from."""
-    x = np.empty(COMMAND_SIZE)
-    x[_TWIST : _TWIST + 6], x[_MODE], x[_USED:] = twist, mode, estimate
+def _command(mode, twist, estimate, time, previous) -> np.ndarray:
+    """The command vector of a mode, a twist, the estimate vector they came from and the
+    tick's time [s], its history the previous command's twist and history, shifted."""
+    x = np.empty(previous.shape[0])
+    E = estimate.shape[0]
+    x[_TWIST : _TWIST + 6], x[_MODE], x[_USED : _USED + E], x[_USED + E] = twist, mode, estimate, time
+    history = _USED + E + 1
+    if x.shape[0] > history:
+        x[history : history + 6] = previous[_TWIST : _TWIST + 6]
+        x[history + 6 :] = previous[history : x.shape[0] - 6]
     return x
 
 
+@numba.njit(cache=CACHE_KERNELS)
+def _twists_since(command, n: int, since: float, until: float, period: float):
+    """(known, twists (k, 6)): the twists held from time `since` to `until` [s], oldest
+    first, from a command's twist (held from the command's time) and history. Not known
+    when `since` is not finite or lies before the history."""
+    E = estimate_size(n)
+    history = _USED + E + 1
+    c = round(command[_USED + E] / period)  # the command's tick
+    if not (since > -np.inf and since < np.inf):
+        return False, np.zeros((0, 6))
+    first, last = round(since / period), round(until / period)
+    held = 1 + (command.shape[0] - history) // 6
+    if last - 1 > c or first < c - held + 1:
+        return False, np.zeros((0, 6))
+    twists = np.empty((max(last - first, 0), 6))
+    for j in range(first, last):
+        if j == c:
+            twists[j - first] = command[_TWIST : _TWIST + 6]
+        else:
+            row = history + 6 * (c - 1 - j)
+            twists[j - first] = command[row : row + 6]
+    return True, twists
+
+
 def estimate(spec: ServoSpec, measurement: np.ndarray, command: np.ndarray) -> np.ndarray:
-    """The estimate (Estimate.SIZE) from a measurement (3n) and the previous tick's
-    command (Command): the twist held since, and the estimate whose warm start it moves
-    (Command.initial(): none)."""
+    """The estimate (Estimate.size(n)) from a measurement (3n + camera.STAMP) and the
+    previous tick's command (Command): the twists held since, and the estimate whose warm
+    start and points they move (Command.initial: none)."""
     return _estimate(measurement, command, *spec._estimator_constants)
 
 
 @numba.njit(cache=CACHE_KERNELS)
-def _estimate(measurement, command, period, K_hat_inv, m_desired, squared, K2, A, variance, angle_noise, chi2):
-    twist, prior = command[_TWIST : _TWIST + 6], command[_USED:]
+def _estimate(
+    measurement,
+    command,
+    period,
+    K_hat,
+    K_hat_inv,
+    m_desired_all,
+    depths_desired,
+    squared,
+    K2,
+    A,
+    variance,
+    angle_noise,
+    chi2,
+    prediction_gate,
+    fit_gate,
+    latency,
+):
+    n = m_desired_all.shape[0]
+    prior = command[_USED : _USED + estimate_size(n)]
+    stamp, arrived = frame_stamp(measurement)
+    if not arrived:  # no new frame: the last estimate, carried
+        x = prior.copy()
+        x[_FRESH] = 0.0
+        return x
+    # The frame arrives at this tick, a period after the prior command; the controller
+    # takes it to have been exposed the latency it assumes before.
+    exposure = command[_USED + estimate_size(n)] + period - latency * period
     pixels, visible = split_measurement(measurement)
-    m = normalize_visible(pixels, visible, K_hat_inv)
-    m_desired = m_desired[visible]
-    n = m.shape[0]
-    error = image_error(m, m_desired, squared) if n > 0 else np.inf
-    # The prior fit moved by the held twist: frame C turns by exp(omega dt), so R_CW and
-    # t_dir turn by its inverse. The translation's own effect on t_dir needs |t|, which
-    # is not observed, and is left to the refinement.
-    has_prior = prior[_HAS_FIT] > 0.5
-    R_turn = rotation_exp(-period * twist[:3])
-    R_prior = R_turn @ np.ascontiguousarray(prior[_FIT_R : _FIT_R + 9]).reshape(3, 3)
-    t_prior = R_turn @ np.ascontiguousarray(prior[_FIT_T : _FIT_T + 3])
-    status, r, t_dir, parallax, residual, has_fit, R, t, cost = relative_pose(
-        m,
-        m_desired,
+    # The camera's motion from the last frame's exposure to this one's, under the twists
+    # commanded: the prior fit and the prior points are moved by it.
+    known, twists = _twists_since(command, n, prior[_EXPOSURE], exposure, period)
+    has_prior = known and prior[_HAS_FIT] > 0.5
+    R_prior = np.ascontiguousarray(prior[_FIT_R : _FIT_R + 9]).reshape(3, 3)
+    t_prior = np.ascontiguousarray(prior[_FIT_T : _FIT_T + 3])
+    # The frame C turns by exp(omega dt) a tick, so R_CW and t_dir turn by its inverse.
+    # The translation's own effect on t_dir needs |t|, and is left to the refinement.
+    for j in range(twists.shape[0]):
+        R_turn = rotation_exp(-period * twists[j, :3])
+        R_prior, t_prior = R_turn @ R_prior, R_turn @ t_prior
+    prior_pixels, prior_depths, prior_seen = _estimate_points(prior)
+    predicted = np.full((n, 2), np.nan)
+    predicted_depths = np.full(n, np.nan)
+    if known:
+        X = camera_motion(twists, period)
+        predicted = move_points(prior_pixels, prior_depths, X, K_hat, K_hat_inv)
+        for i in range(n):  # the depth after the motion: R^T (Z m - p) along the optical axis
+            Z = prior_depths[i]
+            if Z > 0.0:
+                u, v = prior_pixels[i, 0], prior_pixels[i, 1]
+                x = K_hat_inv[0, 0] * u + K_hat_inv[0, 1] * v + K_hat_inv[0, 2]
+                y = K_hat_inv[1, 0] * u + K_hat_inv[1, 1] * v + K_hat_inv[1, 2]
+                q = np.array((Z * x - X[0, 3], Z * y - X[1, 3], Z - X[2, 3]))
+                predicted_depths[i] = X[0, 2] * q[0] + X[1, 2] * q[1] + X[2, 2] * q[2]
+    # The gate: a point seen where its prediction does not put it is a candidate for a
+    # wrong match; one without a prediction is judged by the fit alone.
+    has_prediction = predicted_depths > 0.0
+    candidates = visible.copy()
+    for i in range(n):
+        if visible[i] and has_prediction[i]:
+            du, dv = pixels[i, 0] - predicted[i, 0], pixels[i, 1] - predicted[i, 1]
+            candidates[i] = du * du + dv * dv <= prediction_gate * prediction_gate
+    # Tracking, while the last frame is recent; a fit from scratch once it is not.
+    tracking = known and twists.shape[0] <= STALE_TICKS
+    status, r, t_dir, parallax, residual, has_fit, R, t, cost, consistent = _fit(
+        pixels,
+        candidates,
+        visible,
+        has_prediction,
+        m_desired_all,
+        K_hat_inv,
         K2,
         A,
         variance,
         angle_noise,
-        chi2[n],
+        chi2,
+        tracking,
         has_prior,
         R_prior,
         t_prior,
         prior[_FIT_COST],
+        fit_gate,
     )
-    x = _estimate_vector(status, r, t_dir, parallax, residual, error)
+    if (status == _TOO_FEW_POINTS or status == _DEGENERATE) and prior[_EXPOSURE] > -np.inf:
+        x = prior.copy()  # too few consistent points to act on: as a frame that did not arrive
+        x[_FRESH] = 0.0
+        return x
+    m = normalize_visible(pixels, consistent, K_hat_inv)
+    error = image_error(m, m_desired_all[consistent], squared) if m.shape[0] > 0 else np.inf
+    x = _estimate_vector(n, status, r, t_dir, parallax, residual, error)
     if has_fit:
         _set_warm_start(x, R, t, cost)
     elif has_prior:
         _set_warm_start(x, R_prior, t_prior, prior[_FIT_COST])
+    x[_EXPOSURE], x[_STAMP], x[_FRESH] = exposure, stamp, 1.0
+    # Where each point was at the exposure, and its depth: the consistent ones as seen, at
+    # the depths the desired view and the rotation give; the others as predicted.
+    t_full, R_CW = np.zeros(3), np.eye(3)
+    depths = np.full(n, np.nan)
+    if status == _OK or status == _NO_TRANSLATION:
+        R_CW = R if status == _OK else rotation_exp(r)
+        t_full, seen_depths = depths_from_pose(m, m_desired_all[consistent], depths_desired[consistent], R_CW)
+        depths[consistent] = seen_depths
+    x[_T_FULL : _T_FULL + 3] = t_full
+    if t_full.any():  # the others where the fit puts them: a prediction that does not drift from frame to frame
+        modelled, modelled_depths = reproject(R_CW, t_full, m_desired_all, depths_desired, K_hat)
+        predicted, predicted_depths = modelled, modelled_depths
+    points_pixels, points_depths, points_seen = _estimate_points(x)
+    for i in range(n):
+        if consistent[i]:
+            points_pixels[i] = pixels[i]
+            points_depths[i] = depths[i]
+            points_seen[i] = CONSISTENT
+        elif visible[i] and not predicted_depths[i] > 0.0:  # inconsistent, and no prediction: as seen
+            points_pixels[i] = pixels[i]
+            points_seen[i] = INCONSISTENT
+        else:
+            points_pixels[i] = predicted[i]
+            points_depths[i] = predicted_depths[i]
+            points_seen[i] = INCONSISTENT if visible[i] else NOT_SEEN
     return x
+
+
+REFITS = 3  # fits again without the points the last fit did not explain, at most
+STALE_TICKS = 3  # a last frame more periods before than this is not tracked from: a fit from scratch
+
+
+@numba.njit(cache=CACHE_KERNELS)
+def _fit(
+    pixels,
+    candidates,
+    visible,
+    has_prediction,
+    m_desired_all,
+    K_hat_inv,
+    K2,
+    A,
+    variance,
+    angle_noise,
+    chi2,
+    tracking,
+    has_prior,
+    R_prior,
+    t_prior,
+    cost_prior,
+    fit_gate,
+):
+    """The pose and the consistent points. While tracking (the last frame is recent):
+    _fit_consistent on the candidates, or, when the prediction gate left too few of them,
+    none (TOO_FEW_POINTS: the frame is not acted on, as one that did not arrive: wrong
+    matches, most likely). Otherwise a fit from scratch on every visible point, kept only
+    when it explains all of them, or all but one without it (else TOO_FEW_POINTS)."""
+    zero = np.zeros(3)
+    if tracking:
+        if candidates.sum() >= (MIN_TRACKED_POINTS if has_prior else MIN_POINTS):
+            return _fit_consistent(
+                pixels,
+                candidates,
+                visible,
+                has_prediction,
+                m_desired_all,
+                K_hat_inv,
+                K2,
+                A,
+                variance,
+                angle_noise,
+                chi2,
+                has_prior,
+                R_prior,
+                t_prior,
+                cost_prior,
+                fit_gate,
+            )
+        return _TOO_FEW_POINTS, zero, zero, 0.0, 0.0, False, np.eye(3), zero, 0.0, candidates
+    unpredicted = np.zeros(pixels.shape[0], np.bool_)
+    fitted = _fit_consistent(
+        pixels,
+        visible,
+        visible,
+        unpredicted,
+        m_desired_all,
+        K_hat_inv,
+        K2,
+        A,
+        variance,
+        angle_noise,
+        chi2,
+        False,
+        R_prior,
+        t_prior,
+        cost_prior,
+        fit_gate,
+    )
+    status, r, _, _, _, _, R, t, _, consistent = fitted
+    if status == _TOO_FEW_POINTS or status == _DEGENERATE:
+        return fitted
+    m_all = normalize_visible(pixels, np.ones(pixels.shape[0], np.bool_), K_hat_inv)
+    explained = consistent & (np.abs(model_residuals(status, r, R, t, m_all, m_desired_all, K2, A)) <= fit_gate)
+    if explained.sum() == consistent.sum() and consistent.sum() >= visible.sum() - 1:
+        return fitted
+    return _TOO_FEW_POINTS, zero, zero, 0.0, 0.0, False, np.eye(3), zero, 0.0, explained
+
+
+@numba.njit(cache=CACHE_KERNELS)
+def _fit_consistent(
+    pixels,
+    candidates,
+    visible,
+    has_prediction,
+    m_desired_all,
+    K_hat_inv,
+    K2,
+    A,
+    variance,
+    angle_noise,
+    chi2,
+    has_prior,
+    R_prior,
+    t_prior,
+    cost_prior,
+    fit_gate,
+):
+    """The pose from the candidate points, and the consistent points: the candidates that
+    passed the prediction gate, and those without a prediction that the fit explains to
+    within fit_gate [px]; fitted again on those while they change (REFITS at most).
+    Without a warm start, a fit that one point spoils is done again without each point in
+    turn (estimation.without_one_outlier), and the best one is the warm start of the fit
+    on the rest."""
+    n = pixels.shape[0]
+    m_all = normalize_visible(pixels, np.ones(n, np.bool_), K_hat_inv)
+    consistent = candidates
+    fitted = relative_pose(
+        m_all[consistent],
+        m_desired_all[consistent],
+        K2,
+        A,
+        variance,
+        angle_noise,
+        chi2[consistent.sum()],
+        has_prior,
+        R_prior,
+        t_prior,
+        cost_prior,
+    )
+    for attempt in range(REFITS + 1):
+        status, r, t_dir, parallax, residual, has_fit, R, t, cost = fitted
+        if status == _TOO_FEW_POINTS or status == _DEGENERATE:
+            return fitted + (consistent,)
+        e = model_residuals(status, r, R, t, m_all, m_desired_all, K2, A)
+        explained = np.abs(e) <= fit_gate
+        kept = candidates & (has_prediction | explained)
+        if attempt == 0 and not has_prior and not explained[candidates].all():
+            found, R_start, t_start, without = without_one_outlier(
+                m_all, m_desired_all, candidates, K2, A, angle_noise, fit_gate
+            )
+            if found:  # the others, from the fit without the outlier
+                kept, has_prior, R_prior, t_prior, cost_prior = without, True, R_start, t_start, np.inf
+        if (kept == consistent).all() or attempt == REFITS:
+            return fitted + (consistent,)
+        if kept.sum() < (MIN_TRACKED_POINTS if has_prior else MIN_POINTS):
+            return fitted + (consistent,)
+        consistent = kept
+        fitted = relative_pose(
+            m_all[consistent],
+            m_desired_all[consistent],
+            K2,
+            A,
+            variance,
+            angle_noise,
+            chi2[consistent.sum()],
+            has_prior,
+            R_prior,
+            t_prior,
+            cost_prior,
+        )
+    return fitted + (consistent,)
 
 
 @dataclass(frozen=True)
@@ -337,56 +739,103 @@ def _memory_vector(state, held, retreat, last_margin, zones, given_up) -> np.nda
     return x
 
 
-def control(spec: ServoSpec, memory: np.ndarray, measurement: np.ndarray, estimate: np.ndarray):
-    """One control decision: (command, next memory) from the memory vector, the
-    measurement (3n) and the tick's estimate vector; the command (Command) holds the mode,
-    the twist and that estimate.
+def control(spec: ServoSpec, memory: np.ndarray, estimate: np.ndarray, command: np.ndarray, time: float):
+    """One control decision at `time` [s]: (command, next memory) from the memory vector,
+    the tick's estimate vector and the previous command (its twists); the command
+    (Command) holds the mode, the twist, that estimate, the time and the history.
+
+    The estimate is brought forward from its frame's exposure to `time` (_view): the
+    points and the pose move by the twists commanded since. A frame older than the
+    latency and the frame timeout together, or none at all, is no frame: HOLD.
 
     A missing point last seen in the bands is escaping: the switching law backs off (S3,
     which needs no pose estimate) until it returns, for at most max_retreat seconds, after
     which it is given up. A missing point last seen inside A0, or given up, is occluded:
-    it is left out, and the servo goes on with the visible points (holding if fewer than
-    8 remain). The baselines leave every missing point out.
+    it is left out, and the servo goes on with the visible points (holding if too few
+    remain for an estimate). The baselines leave every missing point out. A point seen
+    where it was not predicted (a wrong match) counts for Table I where it was predicted,
+    and not for the estimate and the laws.
 
     The CBF laws pass their baseline's twist through the safety filter (core.barrier):
     FILTERED when it changed the twist (CONVERGED stays), FALLBACK (backward motion, law
     (5)) when its QP has no solution.
     """
-    command, memory = _control(memory, measurement, estimate, *spec._controller_constants)
+    view = _view(estimate, command, time, *spec._view_constants)
+    result, memory = _control(memory, estimate, view, command, time, *spec._controller_constants)
     if spec.barrier is not None:
-        mode, twist = _filter(spec, int(command[_MODE]), command[_TWIST : _TWIST + 6].copy(), measurement, estimate)
-        command[_MODE], command[_TWIST : _TWIST + 6] = mode, twist
-    return command, memory
+        mode, twist = _filter(spec, int(result[_MODE]), result[_TWIST : _TWIST + 6].copy(), view)
+        result[_MODE], result[_TWIST : _TWIST + 6] = mode, twist
+    return result, memory
 
 
-def _filter(spec: ServoSpec, mode: int, nominal: np.ndarray, measurement: np.ndarray, estimate: np.ndarray):
+@numba.njit(cache=CACHE_KERNELS)
+def _view(estimate, command, time, period, K_hat, K_hat_inv, m_desired, squared, max_age):
+    """The estimate brought forward to `time` [s]: (fresh enough, detections (3n) of the
+    points seen (consistent or not) where they are now, consistent (n,), r, t_dir, image
+    error). A frame exposed `age` ticks before is moved by the twists commanded over
+    those ticks (prediction: the rotation exactly, the translation at each point's
+    estimated depth; the pose by the same motion, its translation scaled by the desired
+    depths). Not fresh enough when there is no frame, or it is older than max_age ticks."""
+    n = m_desired.shape[0]
+    pixels, depths, seen = _estimate_points(estimate)
+    pixels = pixels.copy()
+    r, t_dir = estimate[_R : _R + 3].copy(), estimate[_T_DIR : _T_DIR + 3].copy()
+    error = estimate[_IMAGE_ERROR]
+    exposure = estimate[_EXPOSURE]
+    consistent = seen == CONSISTENT
+    visible = seen != NOT_SEEN
+    age = round((time - exposure) / period) if exposure > -np.inf else max_age + 1
+    known, twists = _twists_since(command, n, exposure, time, period)
+    if age > max_age or not known:
+        return False, np.concatenate((pixels.ravel(), np.zeros(n))), consistent, r, t_dir, error
+    if age > 0:
+        X = camera_motion(twists, period)
+        pixels = move_points(pixels, depths, X, K_hat, K_hat_inv)
+        t_full = estimate[_T_FULL : _T_FULL + 3]
+        status = int(estimate[_STATUS])
+        R_now, t_now = forward_pose(rotation_exp(r), t_full if t_full.any() else t_dir, X)
+        r = rotation_log(R_now)
+        if status == _OK:
+            t_dir = unit(t_now) if t_full.any() else np.ascontiguousarray(X[:, :3].T) @ t_dir
+        m = normalize_visible(pixels, consistent, K_hat_inv)
+        error = image_error(m, m_desired[consistent], squared) if m.shape[0] > 0 else np.inf
+    detections = np.empty(3 * n)
+    detections[: 2 * n] = pixels.ravel()
+    detections[2 * n :] = visible
+    return True, detections, consistent, r, t_dir, error
+
+
+def _filter(spec: ServoSpec, mode: int, nominal: np.ndarray, view) -> tuple:
     """(mode, twist [omega; v] (frame C) [rad/s; m/s]) after the safety filter, from the
-    law's mode and nominal twist (HOLD's zero twist too), the measurement (3n) and the
-    estimate vector (Estimate). The nominal ones if the twist meets every row; at the goal
-    (CONVERGED) the mode stays, whatever the filter does. Otherwise FILTERED and the QP's
-    twist, or FALLBACK and law (5), backward motion, which moves every point towards the
-    principal point at any depth."""
-    A, lower = barrier_rows(measurement, spec.K_hat, spec.K_hat_inv, spec.bands.width, spec.bands.height, spec.barrier)
+    law's mode and nominal twist (HOLD's zero twist too) and the view brought forward
+    (_view). The nominal ones if the twist meets every row; at the goal (CONVERGED) the
+    mode stays, whatever the filter does. Otherwise FILTERED and the QP's twist, or
+    FALLBACK and law (5), backward motion, which moves every point towards the principal
+    point at any depth."""
+    _, detections, _, r, t_dir, error = view
+    A, lower = barrier_rows(detections, spec.K_hat, spec.K_hat_inv, spec.bands.width, spec.bands.height, spec.barrier)
     if shortfall(A, lower, nominal) == 0.0:
         return mode, nominal
     twist = spec._safety_filter.solve(nominal, A, lower)
     if twist is None:
-        r, t_dir = estimate[_R : _R + 3], estimate[_T_DIR : _T_DIR + 3]
-        return _FALLBACK, pose_twist(S3, r, t_dir, estimate[_PARALLAX], estimate[_IMAGE_ERROR], spec.gains)
+        return _FALLBACK, pose_twist(S3, r, t_dir, 0.0, error, spec.gains)
     return (mode if mode == _CONVERGED else _FILTERED), twist
 
 
 _SWITCHING, _PBVS, _IBVS = (LAWS.index(law) for law in ("switching", "pbvs", "ibvs"))
 _CONVERGED, _HOLD, _TERMINAL = int(Mode.CONVERGED), int(Mode.HOLD), int(Mode.TERMINAL)
 _FILTERED, _FALLBACK = int(Mode.FILTERED), int(Mode.FALLBACK)
-_UNUSABLE = (int(EstimateStatus.TOO_FEW_POINTS), int(EstimateStatus.DEGENERATE))
+_OK, _NO_TRANSLATION = int(EstimateStatus.OK), int(EstimateStatus.NO_TRANSLATION)
+_TOO_FEW_POINTS, _DEGENERATE = int(EstimateStatus.TOO_FEW_POINTS), int(EstimateStatus.DEGENERATE)
 
 
 @numba.njit(cache=CACHE_KERNELS)
 def _control(
     memory,
-    measurement,
     estimate,
+    view,
+    previous,
+    time,
     law,
     bands,
     gains,
@@ -403,26 +852,31 @@ def _control(
 ):
     bands = ImageBands(bands[0], bands[1], bands[2], bands[3])
     gains = Gains(gains[0], gains[1], gains[2], gains[3])
-    pixels, visible = split_measurement(measurement)
+    fresh, detections, consistent, r, t_dir, error = view
+    pixels, visible = split_measurement(detections)
     last_state, held, retreat, last_margin, last_zones, given_up = _memory_parts(memory)
-    status, r, t_dir = int(estimate[_STATUS]), estimate[_R : _R + 3], estimate[_T_DIR : _T_DIR + 3]
-    parallax, error = estimate[_PARALLAX], estimate[_IMAGE_ERROR]
-    # The memory of a missing point is where it was last seen.
-    margins = np.where(visible, border_distance(pixels, bands.width, bands.height), last_margin)
+    status = int(estimate[_STATUS])
+    parallax = estimate[_PARALLAX]
+    # A missing point is where the estimate predicts it, else where it was last seen.
+    distances = border_distance(pixels, bands.width, bands.height)
+    margins = np.where(visible | (distances > -np.inf), distances, last_margin)
     zones = np.where(visible, point_zones(margins, last_zones, bands, hysteresis), last_zones)
     escaping = ~visible & (last_margin < a0_edge(bands)) & ~given_up
     given_up = given_up & ~visible
     if law == _SWITCHING and escaping.any() and retreat >= retreat_ticks:
         given_up |= escaping
         escaping[:] = False
-    if law == _SWITCHING and escaping.any() and visible.any():
+    if not fresh:  # no frame, or too old a one: nothing to act on
+        state, mode, twist = S1, _HOLD, np.zeros(6)
+        escaping[:] = False
+    elif law == _SWITCHING and escaping.any() and visible.any():
         state = mode = S3
         twist = pose_twist(S3, r, t_dir, parallax, error, gains)
-    elif status == _UNUSABLE[0] or status == _UNUSABLE[1]:
+    elif status == _TOO_FEW_POINTS or status == _DEGENERATE:
         state, mode, twist = S1, _HOLD, np.zeros(6)
     else:
-        m = normalize_visible(pixels, visible, K_hat_inv)
-        m_desired, depths_desired = m_desired[visible], depths_desired[visible]
+        m = normalize_visible(pixels, consistent, K_hat_inv)
+        m_desired, depths_desired = m_desired[consistent], depths_desired[consistent]
         state = mode = S1
         if law == _IBVS:
             twist = ibvs_twist(m, m_desired, depths_desired, gains.image)
@@ -430,9 +884,13 @@ def _control(
             twist = pose_twist(S1, r, t_dir, parallax, error, gains)
         else:
             # Table I, keeping the last state for at least the dwell unless Table I asks
-            # for a more restrictive one (S3 is never delayed).
+            # for a more restrictive one (S3 is never delayed). Every point seen counts,
+            # a wrong match where it was predicted.
             near = zones[visible]
-            state = switching_mode(pixels[visible], m, near, r, t_dir, bands, K_hat, rotation_threshold, hysteresis)
+            m_seen = normalize_visible(pixels, visible, K_hat_inv)
+            state = switching_mode(
+                pixels[visible], m_seen, near, r, t_dir, bands, K_hat, rotation_threshold, hysteresis
+            )
             relaxes = restriction(state) <= restriction(last_state)
             if state != last_state and relaxes and held < dwell_ticks:
                 state = last_state
@@ -447,22 +905,27 @@ def _control(
     if (mode == S1 or mode == _TERMINAL) and error < stop_threshold:
         mode = _CONVERGED
     memory = _memory_vector(state, held, retreat, margins, zones, given_up.astype(np.float64))
-    return _command(mode, twist, estimate), memory
+    return _command(mode, twist, estimate, time, previous), memory
 
 
 class ServoCore:
     """The servo stepped outside a Diagram: the same two halves of a tick, with their
-    memories kept here (in a Diagram, they are the systems' discrete state)."""
+    memories kept here (in a Diagram, they are the systems' discrete state), and a clock
+    that advances a period at each step."""
 
     def __init__(self, spec: ServoSpec):
         self.spec = spec
-        self.command = Command.initial()
-        self.memory = Memory.initial(len(spec.m_desired))
+        self.command = Command.initial(spec.n, spec.history, spec.period)
+        self.memory = Memory.initial(spec.n)
+        self.time = 0.0
 
-    def step(self, pixels: np.ndarray, visible: np.ndarray) -> tuple[Mode, np.ndarray, Estimate]:
-        """One tick on measured pixels (n, 2) [px] and the visibility mask (n,), the
+    def step(self, pixels: np.ndarray, visible: np.ndarray, exposure: float | None = None, arrived: bool = True):
+        """One tick on measured pixels (n, 2) [px] and the visibility mask (n,) of a frame
+        exposed at `exposure` [s] (default: now), or on no frame (arrived False), the
         previous twist having been held for one period: (mode, twist [omega; v], estimate)."""
-        measurement = np.concatenate((np.ravel(pixels), visible)).astype(float)
+        exposure = self.time if exposure is None else exposure
+        measurement = np.concatenate((np.ravel(pixels), visible, (exposure, float(arrived)))).astype(float)
         est = estimate(self.spec, measurement, self.command)
-        self.command, self.memory = control(self.spec, self.memory, measurement, est)
+        self.command, self.memory = control(self.spec, self.memory, est, self.command, self.time)
+        self.time = (round(self.time / self.spec.period) + 1) * self.spec.period
         return *Command.split(self.command), Estimate.from_vector(est)

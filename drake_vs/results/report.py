@@ -10,10 +10,8 @@ from matplotlib.ticker import MaxNLocator
 from drake_vs.core.barrier import FILTERED_LAWS
 from drake_vs.core.switching import LAWS, Mode
 from drake_vs.results.png import save_png
-from drake_vs.results.table import read_table
+from drake_vs.results.table import DIMENSIONS, read_table
 from drake_vs.results.writing import write_file_atomically
-
-DIMENSIONS = ("intrinsics_error", "pixel_noise", "lost_points")
 
 
 def _truth(rows, name):
@@ -60,13 +58,20 @@ RANKED_COLUMNS = (
 )
 
 
+def shown_dimensions(rows: list[dict]) -> tuple[str, ...]:
+    """The dimensions a table shows: the first three always (the sweeps' first columns),
+    the others where a row has a value other than 0."""
+    return tuple(d for i, d in enumerate(DIMENSIONS) if i < 3 or any(float(row[d]) != 0 for row in rows))
+
+
 def leaders(rows: list[dict]) -> str:
     """For each combination of swept values, the law (or laws, when equal as shown) that is
     best on each of RANKED_COLUMNS: where each law wins."""
     lines = []
-    for values, by_law in _groups(rows).items():
+    dimensions = shown_dimensions(rows)
+    for values, by_law in _groups(rows, dimensions).items():
         stats = {law: law_statistics(group) for law, group in by_law.items()}
-        where = ", ".join(f"{d} {v}" for d, v in zip(DIMENSIONS, values, strict=True))
+        where = ", ".join(f"{d} {v}" for d, v in zip(dimensions, values, strict=True))
         lines.append(f"- {where}:")
         for name, label, best, show in RANKED_COLUMNS:
             shown = {law: show(s[name]) for law, s in stats.items() if not np.isnan(s[name])}
@@ -76,11 +81,12 @@ def leaders(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def _groups(rows: list[dict]) -> dict:
-    """Rows by the swept values (in their numeric order), then by law (in the order of LAWS)."""
+def _groups(rows: list[dict], dimensions: tuple[str, ...]) -> dict:
+    """Rows by the values of `dimensions` (in their numeric order), then by law (in the
+    order of LAWS)."""
     groups = {}
-    for row in sorted(rows, key=lambda row: (*(float(row[d]) for d in DIMENSIONS), LAWS.index(row["law"]))):
-        groups.setdefault(tuple(row[d] for d in DIMENSIONS), {}).setdefault(row["law"], []).append(row)
+    for row in sorted(rows, key=lambda row: (*(float(row[d]) for d in dimensions), LAWS.index(row["law"]))):
+        groups.setdefault(tuple(row[d] for d in dimensions), {}).setdefault(row["law"], []).append(row)
     return groups
 
 
@@ -90,11 +96,12 @@ def _number(value: float, spec: str) -> str:
 
 def markdown_table(rows: list[dict]) -> str:
     """One line per combination of swept values and law, the laws of a combination together."""
-    header = "| " + " | ".join(DIMENSIONS) + " | law | trials | success | FOV kept | t50 (s) | t90 (s) |"
+    dimensions = shown_dimensions(rows)
+    header = "| " + " | ".join(dimensions) + " | law | trials | success | FOV kept | t50 (s) | t90 (s) |"
     header += " path / straight (median) | final error (median, mm / mrad) | switches (median) |"
     header += " CBF acted (median ticks) | backed off (S3 or fallback) | µs per tick (median) |"
     lines = [header, "|" + "---|" * (header.count("|") - 1)]
-    for values, by_law in _groups(rows).items():
+    for values, by_law in _groups(rows, dimensions).items():
         for law, group in by_law.items():
             s = law_statistics(group)
             lines.append(

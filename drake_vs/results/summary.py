@@ -4,10 +4,11 @@ import numpy as np
 
 from drake_vs.core.estimation import EstimateStatus
 from drake_vs.core.rotation import rotation_angles
+from drake_vs.core.servo import CONSISTENT, INCONSISTENT
 from drake_vs.core.switching import Mode
 from drake_vs.results.trajectory import CarrierStatus, Trajectory
 from drake_vs.scenario.schema import Scenario
-from drake_vs.scenario.spec import servo_spec, tick_motion_bound
+from drake_vs.scenario.spec import latency_ticks, servo_spec, tick_motion_bound
 
 
 def _converged_since(state: np.ndarray, time: np.ndarray, settle_time: float):
@@ -38,6 +39,8 @@ def summarize(trajectory: Trajectory, scenario: Scenario) -> dict:
     margins = np.where(tr.depth.ravel() > 0, margins, -np.inf).reshape(tr.depth.shape)
     steps = np.linalg.norm(np.diff(tr.camera_position, axis=0), axis=1)
     shifts = np.linalg.norm(np.diff(tr.image_points, axis=0), axis=2)
+    span = latency_ticks(s) + 1  # a command acts this many ticks after its image was exposed
+    spans = np.linalg.norm(tr.image_points[span:] - tr.image_points[:-span], axis=2) if len(tr.time) > span else shifts
     since = _converged_since(tr.state, tr.time, s.controller.settle_time)
     centroid = s.points().mean(axis=0)
     max_shift = float(shifts.max()) if shifts.size else 0.0
@@ -53,7 +56,8 @@ def summarize(trajectory: Trajectory, scenario: Scenario) -> dict:
         "fov_kept": bool(np.all(margins >= 0)),
         "min_margin_px": float(margins.min()),
         "max_tick_shift_px": max_shift,
-        "assumption_1_held": max_shift <= tick_motion_bound(spec)[1],
+        "max_latency_shift_px": float(spans.max()) if spans.size else 0.0,
+        "assumption_1_held": bool((spans.max() if spans.size else 0.0) <= tick_motion_bound(spec)[1]),
         "ticks": {mode.name: int(np.count_nonzero(tr.state == mode)) for mode in Mode},
         "switches": switches,
         "switches_per_second": switches / duration if duration > 0 else 0.0,
@@ -64,10 +68,33 @@ def summarize(trajectory: Trajectory, scenario: Scenario) -> dict:
         "final_position_error": float(np.linalg.norm(tr.camera_position[-1])),
         "final_rotation_error": float(rotation_angles(tr.camera_rotation[-1])),
         "settled_image_error_px": float(pixel_error[last_second].mean()),
+        **camera_chain_figures(tr, s, spec.period),
         "simulated_time": duration,
         "robot_status": CarrierStatus(tr.arm.robot_status).name.lower() if tr.arm else None,
         "wall_time": tr.wall_time,
         "realtime_factor": duration / tr.wall_time if tr.wall_time > 0 else None,
+    }
+
+
+def camera_chain_figures(tr: Trajectory, s: Scenario, period: float) -> dict:
+    """What the camera's chain did and how the controller took it: the frames lost and
+    the ticks without a new frame, the oldest frame acted on [s], the wrong matches and
+    how many the estimator told inconsistent (flagged), took as consistent (accepted),
+    and the points it flagged that were no wrong match (false flags). A frame's wrong
+    matches are logged at its exposure, its flags at its arrival."""
+    ages = tr.time - tr.frame_exposure
+    used = np.isfinite(ages)
+    arrived = np.flatnonzero(tr.frame_fresh & used)
+    exposed = np.clip(np.round(tr.frame_exposure[arrived] / period).astype(int), 0, len(tr.time) - 1)
+    wrong, status = tr.wrong_matches[exposed], tr.point_status[arrived]
+    return {
+        "frames_dropped": int(tr.frame_dropped.sum()),
+        "ticks_without_new_frame": int(np.count_nonzero(~tr.frame_fresh)),
+        "max_frame_age": float(ages[used].max()) if used.any() else None,
+        "wrong_matches": int(tr.wrong_matches.sum()),
+        "wrong_matches_flagged": int(np.count_nonzero(wrong & (status == INCONSISTENT))),
+        "wrong_matches_accepted": int(np.count_nonzero(wrong & (status == CONSISTENT))),
+        "false_flags": int(np.count_nonzero(~wrong & (status == INCONSISTENT))),
     }
 
 

@@ -12,23 +12,36 @@ from drake_vs.core.switching import LAWS, Mode
 from drake_vs.results.writing import write_file_atomically
 from drake_vs.scenario.checks import ScenarioError
 
+# The dimensions a sweep runs every combination of, in the order of their columns.
+DIMENSIONS = ("intrinsics_error", "pixel_noise", "lost_points", "latency", "frame_drop", "outliers")
+CHAIN_DIMENSIONS = ("latency", "frame_drop", "outliers")  # the camera's chain: added with its columns
+CHAIN_COLUMNS = ("wrong_matches_accepted", "max_frame_age")
 COLUMNS = (
-    ["trial", "law", "intrinsics_error", "pixel_noise", "lost_points", "start_angle_deg", "start_distance"]
+    ["trial", "law", *DIMENSIONS, "start_angle_deg", "start_distance"]
     + ["fov_kept", "converged", "time_to_converge", "min_margin_px", "path_ratio", "max_distance_to_target"]
-    + ["final_position_error", "final_rotation_error", "settled_image_error_px", "switches"]
+    + ["final_position_error", "final_rotation_error", "settled_image_error_px", "switches", *CHAIN_COLUMNS]
     + [f"ticks_{mode.name}" for mode in Mode]
     + ["wall_time"]
 )
-# Modes added since the first tables were written: a table of earlier columns, without
-# their ticks_ columns, is read as 0 ticks in them (its laws had no such modes) and is
-# written back with this version's columns when a sweep resumes it.
+# The columns of earlier tables, each read with 0 in the columns it lacks (its sweep had
+# no such modes, and a perfect camera's chain: no latency, loss or wrong match) and
+# written back with this version's columns when a sweep resumes it: before the camera's
+# chain, and before the CBF laws' modes too.
 ADDED_MODES = (Mode.FILTERED, Mode.FALLBACK)
-EARLIER_COLUMNS = [name for name in COLUMNS if name not in {f"ticks_{mode.name}" for mode in ADDED_MODES}]
+_BEFORE_CHAIN = [name for name in COLUMNS if name not in (*CHAIN_DIMENSIONS, *CHAIN_COLUMNS)]
+EARLIER_COLUMNS = (
+    _BEFORE_CHAIN,
+    [name for name in _BEFORE_CHAIN if name not in {f"ticks_{mode.name}" for mode in ADDED_MODES}],
+)
 MAX_LINE = 4096  # characters: a row is a few hundred
-_INTEGERS = {"trial", "lost_points", "switches", *(f"ticks_{mode.name}" for mode in Mode)}
+_INTEGERS = {"trial", "lost_points", "switches", "wrong_matches_accepted", *(f"ticks_{mode.name}" for mode in Mode)}
 _BOOLEANS = {"fov_kept", "converged"}
-_OPTIONAL = {"time_to_converge"}  # empty when the trial did not converge
+_OPTIONAL = {"time_to_converge", "max_frame_age"}  # empty when the trial did not converge, or had no frame
 _UNBOUNDED = {"path_ratio", "min_margin_px"}  # nan (no straight line) or -inf (behind the camera) can be true
+# A column an earlier table lacks, as 0 (its sweep had none of it), in the form the csv
+# writer gives, so that a table read and written back keeps its text; empty where 0
+# would be a measurement it did not make (the oldest frame acted on).
+_FILL = {name: "" if name in _OPTIONAL else ("0" if name in _INTEGERS else "0.0") for name in COLUMNS}
 _INTEGER = re.compile(r"-?[0-9]+")
 _NUMBER = re.compile(r"-?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][-+]?[0-9]+)?|nan|-?inf")  # as Python's csv writes floats
 
@@ -55,13 +68,8 @@ def _check_value(name: str, text: str) -> None:
 
 def row_key(row: dict) -> tuple:
     """The Trial.key of a row read back from the table (all values as text)."""
-    return (
-        int(row["trial"]),
-        row["law"],
-        float(row["intrinsics_error"]),
-        float(row["pixel_noise"]),
-        int(row["lost_points"]),
-    )
+    dimensions = (int(row[name]) if name in _INTEGERS else float(row[name]) for name in DIMENSIONS)
+    return (int(row["trial"]), row["law"], *dimensions)
 
 
 def read_table(path: Path) -> list[dict]:
@@ -83,13 +91,13 @@ def read_table(path: Path) -> list[dict]:
     for number, raw in enumerate(lines, start=1):
         fields = _fields(path, number, raw)
         if number == 1:
-            if fields not in (COLUMNS, EARLIER_COLUMNS):
+            if fields != COLUMNS and fields not in EARLIER_COLUMNS:
                 raise ScenarioError(f"{path} has other columns than this version writes; use another --out")
             columns = fields
             continue
         if len(fields) != len(columns):
             raise ScenarioError(f"{path} line {number}: {len(fields)} fields, {len(columns)} expected")
-        row = dict.fromkeys(COLUMNS, "0") | dict(zip(columns, fields, strict=True))
+        row = _FILL | dict(zip(columns, fields, strict=True))
         try:
             for name, text in row.items():
                 _check_value(name, text)

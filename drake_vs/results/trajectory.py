@@ -48,6 +48,12 @@ class Trajectory:
     r_estimate: np.ndarray  # (N, 3) estimated axis-angle of R_CW [rad]
     t_dir_estimate: np.ndarray  # (N, 3) estimated direction of p_CW, frame C (zero without translation)
     parallax: np.ndarray  # (N,) estimated mean parallax [rad]
+    # The frame the controller's estimate came from, and the chain's faults
+    frame_exposure: np.ndarray  # (N,) exposure time of the frame of the tick's estimate [s] (-inf: none yet)
+    frame_fresh: np.ndarray  # (N,) bool: that frame arrived at this tick (else the last estimate was carried)
+    point_status: np.ndarray  # (N, n) int: 0 not seen, 1 consistent, 2 inconsistent (not where predicted)
+    frame_dropped: np.ndarray  # (N,) bool: the frame exposed at this tick was lost
+    wrong_matches: np.ndarray  # (N, n) bool: the points of the frame exposed at this tick that were wrong matches
     wall_time: float  # [s] spent simulating
     arm: ArmRecord | None = None  # arm runs only
     # A rendered camera's images at a few ticks: (time [s], RGB (H, W, 3) uint8); not in trajectory.npz

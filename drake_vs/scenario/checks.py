@@ -284,9 +284,13 @@ def check_scenario(s: Scenario) -> None:
     for name in ("period", "inner_band", "outer_band", "rotation_threshold", "stop_error"):
         if getattr(ctl, name) <= 0:
             raise ScenarioError(f"controller.{name} must be positive, got {getattr(ctl, name)}")
+    if isinstance(ctl.terminal_error, str) and ctl.terminal_error != "auto":
+        raise ScenarioError(f"controller.terminal_error must be a number or auto, got {ctl.terminal_error!r}")
     for name in ("settle_time", "pixel_noise", "hysteresis", "dwell", "max_retreat", "terminal_error"):
-        if (getattr(ctl, name) or 0.0) < 0:
-            raise ScenarioError(f"controller.{name} must be non-negative, got {getattr(ctl, name)}")
+        value = getattr(ctl, name)
+        if isinstance(value, float) and value < 0:
+            raise ScenarioError(f"controller.{name} must be non-negative, got {value}")
+    _check_chain(s)
     for f in dataclasses.fields(GainsConfig):
         if getattr(ctl.gains, f.name) <= 0:
             raise ScenarioError(f"controller.gains.{f.name} must be positive")
@@ -313,6 +317,41 @@ def check_scenario(s: Scenario) -> None:
     if cam.measurement == "rendered":
         _check_rendered(s)
     _check_points(s)
+
+
+MAX_LATENCY_TICKS = 20  # a latency of at most this many control periods (1 s at 50 ms)
+MIN_FRAME_TIMEOUT_TICKS = 1  # the controller waits at least a period for a frame
+MAX_FRAME_TIMEOUT_TICKS = 40  # and goes on from its prediction for at most this many (2 s at 50 ms)
+
+
+def _check_chain(s: Scenario) -> None:
+    """The camera's chain and what the controller assumes of it: latencies that are whole
+    periods, at most MAX_LATENCY_TICKS; probabilities in [0, 1); a frame timeout of at
+    least a period."""
+    cam, ctl = s.camera, s.controller
+    for name, latency in (("camera.latency", cam.latency), ("controller.latency", ctl.latency)):
+        if latency is None:
+            continue
+        ticks = latency / ctl.period
+        if latency < 0:
+            raise ScenarioError(f"{name} must be non-negative, got {latency}")
+        if abs(ticks - round(ticks)) > 1e-6:
+            raise ScenarioError(f"{name} ({latency:g} s) must be a multiple of controller.period ({ctl.period:g} s)")
+        if round(ticks) > MAX_LATENCY_TICKS:
+            raise ScenarioError(
+                f"{name} is {round(ticks)} control periods; at most {MAX_LATENCY_TICKS} "
+                f"({MAX_LATENCY_TICKS * ctl.period:g} s) are simulated and compensated"
+            )
+    for name in ("frame_drop", "outliers"):
+        if not 0 <= getattr(cam, name) < 1:
+            raise ScenarioError(f"camera.{name} is a probability in [0, 1), got {getattr(cam, name)}")
+    if ctl.frame_timeout is not None and not (
+        MIN_FRAME_TIMEOUT_TICKS <= ctl.frame_timeout / ctl.period <= MAX_FRAME_TIMEOUT_TICKS
+    ):
+        raise ScenarioError(
+            f"controller.frame_timeout must be from one to {MAX_FRAME_TIMEOUT_TICKS} control periods "
+            f"({ctl.period:g} to {MAX_FRAME_TIMEOUT_TICKS * ctl.period:g} s), got {ctl.frame_timeout}"
+        )
 
 
 # Beyond this, the filter's rows span more than 10^4 in scale (their translational part

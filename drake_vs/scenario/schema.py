@@ -21,6 +21,10 @@ from drake_vs.core.rotation import rotation_from_exponential
 from drake_vs.core.switching import ImageBands
 
 IMAGE_ERRORS = ("mean_norm", "mean_squared_norm")
+# controller.terminal_error `auto` with a noisy camera: about 6 px of mean image error at
+# f = 320 px, where IBVS inside A0 settles what the noise leaves of the estimate.
+AUTO_TERMINAL_ERROR = 0.02
+DEFAULT_FRAME_TIMEOUT_TICKS = 10
 MEASUREMENTS = ("analytic", "rendered")
 PAPER_K = [[320.0, 0.0, 160.0], [0.0, 200.0, 100.0], [0.0, 0.0, 1.0]]
 
@@ -47,6 +51,13 @@ class CameraConfig:
     # examples/hardware_sim nests it; its image size and intrinsics are width, height and K.
     render: DrakeCameraConfig | None = None
     marker_radius: float = 0.01  # the markers' radius [m] (rendered)
+    # The chain from exposure to controller (drake_vs.systems.camera_chain), for either
+    # measurement, seeded by simulation.seed:
+    latency: float = 0.0  # s from a frame's exposure to its arrival; a multiple of controller.period
+    frame_drop: float = 0.0  # probability that a frame never arrives, in [0, 1)
+    # Probability, per point and frame, that the detector reports a wrong match for it: a
+    # pixel drawn uniformly in the image (the point counted as seen), in [0, 1).
+    outliers: float = 0.0
 
 
 @dataclass
@@ -101,7 +112,15 @@ class ControllerConfig:
     hysteresis: float = 2.0  # a state of Table I is left only once the points are this far past a band edge [px]
     dwell: float = 0.5  # shortest time in a state of Table I before a switch that restricts no more [s]
     max_retreat: float = 5.0  # longest backward motion waiting for a point that left the image [s]
-    terminal_error: float = 0.0  # below this image error, with every point in A0, finish with IBVS; 0: never
+    # Below this image error, with every point in A0, finish with IBVS; 0: never; auto:
+    # AUTO_TERMINAL_ERROR where the assumed pixel noise is above zero (a real camera), else 0.
+    terminal_error: float | str = "auto"
+    # The delay [s] the controller assumes from a frame's exposure to its arrival, and
+    # brings the frame forward over; a multiple of the period; default camera.latency.
+    latency: float | None = None
+    # Longest the controller goes on from its prediction without a new frame, then HOLD [s];
+    # default: DEFAULT_FRAME_TIMEOUT_TICKS periods (0.5 s at 50 ms).
+    frame_timeout: float | None = None
     cbf: CbfConfig | None = None  # the CBF laws' filter; default CbfConfig()
 
 
@@ -204,6 +223,24 @@ class Scenario:
         if c.pixel_noise is not None:
             return c.pixel_noise
         return DETECTOR_PIXEL_NOISE if self.camera.measurement == "rendered" else self.camera.pixel_noise
+
+    def assumed_latency(self) -> float:
+        """The latency [s] the controller compensates: controller.latency, by default the camera's."""
+        c = self.controller
+        return self.camera.latency if c.latency is None else c.latency
+
+    def frame_timeout_ticks(self) -> int:
+        """controller.frame_timeout in control periods (default DEFAULT_FRAME_TIMEOUT_TICKS)."""
+        c = self.controller
+        return DEFAULT_FRAME_TIMEOUT_TICKS if c.frame_timeout is None else round(c.frame_timeout / c.period)
+
+    def terminal_error(self) -> float:
+        """controller.terminal_error, `auto` resolved: AUTO_TERMINAL_ERROR with a noisy
+        camera (assumed noise above zero), 0 (never) with exact data."""
+        c = self.controller
+        if c.terminal_error == "auto":
+            return AUTO_TERMINAL_ERROR if self.assumed_pixel_noise() > 0 else 0.0
+        return float(c.terminal_error)
 
     def render_config(self) -> DrakeCameraConfig:
         """camera.render (or Drake's defaults) with the image size and intrinsics of the

@@ -35,8 +35,10 @@ def servo_spec(s: Scenario) -> ServoSpec:
         hysteresis=c.hysteresis,
         dwell=c.dwell,
         max_retreat=c.max_retreat,
-        terminal_error=c.terminal_error,
+        terminal_error=s.terminal_error(),
         barrier=barrier(s.cbf(), depths_desired) if c.law in FILTERED_LAWS else None,
+        latency=round(s.assumed_latency() / c.period),
+        frame_timeout=s.frame_timeout_ticks(),
     )
 
 
@@ -47,10 +49,20 @@ def barrier(cbf: CbfConfig, depths_desired: np.ndarray) -> Barrier:
     return Barrier(cbf.margin, cbf.alpha, depth_min, depth_max, float(np.mean(depths_desired)))
 
 
+def latency_ticks(s: Scenario) -> int:
+    """The latency assumption 1 must cover [control periods]: the camera's, or the one
+    the controller assumes, whichever is longer."""
+    c = s.controller
+    return max(round(s.camera.latency / c.period), round(s.assumed_latency() / c.period))
+
+
 def first_tick_shift(s: Scenario) -> float:
-    """Largest image shift [px] of any point over the first control period, for the
-    twist of each law the controller could pick at the start (true depths)."""
+    """Largest image shift [px] of any point over the latency and the first control
+    period (latency_ticks + 1 periods), for the twist of each law the controller could
+    pick at the start (true depths): with a frame that old, a command acts that long
+    after the image it was decided on."""
     spec = servo_spec(s)
+    span = (latency_ticks(s) + 1) * spec.period
     p_WP, X_WC = s.points(), s.X_WC_initial()
     pixels, _ = project(p_WP, X_WC, s.K())
     visible = np.ones(len(p_WP), bool)
@@ -66,7 +78,7 @@ def first_tick_shift(s: Scenario) -> float:
         m = normalize(pixels, spec.K_hat_inv)
         twists.append(ibvs_twist(m, spec.m_desired, spec.depths_desired, spec.gains.image))
     shifts = [
-        np.max(np.linalg.norm(project(p_WP, integrate_body_twist(X_WC, w, spec.period), s.K())[0] - pixels, axis=1))
+        np.max(np.linalg.norm(project(p_WP, integrate_body_twist(X_WC, w, span), s.K())[0] - pixels, axis=1))
         for w in twists
     ]
     return float(max(shifts))
@@ -82,12 +94,10 @@ def tick_motion_bound(spec: ServoSpec) -> tuple[str, float]:
 
 def assumption_1_warning(s: Scenario) -> str | None:
     """A warning when the gains break assumption 1 at the start, else None: a point could
-    move further in a tick than tick_motion_bound allows."""
+    move further over the latency and a tick than tick_motion_bound allows."""
     shift = first_tick_shift(s)
     name, bound = tick_motion_bound(servo_spec(s))
     if shift > bound:
-        return (
-            f"gains may break assumption 1: the first tick can move a point {shift:.1f} px, "
-            f"more than {name} ({bound:g} px)"
-        )
+        over = f"the latency ({latency_ticks(s)} ticks) and the first tick" if latency_ticks(s) else "the first tick"
+        return f"gains may break assumption 1: {over} can move a point {shift:.1f} px, more than {name} ({bound:g} px)"
     return None

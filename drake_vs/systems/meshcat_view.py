@@ -12,7 +12,7 @@ from pydrake.geometry import Meshcat, Rgba, Sphere
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
-from drake_vs.core.camera import normalize, split_measurement
+from drake_vs.core.camera import STAMP, frame_stamp, normalize, split_measurement
 from drake_vs.scenario.schema import Scenario
 
 ROOT = "/drake/servo"
@@ -32,8 +32,9 @@ def _rectangle(x0, y0, x1, y1, depth):
 class ServoView(LeafSystem):
     """Draws the camera and its image in Meshcat every `period` seconds.
 
-    Inputs ``X_WC`` (RigidTransform) and ``measurement`` (3n, see split_measurement).
-    The image plane is drawn `image_depth` metres ahead of the camera.
+    Inputs ``X_WC`` (RigidTransform) and ``measurement`` (3n + camera.STAMP, the frame as
+    the controller receives it: the last one that arrived stays drawn). The image plane
+    is drawn `image_depth` metres ahead of the camera.
     """
 
     def __init__(self, meshcat: Meshcat, scenario: Scenario, image_depth: float, draw_target: bool, period: float):
@@ -43,7 +44,7 @@ class ServoView(LeafSystem):
         self._depth = image_depth
         n = len(scenario.points())
         self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
-        self.DeclareVectorInputPort("measurement", 3 * n)
+        self.DeclareVectorInputPort("measurement", 3 * n + STAMP)
         self.DeclarePeriodicPublishEvent(period, 0.0, self._draw)
         self._trail = []
         self._draw_static(scenario, draw_target)
@@ -77,9 +78,12 @@ class ServoView(LeafSystem):
     def _draw(self, context) -> None:
         t = context.get_time()
         X_WC = self.get_input_port(0).Eval(context)
-        pixels, visible = split_measurement(self.get_input_port(1).Eval(context))
+        measurement = self.get_input_port(1).Eval(context)
+        pixels, visible = split_measurement(measurement)
         self._meshcat.SetTransform(CAMERA, X_WC, t)
         for i, (p, seen) in enumerate(zip(self._plane(pixels), visible, strict=True)):
+            if not frame_stamp(measurement)[1]:
+                break  # no new frame: the last one stays
             path = f"{CAMERA}/image/measured/{i}"
             self._meshcat.SetProperty(path, "visible", bool(seen), t)
             if seen:

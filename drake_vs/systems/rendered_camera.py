@@ -14,14 +14,14 @@ from drake_vs.scenario.schema import Scenario
 
 
 class MarkerDetector(LeafSystem):
-    """Input ``color_image`` (ImageRgba8U); output ``measurement`` (3n): the n markers
+    """Input ``color_image`` (ImageRgba8U); output ``detections`` (3n): the n markers
     found in it (core.detection.detect_markers), one Python callback per image."""
 
     def __init__(self, n: int):
         super().__init__()
         self._n = n
         self._image = self.DeclareAbstractInputPort("color_image", AbstractValue.Make(ImageRgba8U()))
-        self.DeclareVectorOutputPort("measurement", 3 * n, self._detect)
+        self.DeclareVectorOutputPort("detections", 3 * n, self._detect)
 
     def _detect(self, context, output):
         output.SetFromVector(detect_markers(self._image.Eval(context).data, self._n))
@@ -54,7 +54,7 @@ def add_rendered_camera(
 ) -> tuple[OutputPort, FrameKeeper]:
     """The sensor on the carrier's camera mount (frame P, X_PC), rendering the carrier's
     scene graph through query_object, and its detector; returns the detector's
-    ``measurement`` port and a FrameKeeper of the images at keep_times [s]."""
+    ``detections`` port and a FrameKeeper of the images at keep_times [s]."""
     color, depth = scenario.render_config().MakeCameras()
     frame, X_PC = mount
     sensor = builder.AddNamedSystem("rendered_camera", RgbdSensor(frame, X_PC, color, depth))
@@ -63,4 +63,4 @@ def add_rendered_camera(
     builder.Connect(sensor.color_image_output_port(), detector.get_input_port())
     keeper = builder.AddNamedSystem("frame_keeper", FrameKeeper(keep_times, period))
     builder.Connect(sensor.color_image_output_port(), keeper.get_input_port())
-    return detector.GetOutputPort("measurement"), keeper
+    return detector.GetOutputPort("detections"), keeper

@@ -1,23 +1,24 @@
 """The servo's three LeafSystems, each a thin wrapper of one part of the servo core's tick.
 
 The loop, once per control period: a carrier's camera pose X_WC (as a vector) ->
-CameraProjection -> measurement -> PoseEstimator -> estimate -> ServoController
-(discrete state: the command, of twist [omega; v], mode and estimate, and the memory)
--> the carrier's twist input. Each system has one Python callback per tick (the
+CameraProjection -> detections -> the camera's chain (systems.camera_chain) ->
+measurement -> PoseEstimator -> estimate -> ServoController (discrete state: the
+command, of twist [omega; v], mode, estimate, time and the twists before, and the
+memory) -> the carrier's twist input. Each system has one Python callback per tick (the
 controller's command is a state output, so there is no algebraic loop).
 """
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from drake_vs.core.camera import measure
+from drake_vs.core.camera import STAMP, measure
 from drake_vs.core.servo import Command, Estimate, Memory, ServoSpec, control, estimate
 
 
 class CameraProjection(LeafSystem):
     """A pinhole camera looking at fixed points.
 
-    Input ``pose`` (12): X_WC as the rows of [R_WC | p_WC]. Output ``measurement`` (3n):
+    Input ``pose`` (12): X_WC as the rows of [R_WC | p_WC]. Output ``detections`` (3n):
     the measured (u, v) [px] of each point, with optional Gaussian noise, then 1 for each
     point in front of the camera, inside the image and not occluded, else 0
     (camera.split_measurement). The noise is a deterministic function of (seed, time), so
@@ -37,7 +38,7 @@ class CameraProjection(LeafSystem):
         self._seed = int(seed)
         self._occlusions = [(float(start), float(end), list(points)) for start, end, points in occlusions]
         self._pose = self.DeclareVectorInputPort("pose", 12)
-        self.DeclareVectorOutputPort("measurement", 3 * len(self._p_WP), self._measure)
+        self.DeclareVectorOutputPort("detections", 3 * len(self._p_WP), self._measure)
 
     def _measure(self, context, output):
         x = measure(self._p_WP, self._pose.Eval(context).reshape(3, 4), self._K, *self._size)
@@ -54,18 +55,18 @@ class CameraProjection(LeafSystem):
 class PoseEstimator(LeafSystem):
     """Relative pose from the measured and the desired image points (servo.estimate).
 
-    Inputs ``measurement`` (3n) and ``prior`` (servo.Command.SIZE), the controller's last
-    command: the twist held since, and the estimate whose warm start it moves into this
-    one's. Output ``estimate`` (servo.Estimate.SIZE). No state: the controller holds the
-    last command.
+    Inputs ``measurement`` (3n + camera.STAMP: the frame that arrived, if any) and
+    ``prior`` (servo.Command), the controller's last command: the twists held since, and
+    the estimate whose warm start and points they move into this one's. Output
+    ``estimate`` (servo.Estimate.size(n)). No state: the controller holds the last command.
     """
 
     def __init__(self, spec: ServoSpec):
         super().__init__()
         self._spec = spec
-        self._measurement = self.DeclareVectorInputPort("measurement", 3 * len(spec.m_desired))
-        self._prior = self.DeclareVectorInputPort("prior", Command.SIZE)
-        self.DeclareVectorOutputPort("estimate", Estimate.SIZE, self._calc)
+        self._measurement = self.DeclareVectorInputPort("measurement", 3 * spec.n + STAMP)
+        self._prior = self.DeclareVectorInputPort("prior", Command.size(spec.n, spec.history))
+        self.DeclareVectorOutputPort("estimate", Estimate.size(spec.n), self._calc)
 
     def _calc(self, context, output):
         output.SetFromVector(estimate(self._spec, self._measurement.Eval(context), self._prior.Eval(context)))
@@ -74,26 +75,28 @@ class PoseEstimator(LeafSystem):
 class ServoController(LeafSystem):
     """The switching visual servo (or a baseline), sampled every `period` seconds (servo.control).
 
-    Inputs ``measurement`` (3n) and ``estimate`` (servo.Estimate.SIZE). State output
-    ``command`` (servo.Command.SIZE), held between updates: the twist [omega; v] in frame C
-    [rad/s; m/s], the mode and the estimate the twist was computed from (the estimator's
-    next prior). The memory of servo.control is discrete state too.
+    Input ``estimate`` (servo.Estimate.size(n)). State output ``command``
+    (servo.Command.size(n, history)), held between updates: the twist [omega; v] in frame
+    C [rad/s; m/s], the mode, the estimate the twist was computed from, the time and the
+    twists before it (the estimator's next prior). The memory of servo.control is
+    discrete state too.
     """
 
     def __init__(self, spec: ServoSpec):
         super().__init__()
         self._spec = spec
-        self._measurement = self.DeclareVectorInputPort("measurement", 3 * len(spec.m_desired))
-        self._estimate = self.DeclareVectorInputPort("estimate", Estimate.SIZE)
-        command = self.DeclareDiscreteState(Command.initial())
-        memory = self.DeclareDiscreteState(Memory.initial(len(spec.m_desired)))
+        self._estimate = self.DeclareVectorInputPort("estimate", Estimate.size(spec.n))
+        command = self.DeclareDiscreteState(Command.initial(spec.n, spec.history, spec.period))
+        memory = self.DeclareDiscreteState(Memory.initial(spec.n))
         self.DeclareStateOutputPort("command", command)
         self.DeclarePeriodicDiscreteUpdateEvent(spec.period, 0.0, self._update)
         # The groups' indices as ints, which pydrake takes fastest.
         self._command, self._memory = int(command), int(memory)
 
     def _update(self, context, state):
-        memory = context.get_discrete_state().value(self._memory)
-        command, memory = control(self._spec, memory, self._measurement.Eval(context), self._estimate.Eval(context))
+        discrete = context.get_discrete_state()
+        previous, memory = discrete.value(self._command), discrete.value(self._memory)
+        time = context.get_time()
+        command, memory = control(self._spec, memory, self._estimate.Eval(context), previous, time)
         state.set_value(self._command, command)
         state.set_value(self._memory, memory)

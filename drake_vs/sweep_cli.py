@@ -111,10 +111,10 @@ def _dask_executor(address: str, timeout: float, worker_timeout: float):
         from distributed.versions import VersionMismatchWarning
     except ImportError:
         raise ScenarioError("--scheduler needs Dask's distributed: pip install 'drake_vs[cluster]'") from None
-    # Dask's client logs a lost scheduler as tracebacks, and warns of workers without
-    # numpy: the sweep says what went wrong itself, in one line.
-    for name in ["distributed", *logging.root.manager.loggerDict]:
-        if name.split(".")[0] == "distributed":
+    # Dask's client (and tornado, under it) logs a lost scheduler as tracebacks, and warns
+    # of workers without numpy: the sweep says what went wrong itself, in one line.
+    for name in ["distributed", "tornado", *logging.root.manager.loggerDict]:
+        if name.split(".")[0] in ("distributed", "tornado"):
             logging.getLogger(name).setLevel(logging.CRITICAL + 1)
     warnings.filterwarnings("ignore", category=VersionMismatchWarning)
     # Client's own timeout covers the TCP connection, not a service that accepts it and

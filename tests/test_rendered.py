@@ -14,7 +14,6 @@ from drake_vs.bench import detector_accuracy
 from drake_vs.carriers import build_carrier
 from drake_vs.core.camera import project, split_measurement
 from drake_vs.core.detection import DETECTOR_PIXEL_NOISE, detect_markers, marker_colours
-from drake_vs.core.switching import Mode
 from drake_vs.diagram import add_camera, simulate
 from drake_vs.results.summary import summarize
 from drake_vs.scenario import load_scenario

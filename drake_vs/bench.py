@@ -1,8 +1,8 @@
 """Benchmarks: python -m drake_vs.bench [--json] [--repeats N].
 
-Reports the median cost of one control tick's math (projection, pose estimation and
-the switching law) for several point counts, and with the CBF law's QP solved at every
-tick; the realtime factor of the free-flying
+Reports the median cost of one control tick's math (pose estimation and the switching
+law, replayed on the noisy frames of a closed loop) for several point counts, and with
+the CBF law's QP solved at every tick; the realtime factor of the free-flying
 diagram on Example 2 and of the arm diagrams on the arm examples (6 and 7 joints),
 beside the same core stepped in a plain loop on Example 2; the sweep throughput in
 trials per minute; and, for the rendered camera, its realtime factor and the marker
@@ -13,7 +13,6 @@ meant for noisy machines.
 import argparse
 import copy
 import dataclasses
-import itertools
 import json
 import statistics
 import sys
@@ -47,10 +46,13 @@ RENDERED_SCENARIOS = ("example2_rendered.yaml",)
 POINT_COUNTS = (8, 32, 128, 512)
 
 
+REPLAY_TICKS = 200  # 10 s of Example 2's period: the large first motions and the approach
+
+
 def tick_case(n: int, seed: int = 0):
-    """A tick's inputs for n points: the servo spec, the points, the true K, a camera pose
-    from which every point is inside the image, and 256 draws of 0.25 px pixel noise (so
-    that the refinement works from the previous tick's estimate, as in a run)."""
+    """A tick's inputs for n points: the servo spec (0.25 px of assumed pixel noise), the
+    points p_WP (m), the true K, a start X_WC from which every point is inside the image,
+    and REPLAY_TICKS draws of 0.25 px pixel noise."""
     scenario = load_scenario(EXAMPLE2)
     K = scenario.K()
     rng = np.random.default_rng(seed)
@@ -63,37 +65,52 @@ def tick_case(n: int, seed: int = 0):
         depths_desired=p_WP[:, 2].copy(),
         pixel_noise=0.25,
     )
-    return spec, p_WP, K, X_WC, rng.normal(scale=0.25, size=(256, n, 2))
+    return spec, p_WP, K, X_WC, rng.normal(scale=0.25, size=(REPLAY_TICKS, n, 2))
 
 
-def control_tick(core: ServoCore, p_WP: np.ndarray, K: np.ndarray, X_WC: RigidTransform, noise: np.ndarray):
-    """The math of one tick, as the diagram runs it: projection, then the servo core."""
-    pixels, depths = project(p_WP, X_WC, K)
-    return core.step(pixels + noise, depths > 0)
+def closed_loop(spec, p_WP: np.ndarray, K: np.ndarray, X_WC: RigidTransform, noise: np.ndarray):
+    """(frames, modes): the noisy frames (pixels, visible) a servo core sees when its twists
+    move the free-flying camera from X_WC, one per noise draw, and its modes. Replayed,
+    each tick's frame agrees with what the core predicts from its twists, as in a run."""
+    core, frames, modes = ServoCore(spec), [], []
+    for draw in noise:
+        pixels, depths = project(p_WP, X_WC, K)
+        frames.append((pixels + draw, depths > 0))
+        mode, twist, _ = core.step(*frames[-1])
+        modes.append(mode)
+        X_WC = integrate_body_twist(X_WC, twist, spec.period)
+    return frames, modes
+
+
+def replay_microseconds(spec, frames: list, repeats: int) -> float:
+    """Median over repeats of the time per tick [µs] of a new servo core stepped on the
+    frames: estimation and control law, as the Diagram's two systems call them."""
+
+    def replay():
+        core = ServoCore(spec)
+        for frame in frames:
+            core.step(*frame)
+
+    replay()
+    return 1e6 * statistics.median(timeit.repeat(replay, number=1, repeat=repeats)) / len(frames)
 
 
 def tick_microseconds(n: int, repeats: int) -> float:
     spec, p_WP, K, X_WC, noise = tick_case(n)
-    core = ServoCore(spec)
-    draws = itertools.cycle(noise)
-    number = max(20, 4000 // n)
-    times = timeit.repeat(lambda: control_tick(core, p_WP, K, X_WC, next(draws)), number=number, repeat=repeats)
-    return 1e6 * statistics.median(times) / number
+    return replay_microseconds(spec, closed_loop(spec, p_WP, K, X_WC, noise)[0], repeats)
 
 
 def cbf_tick(n: int, repeats: int) -> dict:
     """tick_microseconds for the cbf law, its safety filter's QP solved at every tick: the
-    margin is set 10 px beyond the point nearest the border, so that every nominal twist
-    breaks a row. Returns the median [µs] and the share of ticks the filter changed."""
+    margin is set 10 px beyond the point nearest the border at the start, so that the
+    nominal twists break a row. Returns the median [µs] and the share of ticks the filter
+    changed."""
     spec, p_WP, K, X_WC, noise = tick_case(n)
     nearest = float(spec.bands.distances(project(p_WP, X_WC, K)[0]).min())
     cbf = dataclasses.replace(load_scenario(DIAGRAMS / "example2_cbf.yaml").cbf(), margin=nearest + 10.0)
-    core = ServoCore(dataclasses.replace(spec, law="cbf", barrier=barrier(cbf, spec.depths_desired)))
-    draws = itertools.cycle(noise)
-    modes = [control_tick(core, p_WP, K, X_WC, next(draws))[0] for _ in range(len(noise))]
-    number = 200
-    times = timeit.repeat(lambda: control_tick(core, p_WP, K, X_WC, next(draws)), number=number, repeat=repeats)
-    return {"us": 1e6 * statistics.median(times) / number, "filtered": modes.count(Mode.FILTERED) / len(modes)}
+    spec = dataclasses.replace(spec, law="cbf", barrier=barrier(cbf, spec.depths_desired))
+    frames, modes = closed_loop(spec, p_WP, K, X_WC, noise)
+    return {"us": replay_microseconds(spec, frames, repeats), "filtered": modes.count(Mode.FILTERED) / len(modes)}
 
 
 def realtime_factor(name: str, repeats: int) -> float:
@@ -207,7 +224,7 @@ def main(argv=None) -> int:
     if args.json:
         print(json.dumps(results, indent=2))
         return 0
-    print("control tick (projection + estimation + switching law), median µs:")
+    print("control tick (estimation + switching law, on a closed loop's frames), median µs:")
     for n, us in results["tick_us"].items():
         print(f"  n = {n:>3}: {us:8.1f} µs")
     for n, tick in results["cbf_tick"].items():

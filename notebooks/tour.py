@@ -130,6 +130,49 @@ for ax, (label, variant) in zip(axes.ravel(), variants.items(), strict=True):
 fig.tight_layout()
 
 # %% [markdown]
+# ## A real camera: latency, lost frames and wrong matches
+#
+# `camera.latency`, `camera.frame_drop` and `camera.outliers` put a real camera's chain
+# between the image and the controller. The controller brings each frame forward by the
+# latency it assumes (`controller.latency`, by default the camera's), with the twists it
+# commanded since the exposure; told no latency, the same servo acts on where the points
+# were 150 ms ago. Wrong matches are gated against their predictions and left out of the
+# estimate; lost frames are carried over from the prediction.
+
+
+# %%
+def with_chain(base, latency=0.0, assumed=None, frame_drop=0.0, outliers=0.0, noise=0.0):
+    """The scenario with a camera chain, the controller assuming `assumed` [s] of latency
+    (None: the camera's)."""
+    camera = dataclasses.replace(
+        base.camera, latency=latency, frame_drop=frame_drop, outliers=outliers, pixel_noise=noise
+    )
+    controller = dataclasses.replace(base.controller, latency=assumed)
+    simulation = dataclasses.replace(base.simulation, duration=duration)
+    return dataclasses.replace(base, camera=camera, controller=controller, simulation=simulation)
+
+
+chains = {
+    "150 ms, compensated": with_chain(scenario, latency=0.15),
+    "150 ms, not compensated": with_chain(scenario, latency=0.15, assumed=0.0),
+    "5 % wrong matches, 0.25 px": with_chain(scenario, outliers=0.05, noise=0.25),
+    "30 % of frames lost": with_chain(scenario, frame_drop=0.3),
+}
+fig, axes = plt.subplots(2, 2, figsize=(13, 7.5))
+for ax, (label, variant) in zip(axes.ravel(), chains.items(), strict=True):
+    trajectory = simulate(variant)
+    summary = summarize(trajectory, variant)
+    draw_camera_view(ax, trajectory, variant)
+    kept = "every point kept" if summary["fov_kept"] else "a point LOST"
+    ax.set_title(
+        f"{label}: {kept}, {summary['wrong_matches_accepted']} of {summary['wrong_matches']} wrong matches "
+        f"taken, {summary['frames_dropped']} frames lost",
+        fontsize="small",
+    )
+    print(f"--- {label}\n{format_summary(summary)}")
+fig.tight_layout()
+
+# %% [markdown]
 # ## The eye-in-hand arm in Meshcat
 #
 # The same systems on a PA10-like arm: a MultibodyPlant with PD-controlled joints and

@@ -76,12 +76,14 @@ def depths_from_pose(m: np.ndarray, m_desired: np.ndarray, depths_desired: np.nd
         Zd, xd, yd = depths_desired[i], m_desired[i, 0], m_desired[i, 1]
         for k in range(3):
             q[i, k] = Zd * (R_CW[k, 0] * xd + R_CW[k, 1] * yd + R_CW[k, 2])
-        a0, a1 = m[i, 0], m[i, 1]
-        # [a]x with a = (a0, a1, 1): its rows dotted with t and with q give the residual.
-        S = np.array(((0.0, -1.0, a1), (1.0, 0.0, -a0), (-a1, a0, 0.0)))
-        Sq = S @ np.ascontiguousarray(q[i])
-        H += S.T @ S
-        g -= S.T @ Sq
+        # With a = (m, 1), the residual is [a]x (q + t), and [a]x^T [a]x = |a|^2 I - a a^T.
+        a = (m[i, 0], m[i, 1], 1.0)
+        aa = a[0] * a[0] + a[1] * a[1] + 1.0
+        aq = a[0] * q[i, 0] + a[1] * q[i, 1] + q[i, 2]
+        for r in range(3):
+            for c in range(3):
+                H[r, c] += (aa if r == c else 0.0) - a[r] * a[c]
+            g[r] -= aa * q[i, r] - a[r] * aq
     depths = np.full(n, np.nan)
     scale = max(H[0, 0], H[1, 1], H[2, 2])
     if n < 2 or not abs(np.linalg.det(H)) > 1e-12 * scale**3:
@@ -116,12 +118,12 @@ def reproject(R_CW: np.ndarray, t: np.ndarray, m_desired: np.ndarray, depths_des
     pixels, depths = np.full((n, 2), np.nan), np.empty(n)
     for i in range(n):
         Zd, xd, yd = depths_desired[i], m_desired[i, 0], m_desired[i, 1]
-        c = np.empty(3)
-        for k in range(3):
-            c[k] = Zd * (R_CW[k, 0] * xd + R_CW[k, 1] * yd + R_CW[k, 2]) + t[k]
-        depths[i] = c[2]
-        if c[2] > 1e-9:
-            xn, yn = c[0] / c[2], c[1] / c[2]
+        c0 = Zd * (R_CW[0, 0] * xd + R_CW[0, 1] * yd + R_CW[0, 2]) + t[0]
+        c1 = Zd * (R_CW[1, 0] * xd + R_CW[1, 1] * yd + R_CW[1, 2]) + t[1]
+        c2 = Zd * (R_CW[2, 0] * xd + R_CW[2, 1] * yd + R_CW[2, 2]) + t[2]
+        depths[i] = c2
+        if c2 > 1e-9:
+            xn, yn = c0 / c2, c1 / c2
             pixels[i, 0] = K_hat[0, 0] * xn + K_hat[0, 1] * yn + K_hat[0, 2]
             pixels[i, 1] = K_hat[1, 1] * yn + K_hat[1, 2]
     return pixels, depths

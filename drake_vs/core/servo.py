@@ -32,7 +32,7 @@ import numpy as np
 
 from drake_vs.core import CACHE_KERNELS
 from drake_vs.core.barrier import FILTERED_LAWS, ROWS_PER_POINT, Barrier, SafetyFilter, barrier_rows, shortfall
-from drake_vs.core.camera import border_distance, frame_stamp, normalize_visible, split_measurement
+from drake_vs.core.camera import STAMP, border_distance, frame_stamp, normalize_visible, split_measurement
 from drake_vs.core.estimation import (
     MIN_POINTS,
     MIN_TRACKED_POINTS,
@@ -142,29 +142,30 @@ class ServoSpec:
         )
 
     @functools.cached_property
-    def _controller_constants(self) -> tuple:
-        """The spec as the compiled control takes it. The bands and gains cross as float
-        arrays, which numba takes in at half the cost of named tuples."""
-        arrays = (self.K_hat, self.K_hat_inv, self.m_desired, self.depths_desired)
-        bands, gains = np.array(self.bands, dtype=float), np.array(self.gains, dtype=float)
-        thresholds = (self.rotation_threshold, self.stop_threshold, self.hysteresis)
-        ticks = (self.ticks(self.dwell), self.ticks(self.max_retreat))
-        return (
-            LAWS.index(FILTERED_LAWS.get(self.law, self.law)),
-            bands,
-            gains,
-            *(np.ascontiguousarray(a, dtype=float) for a in arrays),
-            *map(float, thresholds),
-            *ticks,
-            float(self.terminal_error),
-        )
-
-    @functools.cached_property
     def _view_constants(self) -> tuple:
         """The spec as the compiled bringing forward takes it."""
         arrays = (self.K_hat, self.K_hat_inv, self.m_desired)
         K_hat, K_hat_inv, m_desired = (np.ascontiguousarray(a, dtype=float) for a in arrays)
         return (self.period, K_hat, K_hat_inv, m_desired, self.squared_error, self.latency + self.frame_timeout)
+
+    @functools.cached_property
+    def _controller_constants(self) -> tuple:
+        """The spec as the compiled control takes it: the view's constants, then the law's.
+        The bands and gains cross as float arrays, which numba takes in at half the cost
+        of named tuples."""
+        bands, gains = np.array(self.bands, dtype=float), np.array(self.gains, dtype=float)
+        thresholds = (self.rotation_threshold, self.stop_threshold, self.hysteresis)
+        ticks = (self.ticks(self.dwell), self.ticks(self.max_retreat))
+        return (
+            *self._view_constants,
+            LAWS.index(FILTERED_LAWS.get(self.law, self.law)),
+            bands,
+            gains,
+            np.ascontiguousarray(self.depths_desired, dtype=float),
+            *map(float, thresholds),
+            *ticks,
+            float(self.terminal_error),
+        )
 
     @functools.cached_property
     def _safety_filter(self) -> SafetyFilter:
@@ -246,25 +247,27 @@ class Estimate:
 
     @staticmethod
     def from_vector(x: np.ndarray) -> "Estimate":
+        x = x.copy()  # the fields are views of this copy
         fit = None
         if x[_HAS_FIT] > 0.5:
-            R_CW, t_fit = x[_FIT_R : _FIT_R + 9].reshape(3, 3).copy(), x[_FIT_T : _FIT_T + 3].copy()
-            fit = EssentialFit(R_CW, t_fit, float(x[_FIT_COST]))
-        r, t_dir = x[_R : _R + 3].copy(), x[_T_DIR : _T_DIR + 3].copy()
+            fit = EssentialFit(x[_FIT_R : _FIT_R + 9].reshape(3, 3), x[_FIT_T : _FIT_T + 3], float(x[_FIT_COST]))
         status, parallax, residual = EstimateStatus(int(x[_STATUS])), float(x[_PARALLAX]), float(x[_RESIDUAL])
-        pixels, depths, seen = _estimate_points(x)
-        t = x[_T_FULL : _T_FULL + 3].copy()
+        pose = RelativePose(status, x[_R : _R + 3], x[_T_DIR : _T_DIR + 3], parallax, residual, fit)
+        pixels, depths, seen = _points_of_estimate(x)
+        t = x[_T_FULL : _T_FULL + 3]
+        known = t[0] != 0.0 or t[1] != 0.0 or t[2] != 0.0
+        exposure, fresh, stamp = float(x[_EXPOSURE]), bool(x[_FRESH] > 0.5), float(x[_STAMP])
         return Estimate(
-            RelativePose(status, r, t_dir, parallax, residual, fit),
+            pose,
             float(x[_IMAGE_ERROR]),
             fit,
-            pixels.copy(),
+            pixels,
             seen.astype(int),
-            depths.copy(),
-            float(x[_EXPOSURE]),
-            bool(x[_FRESH] > 0.5),
-            float(x[_STAMP]),
-            t if t.any() else None,
+            depths,
+            exposure,
+            fresh,
+            stamp,
+            t if known else None,
         )
 
     @staticmethod
@@ -284,12 +287,15 @@ class Estimate:
         }
 
 
-@numba.njit(cache=CACHE_KERNELS)
-def _estimate_points(x: np.ndarray):
-    """(pixels (n, 2), depths (n,), seen (n,)) of an estimate vector."""
+def _points_of_estimate(x: np.ndarray):
+    """(pixels (n, 2) [px], depths (n,) [m], seen (n,)) of an estimate vector: views,
+    not copies."""
     n = (x.shape[0] - _POINTS) // 4
     points = x[_POINTS:]
     return points[: 2 * n].reshape(n, 2), points[2 * n : 3 * n], points[3 * n :]
+
+
+_estimate_points = numba.njit(cache=CACHE_KERNELS)(_points_of_estimate)  # the same, in the kernels
 
 
 @numba.njit(cache=CACHE_KERNELS)
@@ -461,8 +467,8 @@ def _estimate(
                 u, v = prior_pixels[i, 0], prior_pixels[i, 1]
                 x = K_hat_inv[0, 0] * u + K_hat_inv[0, 1] * v + K_hat_inv[0, 2]
                 y = K_hat_inv[1, 0] * u + K_hat_inv[1, 1] * v + K_hat_inv[1, 2]
-                q = np.array((Z * x - X[0, 3], Z * y - X[1, 3], Z - X[2, 3]))
-                predicted_depths[i] = X[0, 2] * q[0] + X[1, 2] * q[1] + X[2, 2] * q[2]
+                q0, q1, q2 = Z * x - X[0, 3], Z * y - X[1, 3], Z - X[2, 3]
+                predicted_depths[i] = X[0, 2] * q0 + X[1, 2] * q1 + X[2, 2] * q2
     # The gate: a point seen where its prediction does not put it is a candidate for a
     # wrong match; one without a prediction is judged by the fit alone.
     has_prediction = predicted_depths > 0.0
@@ -513,7 +519,8 @@ def _estimate(
         t_full, seen_depths = depths_from_pose(m, m_desired_all[consistent], depths_desired[consistent], R_CW)
         depths[consistent] = seen_depths
     x[_T_FULL : _T_FULL + 3] = t_full
-    if t_full.any():  # the others where the fit puts them: a prediction that does not drift from frame to frame
+    if t_full.any() and not consistent.all():
+        # The others where the fit puts them: a prediction that does not drift from frame to frame.
         modelled, modelled_depths = reproject(R_CW, t_full, m_desired_all, depths_desired, K_hat)
         predicted, predicted_depths = modelled, modelled_depths
     points_pixels, points_depths, points_seen = _estimate_points(x)
@@ -657,6 +664,8 @@ def _fit_consistent(
         status, r, t_dir, parallax, residual, has_fit, R, t, cost = fitted
         if status == _TOO_FEW_POINTS or status == _DEGENERATE:
             return fitted + (consistent,)
+        if has_prior and has_prediction[candidates].all():  # each candidate passed its prediction's gate
+            return fitted + (consistent,)
         e = model_residuals(status, r, R, t, m_all, m_desired_all, K2, A)
         explained = np.abs(e) <= fit_gate
         kept = candidates & (has_prediction | explained)
@@ -760,9 +769,9 @@ def control(spec: ServoSpec, memory: np.ndarray, estimate: np.ndarray, command: 
     FILTERED when it changed the twist (CONVERGED stays), FALLBACK (backward motion, law
     (5)) when its QP has no solution.
     """
-    view = _view(estimate, command, time, *spec._view_constants)
-    result, memory = _control(memory, estimate, view, command, time, *spec._controller_constants)
+    result, memory = _control(memory, estimate, command, time, *spec._controller_constants)
     if spec.barrier is not None:
+        view = _view(estimate, command, time, *spec._view_constants)
         mode, twist = _filter(spec, int(result[_MODE]), result[_TWIST : _TWIST + 6].copy(), view)
         result[_MODE], result[_TWIST : _TWIST + 6] = mode, twist
     return result, memory
@@ -833,15 +842,17 @@ _TOO_FEW_POINTS, _DEGENERATE = int(EstimateStatus.TOO_FEW_POINTS), int(EstimateS
 def _control(
     memory,
     estimate,
-    view,
     previous,
     time,
-    law,
-    bands,
-    gains,
+    period,
     K_hat,
     K_hat_inv,
     m_desired,
+    squared,
+    max_age,
+    law,
+    bands,
+    gains,
     depths_desired,
     rotation_threshold,
     stop_threshold,
@@ -852,6 +863,7 @@ def _control(
 ):
     bands = ImageBands(bands[0], bands[1], bands[2], bands[3])
     gains = Gains(gains[0], gains[1], gains[2], gains[3])
+    view = _view(estimate, previous, time, period, K_hat, K_hat_inv, m_desired, squared, max_age)
     fresh, detections, consistent, r, t_dir, error = view
     pixels, visible = split_measurement(detections)
     last_state, held, retreat, last_margin, last_zones, given_up = _memory_parts(memory)
@@ -923,8 +935,10 @@ class ServoCore:
         """One tick on measured pixels (n, 2) [px] and the visibility mask (n,) of a frame
         exposed at `exposure` [s] (default: now), or on no frame (arrived False), the
         previous twist having been held for one period: (mode, twist [omega; v], estimate)."""
-        exposure = self.time if exposure is None else exposure
-        measurement = np.concatenate((np.ravel(pixels), visible, (exposure, float(arrived)))).astype(float)
+        n = self.spec.n
+        measurement = np.empty(3 * n + STAMP)
+        measurement[: 2 * n], measurement[2 * n : 3 * n] = np.ravel(pixels), visible
+        measurement[3 * n :] = self.time if exposure is None else exposure, arrived
         est = estimate(self.spec, measurement, self.command)
         self.command, self.memory = control(self.spec, self.memory, est, self.command, self.time)
         self.time = (round(self.time / self.spec.period) + 1) * self.spec.period

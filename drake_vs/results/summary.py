@@ -98,6 +98,13 @@ def camera_chain_figures(tr: Trajectory, s: Scenario, period: float) -> dict:
     }
 
 
+def _factor(factor: float | None) -> str:
+    """A realtime factor as 403x, 12.4x or 0.48x."""
+    if factor is None:
+        return "?x"
+    return f"{factor:.0f}x" if factor >= 100 else f"{factor:.3g}x"
+
+
 def format_summary(summary: dict) -> str:
     """A few human-readable lines."""
     s = summary
@@ -112,7 +119,7 @@ def format_summary(summary: dict) -> str:
             f"farthest {s['max_distance_to_target']:.3f} m from the target",
             f"final error {1000 * s['final_position_error']:.3f} mm, {np.degrees(s['final_rotation_error']):.4f} deg; "
             f"largest image shift per tick {s['max_tick_shift_px']:.2f} px",
-            f"simulated {s['simulated_time']:.1f} s in {s['wall_time']:.2f} s ({s['realtime_factor']:.0f}x real time)",
+            f"simulated {s['simulated_time']:.1f} s in {s['wall_time']:.2f} s ({_factor(s['realtime_factor'])} real time)",
         )
         + ((f"robot status: {s['robot_status']}",) if s["robot_status"] else ())
     )

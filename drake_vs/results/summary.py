@@ -119,7 +119,8 @@ def format_summary(summary: dict) -> str:
             f"farthest {s['max_distance_to_target']:.3f} m from the target",
             f"final error {1000 * s['final_position_error']:.3f} mm, {np.degrees(s['final_rotation_error']):.4f} deg; "
             f"largest image shift per tick {s['max_tick_shift_px']:.2f} px",
-            f"simulated {s['simulated_time']:.1f} s in {s['wall_time']:.2f} s ({_factor(s['realtime_factor'])} real time)",
+            f"simulated {s['simulated_time']:.1f} s in {s['wall_time']:.2f} s "
+            f"({_factor(s['realtime_factor'])} real time)",
         )
         + ((f"robot status: {s['robot_status']}",) if s["robot_status"] else ())
     )

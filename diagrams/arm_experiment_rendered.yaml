@@ -5,8 +5,8 @@
 # as with noisy pixels.
 #
 # On the 7-DOF arm of arm7_example2.yaml: on the PA10-like arm, placed as in
-# arm_experiment.yaml, the arm's own links hide target.points[4] at 18.7 s, and with
-# 7 points left the servo holds (tests/test_rendered.py shows it); placed on the other
+# arm_experiment.yaml, the arm's own links hide target.points[4] at 18.7 s, and the servo
+# goes on with 7, the hidden one followed by its prediction (tests/test_rendered.py); placed on the other
 # side, it runs into a joint limit. The analytic camera cannot see this: it looks through
 # the robot.
 camera:

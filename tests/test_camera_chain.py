@@ -234,33 +234,6 @@ def test_a_point_far_from_its_prediction_is_flagged_and_the_fit_stays(example2):
     assert rotation_angles(rotation_exp(est.pose.r).T @ R_true) < 1e-6
 
 
-def test_a_flagged_point_counts_where_it_lies_nearer_the_border(example2):
-    """A flagged point's pixel, the one Table I and the next prediction start from, is its
-    prediction, or its measurement when that lies nearer the border: a wrong match at the
-    image's centre leaves it where it was predicted; one 1 px from the border puts it
-    there, so that no point is counted further inside than it was seen (and a point
-    flagged because its prediction went wrong is tracked again from where it is seen)."""
-    p_WP, X_WC, pixels, desired = _views(n=8)
-    spec = _spec_for(example2, p_WP, noise=0.0)
-    i = int(np.argmax(spec.bands.distances(pixels)))  # the point deepest inside the image
-
-    def flagged(reading):
-        core = ServoCore(spec)
-        _, twist, _ = core.step(pixels, np.ones(8, bool))
-        truth = project(p_WP, integrate_body_twist(X_WC, twist, spec.period), K_PAPER)[0]
-        measured = truth.copy()
-        measured[i] = reading
-        _, _, est = core.step(measured, np.ones(8, bool))
-        assert est.seen[i] == INCONSISTENT
-        return truth[i], est.pixels[i]
-
-    truth, at_centre = flagged([160.0, 100.0])
-    assert np.linalg.norm(truth - [160.0, 100.0]) > 20.0 and spec.bands.distances(truth[None])[0] > 10.0
-    np.testing.assert_allclose(at_centre, truth, atol=0.05)
-    _, at_edge = flagged([1.0, 100.0])
-    np.testing.assert_array_equal(at_edge, [1.0, 100.0])
-
-
 def test_a_flagged_points_prediction_drives_table_i_not_its_measurement(example2):
     """A wrong match at the image's centre while the point is predicted in A2 (2 px from
     the border): S3, as the prediction asks; the same point seen there as a consistent

@@ -139,8 +139,6 @@ class ServoSpec:
             *noise_terms,
             *self.gates,
             self.latency,
-            float(self.bands.width),
-            float(self.bands.height),
         )
 
     @functools.cached_property
@@ -434,8 +432,6 @@ def _estimate(
     prediction_gate,
     fit_gate,
     latency,
-    width,
-    height,
 ):
     n = m_desired_all.shape[0]
     prior = command[_USED : _USED + estimate_size(n)]
@@ -528,22 +524,18 @@ def _estimate(
         modelled, modelled_depths = reproject(R_CW, t_full, m_desired_all, depths_desired, K_hat)
         predicted, predicted_depths = modelled, modelled_depths
     points_pixels, points_depths, points_seen = _estimate_points(x)
-    seen_margin = border_distance(pixels, width, height)
-    predicted_margin = border_distance(predicted, width, height)
     for i in range(n):
         if consistent[i]:
             points_pixels[i] = pixels[i]
             points_depths[i] = depths[i]
             points_seen[i] = CONSISTENT
-            continue
-        points_seen[i] = INCONSISTENT if visible[i] else NOT_SEEN
-        points_depths[i] = predicted_depths[i]
-        # An inconsistent point is where it was predicted, or where it was seen when that is
-        # nearer the border (or it has no prediction): Table I never counts it further
-        # inside than its measurement, and a point flagged because the prediction went
-        # wrong is tracked again from where it was seen.
-        as_seen = visible[i] and not (predicted_depths[i] > 0.0 and predicted_margin[i] <= seen_margin[i])
-        points_pixels[i] = pixels[i] if as_seen else predicted[i]
+        elif visible[i] and not predicted_depths[i] > 0.0:  # inconsistent, and no prediction: as seen
+            points_pixels[i] = pixels[i]
+            points_seen[i] = INCONSISTENT
+        else:
+            points_pixels[i] = predicted[i]
+            points_depths[i] = predicted_depths[i]
+            points_seen[i] = INCONSISTENT if visible[i] else NOT_SEEN
     return x
 
 
@@ -757,8 +749,7 @@ def control(spec: ServoSpec, memory: np.ndarray, estimate: np.ndarray, command: 
     it is left out, and the servo goes on with the visible points (holding if too few
     remain for an estimate). The baselines leave every missing point out. A point seen
     where it was not predicted (a wrong match) counts for Table I where it was predicted,
-    or where it was seen if that is nearer the border, and not for the estimate and the
-    laws.
+    and not for the estimate and the laws.
 
     The CBF laws pass their baseline's twist through the safety filter (core.barrier):
     FILTERED when it changed the twist (CONVERGED stays), FALLBACK (backward motion, law
@@ -892,7 +883,7 @@ def _control(
         else:
             # Table I, keeping the last state for at least the dwell unless Table I asks
             # for a more restrictive one (S3 is never delayed). Every point seen counts,
-            # a flagged one where the estimate put it (_estimate).
+            # a wrong match where it was predicted.
             near = zones[visible]
             m_seen = normalize_visible(pixels, visible, K_hat_inv)
             state = switching_mode(

@@ -12,7 +12,7 @@ from pydrake.systems.primitives import LogVectorOutput, Multiplexer, Selector, S
 
 from drake_vs.carriers import Carrier, build_carrier
 from drake_vs.carriers.robot import drake_message
-from drake_vs.core.camera import project_poses
+from drake_vs.core.camera import STAMP, project_poses
 from drake_vs.core.servo import Command, ServoSpec
 from drake_vs.core.switching import Mode
 from drake_vs.results.trajectory import CarrierStatus, Trajectory
@@ -28,11 +28,13 @@ FRAMES_KEPT = 6  # images a rendered camera keeps of a run, for figures/camera_f
 
 
 def add_servo(builder: DiagramBuilder, spec: ServoSpec, measurement: OutputPort):
-    """Adds estimation and control, fed by a ``measurement`` port (3n + camera.STAMP), and
+    """Adds estimation and control, fed by a ``measurement`` port (3n + camera.STAMP, or 3n
+    detections from a camera without a chain: exposed and arriving at each tick), and
     a Selector of the parts of the controller's command. Returns the ports of the logged
     part of the ``command`` (servo.Command.logged: twist, mode, estimate), its ``twist``
     (6) and its ``mode`` (1); the caller connects the twist to whatever moves the camera."""
-    estimator = builder.AddNamedSystem("pose_estimator", PoseEstimator(spec))
+    stamped = measurement.size() == 3 * spec.n + STAMP
+    estimator = builder.AddNamedSystem("pose_estimator", PoseEstimator(spec, stamped))
     controller = builder.AddNamedSystem("controller", ServoController(spec))
     parts = builder.AddNamedSystem("command_parts", Selector(_command_parts(spec)))
     command = controller.GetOutputPort("command")
@@ -68,9 +70,10 @@ def add_camera(builder: DiagramBuilder, scenario: Scenario, carrier: Carrier, bo
     controller: the analytic projection of the points from its ``pose``, or, for
     camera.measurement rendered, the images rendered at its camera mount and the markers
     found in them; then the chain's lost frames, wrong matches and latency
-    (systems.camera_chain). Returns the ``measurement`` port (3n + camera.STAMP), the
-    chain's ``faults`` port and, for a rendered camera, the FrameKeeper of a few images
-    (FRAMES_KEPT, spread over the run), else None."""
+    (systems.camera_chain). Returns the ``measurement`` port (3n + camera.STAMP; 3n
+    without a chain), the chain's ``faults`` port (None without a chain) and, for a
+    rendered camera, the FrameKeeper of a few images (FRAMES_KEPT, spread over the run),
+    else None."""
     s = scenario
     keeper = None
     if s.camera.measurement == "rendered":
@@ -115,7 +118,8 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> ServoDi
     command, twist, mode = add_servo(builder, spec, measurement)
     builder.Connect(twist, body.GetInputPort("twist"))
     logged = {"command": command, "pose": body.GetOutputPort("pose"), "status": body.GetOutputPort("status")}
-    logged["faults"] = faults
+    if faults is not None:
+        logged["faults"] = faults
     logged.update({name: body.GetOutputPort(name) for name in carrier.logged})
     if meshcat is not None:
         _add_view(builder, scenario, meshcat, carrier, body, measurement, spec.period)
@@ -153,7 +157,8 @@ def _add_view(builder, scenario: Scenario, meshcat: Meshcat, carrier: Carrier, b
     size = np.linalg.norm(p_W - center, axis=1).max()
     meshcat.SetCameraPose(X_UW @ (center + size * np.array([-2.0, -1.0, -1.0])), X_UW @ center)
     image_depth = 0.5 * float(scenario.points()[:, 2].min())
-    view = builder.AddNamedSystem("servo_view", ServoView(meshcat, scenario, image_depth, not has_geometry, period))
+    view = ServoView(meshcat, scenario, image_depth, not has_geometry, period, measurement.size())
+    view = builder.AddNamedSystem("servo_view", view)
     builder.Connect(body.GetOutputPort("X_WC"), view.GetInputPort("X_WC"))
     builder.Connect(measurement, view.GetInputPort("measurement"))
 
@@ -254,6 +259,7 @@ def simulate(
     pose = rows["pose"].reshape(-1, 3, 4)  # [R_WC | p_WC]
     rotations, positions = pose[:, :, :3].copy(), pose[:, :, 3].copy()
     image_points, depth = project_poses(scenario.points(), rotations, positions, scenario.K())
+    faults = rows.get("faults", np.zeros((len(positions), 1 + servo.spec.n)))  # none without a chain
     return Trajectory(
         time=log.sample_times()[kept][:-1],
         camera_position=positions,
@@ -261,8 +267,8 @@ def simulate(
         image_points=image_points,
         depth=depth,
         **Command.unpack(rows["command"]),
-        frame_dropped=rows["faults"][:, 0] > 0.5,
-        wrong_matches=rows["faults"][:, 1:] > 0.5,
+        frame_dropped=faults[:, 0] > 0.5,
+        wrong_matches=faults[:, 1:] > 0.5,
         wall_time=wall_time,
         arm=servo.carrier.record(rows, status),
         camera_frames=servo.frame_keeper.frames if servo.frame_keeper else [],

@@ -73,9 +73,11 @@ class Clock(LeafSystem):
 def test_a_frame_reaches_the_controller_exactly_the_latency_after_its_exposure(example2, latency_ticks):
     """Read as the controller's update reads it, the measurement at tick k is the frame
     exposed `latency` earlier, stamped with that time; the ticks before the first arrives
-    bring no frame, and no frame arrives twice."""
+    bring no frame, and no frame arrives twice. (A drop rate of 1e-12 keeps the chain a
+    system at zero latency too.)"""
     period = example2.controller.period
     example2.camera.latency = latency_ticks * period
+    example2.camera.frame_drop = 1e-12
     builder = DiagramBuilder()
     clock = builder.AddSystem(Clock(8))  # detections that say when they were exposed
     measurement, _ = add_camera_chain(builder, clock.get_output_port(), example2, period)
@@ -92,6 +94,20 @@ def test_a_frame_reaches_the_controller_exactly_the_latency_after_its_exposure(e
             assert value[0] == pytest.approx(exposure)  # the detections of that exposure
             exposures.append(exposure)
     assert len(set(exposures)) == len(exposures) == len(recorder.read) - latency_ticks
+
+
+def test_a_perfect_chain_is_the_detections_themselves(example2):
+    """No latency, no loss, no wrong match: no chain system and no faults port; the
+    estimator stamps each frame with its tick, and the run logs no fault."""
+    builder = DiagramBuilder()
+    clock = builder.AddSystem(Clock(8))
+    measurement, faults = add_camera_chain(builder, clock.get_output_port(), example2, example2.controller.period)
+    assert measurement is clock.get_output_port() and faults is None
+    example2.simulation.duration = 1.0
+    run = simulate(example2)
+    assert not run.frame_dropped.any() and not run.wrong_matches.any()
+    np.testing.assert_allclose(run.frame_exposure, run.time)  # each tick's own frame
+    assert run.frame_fresh.all()
 
 
 def test_frames_are_lost_and_points_wrongly_matched_at_their_rates():

@@ -47,15 +47,19 @@ class CameraChain(LeafSystem):
 
 def add_camera_chain(
     builder: DiagramBuilder, detections: OutputPort, s, period: float
-) -> tuple[OutputPort, OutputPort]:
+) -> tuple[OutputPort, OutputPort | None]:
     """The chain after a camera's ``detections`` port, for scenario s: returns the
-    ``measurement`` port the controller reads (3n + STAMP) and the ``faults`` port (1 + n)."""
+    ``measurement`` port the controller reads (3n + STAMP) and the ``faults`` port (1 + n).
+    A perfect chain (no latency, no loss, no wrong match) is no system: the detections
+    themselves (3n, a frame exposed and arriving at each tick), and no faults port."""
     cam = s.camera
     n = len(s.target.points)
+    latency = round(cam.latency / period)
+    if latency == 0 and not cam.frame_drop and not cam.outliers:
+        return detections, None
     chain = CameraChain(n, cam.width, cam.height, cam.outliers, cam.frame_drop, s.simulation.seed)
     chain = builder.AddNamedSystem("camera_chain", chain)
     builder.Connect(detections, chain.get_input_port())
-    latency = round(cam.latency / period)
     if latency == 0:
         return chain.GetOutputPort("frame"), chain.GetOutputPort("faults")
     delay = builder.AddNamedSystem("latency", DiscreteTimeDelay(period, latency - 1, 3 * n + STAMP))

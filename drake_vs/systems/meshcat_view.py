@@ -32,19 +32,28 @@ def _rectangle(x0, y0, x1, y1, depth):
 class ServoView(LeafSystem):
     """Draws the camera and its image in Meshcat every `period` seconds.
 
-    Inputs ``X_WC`` (RigidTransform) and ``measurement`` (3n + camera.STAMP, the frame as
-    the controller receives it: the last one that arrived stays drawn). The image plane
-    is drawn `image_depth` metres ahead of the camera.
+    Inputs ``X_WC`` (RigidTransform) and ``measurement`` (measurement_size: 3n +
+    camera.STAMP, the frame as the controller receives it, the last one that arrived
+    staying drawn; or 3n detections, a frame at every tick). The image plane is drawn
+    `image_depth` metres ahead of the camera.
     """
 
-    def __init__(self, meshcat: Meshcat, scenario: Scenario, image_depth: float, draw_target: bool, period: float):
+    def __init__(
+        self,
+        meshcat: Meshcat,
+        scenario: Scenario,
+        image_depth: float,
+        draw_target: bool,
+        period: float,
+        measurement_size: int,
+    ):
         super().__init__()
         self._meshcat = meshcat
         self._K_inv = np.linalg.inv(scenario.K())
         self._depth = image_depth
-        n = len(scenario.points())
+        self._stamped = measurement_size == 3 * len(scenario.points()) + STAMP
         self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
-        self.DeclareVectorInputPort("measurement", 3 * n + STAMP)
+        self.DeclareVectorInputPort("measurement", measurement_size)
         self.DeclarePeriodicPublishEvent(period, 0.0, self._draw)
         self._trail = []
         self._draw_static(scenario, draw_target)
@@ -81,8 +90,9 @@ class ServoView(LeafSystem):
         measurement = self.get_input_port(1).Eval(context)
         pixels, visible = split_measurement(measurement)
         self._meshcat.SetTransform(CAMERA, X_WC, t)
+        arrived = frame_stamp(measurement)[1] if self._stamped else True
         for i, (p, seen) in enumerate(zip(self._plane(pixels), visible, strict=True)):
-            if not frame_stamp(measurement)[1]:
+            if not arrived:
                 break  # no new frame: the last one stays
             path = f"{CAMERA}/image/measured/{i}"
             self._meshcat.SetProperty(path, "visible", bool(seen), t)

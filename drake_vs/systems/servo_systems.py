@@ -11,7 +11,7 @@ controller's command is a state output, so there is no algebraic loop).
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from drake_vs.core.camera import STAMP, measure
+from drake_vs.core.camera import STAMP, measure, stamped
 from drake_vs.core.servo import Command, Estimate, Memory, ServoSpec, control, estimate
 
 
@@ -55,21 +55,25 @@ class CameraProjection(LeafSystem):
 class PoseEstimator(LeafSystem):
     """Relative pose from the measured and the desired image points (servo.estimate).
 
-    Inputs ``measurement`` (3n + camera.STAMP: the frame that arrived, if any) and
-    ``prior`` (servo.Command), the controller's last command: the twists held since, and
-    the estimate whose warm start and points they move into this one's. Output
-    ``estimate`` (servo.Estimate.size(n)). No state: the controller holds the last command.
+    Inputs ``measurement`` (3n + camera.STAMP: the frame that arrived, if any; with
+    stamped False, 3n detections: a frame exposed and arriving now) and ``prior``
+    (servo.Command), the controller's last command: the twists held since, and the
+    estimate whose warm start and points they move into this one's. Output ``estimate``
+    (servo.Estimate.size(n)). No state: the controller holds the last command.
     """
 
-    def __init__(self, spec: ServoSpec):
+    def __init__(self, spec: ServoSpec, stamped: bool = True):
         super().__init__()
-        self._spec = spec
-        self._measurement = self.DeclareVectorInputPort("measurement", 3 * spec.n + STAMP)
+        self._spec, self._stamped = spec, stamped
+        self._measurement = self.DeclareVectorInputPort("measurement", 3 * spec.n + (STAMP if stamped else 0))
         self._prior = self.DeclareVectorInputPort("prior", Command.size(spec.n, spec.history))
         self.DeclareVectorOutputPort("estimate", Estimate.size(spec.n), self._calc)
 
     def _calc(self, context, output):
-        output.SetFromVector(estimate(self._spec, self._measurement.Eval(context), self._prior.Eval(context)))
+        measurement = self._measurement.Eval(context)
+        if not self._stamped:
+            measurement = stamped(measurement, context.get_time())
+        output.SetFromVector(estimate(self._spec, measurement, self._prior.Eval(context)))
 
 
 class ServoController(LeafSystem):

@@ -164,9 +164,11 @@ def test_points_brought_forward_land_where_the_camera_sees_them_later(example2):
     for twist in twists:
         later = integrate_body_twist(later, twist, 0.05)
     pixels, depths = project(p_WP, X_WC, K)
-    expected = project(p_WP, later, K)[0]
+    expected, expected_depths = project(p_WP, later, K)
     X = camera_motion(twists, 0.05)
-    np.testing.assert_allclose(move_points(pixels, depths, X, K, np.linalg.inv(K)), expected, atol=1e-9)
+    moved, moved_depths = move_points(pixels, depths, X, K, np.linalg.inv(K))
+    np.testing.assert_allclose(moved, expected, atol=1e-9)
+    np.testing.assert_allclose(moved_depths, expected_depths, rtol=1e-9)
     # the depths, from the desired view and the true rotation alone
     m, m_desired = normalize(pixels, np.linalg.inv(K)), normalize(example2.desired_pixels(), np.linalg.inv(K))
     R_CW = X_WC.rotation().inverse().matrix()
@@ -174,9 +176,9 @@ def test_points_brought_forward_land_where_the_camera_sees_them_later(example2):
     np.testing.assert_allclose(estimated, depths, rtol=1e-9)
     np.testing.assert_allclose(t, X_WC.inverse().translation(), atol=1e-9)
     # at a wrong depth, only the translation's part is wrong
-    rotated = move_points(pixels, np.full(8, np.inf), X, K, np.linalg.inv(K))
+    rotated = move_points(pixels, np.full(8, np.inf), X, K, np.linalg.inv(K))[0]
     rotation_only = camera_motion(twists * [1, 1, 1, 0, 0, 0], 0.05)
-    np.testing.assert_allclose(rotated, move_points(pixels, depths, rotation_only, K, np.linalg.inv(K)), atol=1e-9)
+    np.testing.assert_allclose(rotated, move_points(pixels, depths, rotation_only, K, np.linalg.inv(K))[0], atol=1e-9)
 
 
 # The estimate

@@ -33,12 +33,14 @@ def camera_motion(twists: np.ndarray, period: float) -> np.ndarray:
 
 @numba.njit(cache=CACHE_KERNELS)
 def move_points(pixels: np.ndarray, depths: np.ndarray, X: np.ndarray, K_hat: np.ndarray, K_hat_inv: np.ndarray):
-    """Pixels (n, 2) [px] of points seen at `pixels` with depths (n,) [m], after the camera
-    moved by X = [R | p] (its new pose in the old frame): K_hat (R^T (Z (m, 1) - p)),
-    with m the normalised point through K_hat. A depth that is not positive and finite
-    moves the point by the rotation alone (a point at infinity)."""
+    """(pixels (n, 2) [px], depths (n,) [m]) of points seen at `pixels` with depths (n,)
+    [m], after the camera moved by X = [R | p] (its new pose in the old frame):
+    K_hat (R^T (Z (m, 1) - p)), with m the normalised point through K_hat, and the third
+    component of R^T (Z (m, 1) - p). A depth that is not positive and finite moves the
+    point by the rotation alone (a point at infinity), its new depth unknown (nan)."""
     n = pixels.shape[0]
     moved = np.empty((n, 2))
+    moved_depths = np.full(n, np.nan)
     for i in range(n):
         u, v = pixels[i, 0], pixels[i, 1]
         x = K_hat_inv[0, 0] * u + K_hat_inv[0, 1] * v + K_hat_inv[0, 2]
@@ -51,13 +53,15 @@ def move_points(pixels: np.ndarray, depths: np.ndarray, X: np.ndarray, K_hat: np
         c0 = X[0, 0] * q0 + X[1, 0] * q1 + X[2, 0] * q2  # R^T q
         c1 = X[0, 1] * q0 + X[1, 1] * q1 + X[2, 1] * q2
         c2 = X[0, 2] * q0 + X[1, 2] * q1 + X[2, 2] * q2
+        if Z > 0.0 and Z < np.inf:
+            moved_depths[i] = c2
         if c2 <= 1e-9:  # behind the camera: no pixel; it stays where it was
             moved[i, 0], moved[i, 1] = u, v
             continue
         xn, yn = c0 / c2, c1 / c2
         moved[i, 0] = K_hat[0, 0] * xn + K_hat[0, 1] * yn + K_hat[0, 2]
         moved[i, 1] = K_hat[1, 1] * yn + K_hat[1, 2]
-    return moved
+    return moved, moved_depths
 
 
 @numba.njit(cache=CACHE_KERNELS)

@@ -460,15 +460,7 @@ def _estimate(
     predicted_depths = np.full(n, np.nan)
     if known:
         X = camera_motion(twists, period)
-        predicted = move_points(prior_pixels, prior_depths, X, K_hat, K_hat_inv)
-        for i in range(n):  # the depth after the motion: R^T (Z m - p) along the optical axis
-            Z = prior_depths[i]
-            if Z > 0.0:
-                u, v = prior_pixels[i, 0], prior_pixels[i, 1]
-                x = K_hat_inv[0, 0] * u + K_hat_inv[0, 1] * v + K_hat_inv[0, 2]
-                y = K_hat_inv[1, 0] * u + K_hat_inv[1, 1] * v + K_hat_inv[1, 2]
-                q0, q1, q2 = Z * x - X[0, 3], Z * y - X[1, 3], Z - X[2, 3]
-                predicted_depths[i] = X[0, 2] * q0 + X[1, 2] * q1 + X[2, 2] * q2
+        predicted, predicted_depths = move_points(prior_pixels, prior_depths, X, K_hat, K_hat_inv)
     # The gate: a point seen where its prediction does not put it is a candidate for a
     # wrong match; one without a prediction is judged by the fit alone.
     has_prediction = predicted_depths > 0.0
@@ -785,7 +777,7 @@ def _view(estimate, command, time, period, K_hat, K_hat_inv, m_desired, squared,
         return False, np.concatenate((pixels.ravel(), np.zeros(n))), consistent, r, t_dir, error
     if age > 0:
         X = camera_motion(twists, period)
-        pixels = move_points(pixels, depths, X, K_hat, K_hat_inv)
+        pixels = move_points(pixels, depths, X, K_hat, K_hat_inv)[0]
         t_full = estimate[_T_FULL : _T_FULL + 3]
         status = int(estimate[_STATUS])
         R_now, t_now = forward_pose(rotation_exp(r), t_full if t_full.any() else t_dir, X)

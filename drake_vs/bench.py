@@ -26,7 +26,7 @@ from drake_vs.carriers import build_carrier
 from drake_vs.core.camera import normalize, project, project_matrix34, split_measurement
 from drake_vs.core.motion import integrate_body_twist
 from drake_vs.core.rotation import rotation_from_exponential
-from drake_vs.core.servo import ServoCore
+from drake_vs.core.servo import Command, ServoCore
 from drake_vs.core.switching import Mode
 from drake_vs.diagram import add_camera, simulate
 from drake_vs.scenario import load_scenario, servo_spec
@@ -89,7 +89,7 @@ def replay_microseconds(spec, frames: list, repeats: int) -> float:
     def replay():
         core = ServoCore(spec)
         for frame in frames:
-            core.step(*frame)
+            core.advance(*frame)
 
     replay()
     return 1e6 * statistics.median(timeit.repeat(replay, number=1, repeat=repeats)) / len(frames)
@@ -136,8 +136,8 @@ def plain_loop_factor(name: str, repeats: int) -> float:
         start = timeit.default_timer()
         for _ in range(ticks):
             pixels, depths = project(p_WP, X_WC, K)
-            _, twist, _ = core.step(pixels, depths > 0)
-            X_WC = integrate_body_twist(X_WC, twist, spec.period)
+            core.advance(pixels, depths > 0)
+            X_WC = integrate_body_twist(X_WC, Command.split(core.command)[1], spec.period)
         factors.append(scenario.simulation.duration / (timeit.default_timer() - start))
     return statistics.median(factors)
 

@@ -247,9 +247,71 @@ def test_a_point_far_from_its_prediction_is_flagged_and_the_fit_stays(example2):
     wrong[2] += [60.0, -30.0]
     _, _, est = core.step(wrong, np.ones(8, bool))
     assert est.seen[2] == INCONSISTENT and np.all(est.seen[np.arange(8) != 2] == CONSISTENT)
-    np.testing.assert_allclose(est.pixels[2], truth[2], atol=0.05)  # where the fit puts it
+    np.testing.assert_allclose(est.pixels[2], truth[2], atol=0.05)  # where its last view moves to
     R_true = later.rotation().inverse().matrix()
     assert rotation_angles(rotation_exp(est.pose.r).T @ R_true) < 1e-6
+
+
+def _servo_near_the_goal(wrong_from, wrong_to, seed, point=3):
+    """Example 2's servo at 0.25 px, stepped on a free-flying camera from 10 cm and 13
+    degrees off the goal, where 8 points leave the pose weakly determined, with `point` a
+    wrong match (at least 30 px from its true pixel and from the last wrong one) at the
+    ticks in [wrong_from, wrong_to): (true rotation error of each estimate [rad], the
+    point's status at each tick), over 80 ticks. Point 3 is the one whose absence
+    the fit of the others feels most here (11 degrees against 2.6 with it, seed 0)."""
+    scenario = load_scenario(DIAGRAMS / "example2_noise.yaml")
+    spec, p_WP, K = servo_spec(scenario), scenario.points(), scenario.K()
+    X_WC = RigidTransform(RotationMatrix(rotation_exp(np.array([0.1, 0.2, -0.05]))), [0.1, -0.1, 0.05])
+    rng = np.random.default_rng(seed)
+    core, errors, status, wrong = ServoCore(spec), [], [], np.zeros(2)
+    for k in range(80):
+        truth = project(p_WP, X_WC, K)[0]
+        pixels = truth + rng.normal(scale=0.25, size=truth.shape)
+        draw = rng.uniform([0.0, 0.0], [320.0, 200.0], (20, 2))
+        far = (np.linalg.norm(draw - truth[point], axis=1) > 30) & (np.linalg.norm(draw - wrong, axis=1) > 30)
+        if wrong_from <= k < wrong_to:
+            pixels[point] = wrong = draw[far][0]
+        _, twist, est = core.step(pixels, np.ones(8, bool))
+        errors.append(rotation_angles(rotation_exp(est.pose.r).T @ X_WC.rotation().inverse().matrix()))
+        status.append(est.seen[point])
+        X_WC = integrate_body_twist(X_WC, twist, spec.period)
+    return np.array(errors), np.array(status)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_point_left_out_enters_the_fit_where_predicted_and_comes_back(seed):
+    """Point 3 a wrong match for 2 s: it is flagged at every one of those frames, and
+    enters the fit where its last view moves to, so the estimate stays as good as on the
+    same noise without the wrong match (left out of the fit, the other 7 points let the
+    noise move it 5.6 to 11.5 degrees here, against 2.6 to 5 degrees without the wrong
+    match); at the first right frame after, it is consistent again."""
+    clean, _ = _servo_near_the_goal(0, 0, seed)
+    errors, status = _servo_near_the_goal(20, 60, seed)
+    assert np.all(status[20:60] == INCONSISTENT) and np.all(status[60:] == CONSISTENT)
+    assert errors[20:60].max() < clean[20:60].max() + np.radians(1.0)
+
+
+def test_a_flagged_point_seen_twice_where_its_measurement_moves_is_taken_again(example2):
+    """A point seen 20 px from its prediction is flagged; seen at the next frame where
+    that measurement moves to, it is the point (the prediction had drifted): consistent
+    again. Seen elsewhere again, it stays flagged."""
+    p_WP, X_WC, pixels, desired = _views(n=8)
+    spec = _spec_for(example2, p_WP, noise=0.0)
+
+    def status_at_third_frame(offset_then):
+        core, pose = ServoCore(spec), X_WC
+        offsets = [np.zeros(2), np.array([20.0, 0.0]), offset_then]
+        for offset in offsets:
+            seen = project(p_WP, pose, K_PAPER)[0]
+            seen[2] += offset
+            _, twist, est = core.step(seen, np.ones(8, bool))
+            pose = integrate_body_twist(pose, twist, spec.period)
+            if offset is offsets[1]:
+                assert est.seen[2] == INCONSISTENT
+        return est.seen[2]
+
+    assert status_at_third_frame(np.array([20.0, 0.0])) == CONSISTENT
+    assert status_at_third_frame(np.array([-40.0, 30.0])) == INCONSISTENT
 
 
 def test_a_flagged_points_prediction_drives_table_i_not_its_measurement(example2):

@@ -189,9 +189,10 @@ def noise_image_error(K_hat_inv: np.ndarray, pixel_noise: float, squared: bool =
 
 # The estimate vector: the offset at which each part begins, read by Estimate and by the
 # compiled kernels alike (numba cannot read Estimate's fields). After the fixed part,
-# each point: its pixel at the exposure (2n), its depth there (n, nan where unknown) and
+# each point: its pixel at the exposure (2n), its depth there (n, nan where unknown),
 # whether it was seen (n: NOT_SEEN, CONSISTENT, or INCONSISTENT: seen, but not where the
-# prediction and the fit put it; its pixel is then the prediction).
+# prediction and the fit put it; its pixel is then the prediction) and the pixel the
+# frame gave it (2n, nan where not seen), which the next frame's gate also tries.
 _STATUS, _R, _T_DIR, _PARALLAX, _RESIDUAL, _IMAGE_ERROR = 0, 1, 4, 7, 8, 9
 _HAS_FIT, _FIT_R, _FIT_T, _FIT_COST = 10, 11, 20, 23
 _EXPOSURE, _STAMP, _FRESH, _T_FULL, _POINTS = 24, 25, 26, 27, 30
@@ -200,7 +201,7 @@ NOT_SEEN, CONSISTENT, INCONSISTENT = 0, 1, 2
 
 @numba.njit(cache=CACHE_KERNELS)
 def estimate_size(n: int) -> int:
-    return _POINTS + 4 * n
+    return _POINTS + 6 * n
 
 
 @dataclass(frozen=True)
@@ -213,7 +214,8 @@ class Estimate:
     assumes (-inf: no frame yet); stamp [s]: the exposure time the frame carried; fresh
     (1: from a frame that arrived at this tick); t (3) [m] with the scale the desired
     depths give (zeros: unknown)], then each point's pixel (2n) [px] and depth (n) [m] at
-    the exposure and whether it was seen (n: NOT_SEEN, CONSISTENT, INCONSISTENT).
+    the exposure, whether it was seen (n: NOT_SEEN, CONSISTENT, INCONSISTENT) and the
+    pixel the frame gave it (2n) [px] (nan: not seen; for a consistent point, its pixel).
     image_error is eq. (2) over the consistent points [normalised units], inf if none.
     warm_start: where the next frame's fit starts (this one's, or the prior if none).
     """
@@ -228,6 +230,7 @@ class Estimate:
     fresh: bool = True
     stamp: float = 0.0  # [s], the exposure time the frame carried
     t: np.ndarray | None = None  # (3,) [m]; None: unknown
+    measured: np.ndarray | None = None  # (n, 2) [px] as the frame gave them, nan where not seen; None: pixels
 
     @staticmethod
     def size(n: int) -> int:
@@ -242,7 +245,8 @@ class Estimate:
         x[_EXPOSURE], x[_STAMP], x[_FRESH] = self.exposure, self.stamp, float(self.fresh)
         x[_T_FULL : _T_FULL + 3] = 0.0 if self.t is None else self.t
         depths = np.full(n, np.nan) if self.depths is None else self.depths
-        x[_POINTS:] = np.concatenate((np.ravel(self.pixels), depths, self.seen))
+        measured = np.where((self.seen != NOT_SEEN)[:, None], self.pixels, np.nan) if self.measured is None else self.measured
+        x[_POINTS:] = np.concatenate((np.ravel(self.pixels), depths, self.seen, np.ravel(measured)))
         return x
 
     @staticmethod
@@ -253,7 +257,7 @@ class Estimate:
             fit = EssentialFit(x[_FIT_R : _FIT_R + 9].reshape(3, 3), x[_FIT_T : _FIT_T + 3], float(x[_FIT_COST]))
         status, parallax, residual = EstimateStatus(int(x[_STATUS])), float(x[_PARALLAX]), float(x[_RESIDUAL])
         pose = RelativePose(status, x[_R : _R + 3], x[_T_DIR : _T_DIR + 3], parallax, residual, fit)
-        pixels, depths, seen = _points_of_estimate(x)
+        pixels, depths, seen, measured = _points_of_estimate(x)
         t = x[_T_FULL : _T_FULL + 3]
         known = t[0] != 0.0 or t[1] != 0.0 or t[2] != 0.0
         exposure, fresh, stamp = float(x[_EXPOSURE]), bool(x[_FRESH] > 0.5), float(x[_STAMP])
@@ -268,12 +272,13 @@ class Estimate:
             fresh,
             stamp,
             t if known else None,
+            measured,
         )
 
     @staticmethod
     def unpack(rows: np.ndarray) -> dict:
         """The logged vectors (N, size(n)) as named arrays (the Trajectory's fields)."""
-        n = (rows.shape[1] - _POINTS) // 4
+        n = (rows.shape[1] - _POINTS) // 6
         return {
             "image_error": rows[:, _IMAGE_ERROR].copy(),
             "estimate_status": rows[:, _STATUS].astype(int),
@@ -283,16 +288,16 @@ class Estimate:
             "parallax": rows[:, _PARALLAX].copy(),
             "frame_exposure": rows[:, _STAMP].copy(),
             "frame_fresh": rows[:, _FRESH] > 0.5,
-            "point_status": rows[:, _POINTS + 3 * n :].astype(np.int8),
+            "point_status": rows[:, _POINTS + 3 * n : _POINTS + 4 * n].astype(np.int8),
         }
 
 
 def _points_of_estimate(x: np.ndarray):
-    """(pixels (n, 2) [px], depths (n,) [m], seen (n,)) of an estimate vector: views,
-    not copies."""
-    n = (x.shape[0] - _POINTS) // 4
+    """(pixels (n, 2) [px], depths (n,) [m], seen (n,), measured (n, 2) [px]) of an
+    estimate vector: views, not copies."""
+    n = (x.shape[0] - _POINTS) // 6
     points = x[_POINTS:]
-    return points[: 2 * n].reshape(n, 2), points[2 * n : 3 * n], points[3 * n :]
+    return points[: 2 * n].reshape(n, 2), points[2 * n : 3 * n], points[3 * n : 4 * n], points[4 * n :].reshape(n, 2)
 
 
 _estimate_points = numba.njit(cache=CACHE_KERNELS)(_points_of_estimate)  # the same, in the kernels
@@ -306,6 +311,7 @@ def _estimate_vector(n, status, r, t_dir, parallax, residual, error) -> np.ndarr
     x[_PARALLAX], x[_RESIDUAL], x[_IMAGE_ERROR] = parallax, residual, error
     x[_EXPOSURE] = x[_STAMP] = -np.inf
     x[_POINTS + 2 * n : _POINTS + 3 * n] = np.nan
+    x[_POINTS + 4 * n :] = np.nan
     return x
 
 
@@ -455,25 +461,42 @@ def _estimate(
     for j in range(twists.shape[0]):
         R_turn = rotation_exp(-period * twists[j, :3])
         R_prior, t_prior = R_turn @ R_prior, R_turn @ t_prior
-    prior_pixels, prior_depths, prior_seen = _estimate_points(prior)
+    prior_pixels, prior_depths, prior_seen, prior_measured = _estimate_points(prior)
     predicted = np.full((n, 2), np.nan)
     predicted_depths = np.full(n, np.nan)
+    flagged, tracked = prior_seen == INCONSISTENT, predicted
     if known:
         X = camera_motion(twists, period)
         predicted, predicted_depths = move_points(prior_pixels, prior_depths, X, K_hat, K_hat_inv)
+        if flagged.any():  # where its own last measurement moves to
+            tracked = move_points(prior_measured, prior_depths, X, K_hat, K_hat_inv)[0]
     # The gate: a point seen where its prediction does not put it is a candidate for a
-    # wrong match; one without a prediction is judged by the fit alone.
+    # wrong match; one without a prediction is judged by the fit alone. A point flagged
+    # at the last frame is a candidate again where its last measurement moves to, too: a
+    # wrong match is drawn anew at each frame, and the prediction of a point left out of
+    # the fit may have drifted from it. Two views of one point a tick apart differ by the
+    # noise and the depth's error over one tick: the fit's gate.
     has_prediction = predicted_depths > 0.0
     candidates = visible.copy()
     for i in range(n):
         if visible[i] and has_prediction[i]:
             du, dv = pixels[i, 0] - predicted[i, 0], pixels[i, 1] - predicted[i, 1]
             candidates[i] = du * du + dv * dv <= prediction_gate * prediction_gate
-    # Tracking, while the last frame is recent; a fit from scratch once it is not.
+            if flagged[i] and not candidates[i]:
+                du, dv = pixels[i, 0] - tracked[i, 0], pixels[i, 1] - tracked[i, 1]
+                candidates[i] = du * du + dv * dv <= fit_gate * fit_gate
+    # Tracking, while the last frame is recent; a fit from scratch once it is not. While
+    # tracking, a point that failed the gate enters the fit where it was predicted: with
+    # one of 8 points left out, the essential matrix is all but undetermined in some
+    # directions, and the noise alone would move the fit far off.
     tracking = known and twists.shape[0] <= STALE_TICKS
+    imputed = visible & ~candidates & has_prediction & tracking
+    fit_pixels = pixels.copy()
+    fit_pixels[imputed] = predicted[imputed]
     status, r, t_dir, parallax, residual, has_fit, R, t, cost, consistent = _fit(
-        pixels,
+        fit_pixels,
         candidates,
+        imputed,
         visible,
         has_prediction,
         m_desired_all,
@@ -490,6 +513,7 @@ def _estimate(
         prior[_FIT_COST],
         fit_gate,
     )
+    consistent &= ~imputed
     if (status == _TOO_FEW_POINTS or status == _DEGENERATE) and prior[_EXPOSURE] > -np.inf:
         x = prior.copy()  # too few consistent points to act on: as a frame that did not arrive
         x[_FRESH] = 0.0
@@ -511,12 +535,19 @@ def _estimate(
         t_full, seen_depths = depths_from_pose(m, m_desired_all[consistent], depths_desired[consistent], R_CW)
         depths[consistent] = seen_depths
     x[_T_FULL : _T_FULL + 3] = t_full
-    if t_full.any() and not consistent.all():
-        # The others where the fit puts them: a prediction that does not drift from frame to frame.
+    if t_full.any() and not visible.all():
+        # The points not seen where the fit puts them: a prediction that does not drift
+        # however long they stay unseen. A point seen but flagged (a wrong match, most
+        # likely for one frame) stays where its last view moves to, as it entered the
+        # fit: the fit's own placing of one of 8 points can be several pixels off.
         modelled, modelled_depths = reproject(R_CW, t_full, m_desired_all, depths_desired, K_hat)
-        predicted, predicted_depths = modelled, modelled_depths
-    points_pixels, points_depths, points_seen = _estimate_points(x)
+        for i in range(n):
+            if not visible[i]:
+                predicted[i], predicted_depths[i] = modelled[i], modelled_depths[i]
+    points_pixels, points_depths, points_seen, points_measured = _estimate_points(x)
     for i in range(n):
+        if visible[i]:
+            points_measured[i] = pixels[i]
         if consistent[i]:
             points_pixels[i] = pixels[i]
             points_depths[i] = depths[i]
@@ -539,6 +570,7 @@ STALE_TICKS = 3  # a last frame more periods before than this is not tracked fro
 def _fit(
     pixels,
     candidates,
+    imputed,
     visible,
     has_prediction,
     m_desired_all,
@@ -556,7 +588,8 @@ def _fit(
     fit_gate,
 ):
     """The pose and the consistent points. While tracking (the last frame is recent):
-    _fit_consistent on the candidates, or, when the prediction gate left too few of them,
+    _fit_consistent on the candidates and the imputed points (those that failed the gate,
+    at their predicted pixels), or, when the prediction gate left too few candidates,
     none (TOO_FEW_POINTS: the frame is not acted on, as one that did not arrive: wrong
     matches, most likely). Otherwise a fit from scratch on every visible point, kept only
     when it explains all of them, or all but one without it (else TOO_FEW_POINTS)."""
@@ -564,7 +597,7 @@ def _fit(
     if tracking:
         if candidates.sum() < (MIN_TRACKED_POINTS if has_prior else MIN_POINTS):
             return _TOO_FEW_POINTS, zero, zero, 0.0, 0.0, False, np.eye(3), zero, 0.0, candidates
-        fitted_on, predicted, warm = candidates, has_prediction, has_prior
+        fitted_on, predicted, warm = candidates | imputed, has_prediction, has_prior
     else:
         fitted_on, predicted, warm = visible, np.zeros(pixels.shape[0], np.bool_), False
     fitted = _fit_consistent(
@@ -748,11 +781,25 @@ def control(spec: ServoSpec, memory: np.ndarray, estimate: np.ndarray, command: 
     (5)) when its QP has no solution.
     """
     result, memory = _control(memory, estimate, command, time, *spec._controller_constants)
+    return _safety_filtered(spec, result, estimate, command, time), memory
+
+
+def _safety_filtered(spec: ServoSpec, result: np.ndarray, estimate: np.ndarray, command: np.ndarray, time: float):
+    """The command `result` of _control, its mode and twist passed through the CBF laws'
+    safety filter (in place; the others' unchanged)."""
     if spec.barrier is not None:
         view = _view(estimate, command, time, *spec._view_constants)
         mode, twist = _filter(spec, int(result[_MODE]), result[_TWIST : _TWIST + 6].copy(), view)
         result[_MODE], result[_TWIST : _TWIST + 6] = mode, twist
-    return result, memory
+    return result
+
+
+@numba.njit(cache=CACHE_KERNELS)
+def _tick(measurement, command, memory, time, estimator_constants, controller_constants):
+    """estimate, then control's compiled half, in one call: (estimate, command, memory)."""
+    x = _estimate(measurement, command, *estimator_constants)
+    result, memory = _control(memory, x, command, time, *controller_constants)
+    return x, result, memory
 
 
 @numba.njit(cache=CACHE_KERNELS)
@@ -764,7 +811,7 @@ def _view(estimate, command, time, period, K_hat, K_hat_inv, m_desired, squared,
     estimated depth; the pose by the same motion, its translation scaled by the desired
     depths). Not fresh enough when there is no frame, or it is older than max_age ticks."""
     n = m_desired.shape[0]
-    pixels, depths, seen = _estimate_points(estimate)
+    pixels, depths, seen, _ = _estimate_points(estimate)
     pixels = pixels.copy()
     r, t_dir = estimate[_R : _R + 3].copy(), estimate[_T_DIR : _T_DIR + 3].copy()
     error = estimate[_IMAGE_ERROR]
@@ -909,15 +956,23 @@ class ServoCore:
         self.memory = Memory.initial(spec.n)
         self.time = 0.0
 
-    def step(self, pixels: np.ndarray, visible: np.ndarray, exposure: float | None = None, arrived: bool = True):
+    def advance(self, pixels: np.ndarray, visible: np.ndarray, exposure: float | None = None, arrived: bool = True):
         """One tick on measured pixels (n, 2) [px] and the visibility mask (n,) of a frame
         exposed at `exposure` [s] (default: now), or on no frame (arrived False), the
-        previous twist having been held for one period: (mode, twist [omega; v], estimate)."""
-        n = self.spec.n
+        previous twist having been held for one period, as the Diagram's two systems run
+        it (estimate, then control; one compiled call, which costs a fifth less than two):
+        the estimate vector (Estimate.size(n)); the command is `self.command`."""
+        spec, n = self.spec, self.spec.n
         measurement = np.empty(3 * n + STAMP)
         measurement[: 2 * n], measurement[2 * n : 3 * n] = np.ravel(pixels), visible
         measurement[3 * n :] = self.time if exposure is None else exposure, arrived
-        est = estimate(self.spec, measurement, self.command)
-        self.command, self.memory = control(self.spec, self.memory, est, self.command, self.time)
-        self.time = (round(self.time / self.spec.period) + 1) * self.spec.period
+        constants = spec._estimator_constants, spec._controller_constants
+        est, command, self.memory = _tick(measurement, self.command, self.memory, self.time, *constants)
+        self.command = _safety_filtered(spec, command, est, self.command, self.time)
+        self.time = (round(self.time / spec.period) + 1) * spec.period
+        return est
+
+    def step(self, pixels: np.ndarray, visible: np.ndarray, exposure: float | None = None, arrived: bool = True):
+        """`advance`, named: (mode, twist [omega; v], estimate)."""
+        est = self.advance(pixels, visible, exposure, arrived)
         return *Command.split(self.command), Estimate.from_vector(est)

@@ -44,13 +44,17 @@ def test_the_diagram_is_named_and_exports_its_ports(example2):
             assert not controller.HasDirectFeedthrough(i, j)  # the twist is state: no algebraic loop
 
 
-def test_each_logged_tick_is_the_servo_core_stepped_on_that_ticks_view(example2):
+@pytest.mark.parametrize("name", ["example2.yaml", "example2_cbf.yaml"])
+def test_each_logged_tick_is_the_servo_core_stepped_on_that_ticks_view(name):
     """The Diagram runs the servo core's tick: replaying the core over the logged views
-    (exact pixels) gives every logged mode, twist and estimate."""
+    (exact pixels) gives every logged mode, twist and estimate of the Diagram's two
+    systems, the CBF laws' filter included."""
+    example2 = load_scenario(DIAGRAMS / name)
     example2.simulation.duration = 30.0
     tr = simulate(example2)
     assert len(tr.time) == 600
     np.testing.assert_allclose(np.diff(tr.time), 0.05)
+    assert (name == "example2.yaml") or (tr.state == Mode.FILTERED).any()  # the filter acts
     core = ServoCore(servo_spec(example2))
     for k in range(len(tr.time)):
         mode, twist, est = core.step(tr.image_points[k], np.ones(8, bool))

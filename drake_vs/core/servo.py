@@ -781,25 +781,11 @@ def control(spec: ServoSpec, memory: np.ndarray, estimate: np.ndarray, command: 
     (5)) when its QP has no solution.
     """
     result, memory = _control(memory, estimate, command, time, *spec._controller_constants)
-    return _safety_filtered(spec, result, estimate, command, time), memory
-
-
-def _safety_filtered(spec: ServoSpec, result: np.ndarray, estimate: np.ndarray, command: np.ndarray, time: float):
-    """The command `result` of _control, its mode and twist passed through the CBF laws'
-    safety filter (in place; the others' unchanged)."""
     if spec.barrier is not None:
         view = _view(estimate, command, time, *spec._view_constants)
         mode, twist = _filter(spec, int(result[_MODE]), result[_TWIST : _TWIST + 6].copy(), view)
         result[_MODE], result[_TWIST : _TWIST + 6] = mode, twist
-    return result
-
-
-@numba.njit(cache=CACHE_KERNELS)
-def _tick(measurement, command, memory, time, estimator_constants, controller_constants):
-    """estimate, then control's compiled half, in one call: (estimate, command, memory)."""
-    x = _estimate(measurement, command, *estimator_constants)
-    result, memory = _control(memory, x, command, time, *controller_constants)
-    return x, result, memory
+    return result, memory
 
 
 @numba.njit(cache=CACHE_KERNELS)
@@ -960,16 +946,15 @@ class ServoCore:
         """One tick on measured pixels (n, 2) [px] and the visibility mask (n,) of a frame
         exposed at `exposure` [s] (default: now), or on no frame (arrived False), the
         previous twist having been held for one period, as the Diagram's two systems run
-        it (estimate, then control; one compiled call, which costs a fifth less than two):
-        the estimate vector (Estimate.size(n)); the command is `self.command`."""
-        spec, n = self.spec, self.spec.n
+        it (estimate, then control): the estimate vector (Estimate.size(n)); the command
+        is `self.command`."""
+        n = self.spec.n
         measurement = np.empty(3 * n + STAMP)
         measurement[: 2 * n], measurement[2 * n : 3 * n] = np.ravel(pixels), visible
         measurement[3 * n :] = self.time if exposure is None else exposure, arrived
-        constants = spec._estimator_constants, spec._controller_constants
-        est, command, self.memory = _tick(measurement, self.command, self.memory, self.time, *constants)
-        self.command = _safety_filtered(spec, command, est, self.command, self.time)
-        self.time = (round(self.time / spec.period) + 1) * spec.period
+        est = estimate(self.spec, measurement, self.command)
+        self.command, self.memory = control(self.spec, self.memory, est, self.command, self.time)
+        self.time = (round(self.time / self.spec.period) + 1) * self.spec.period
         return est
 
     def step(self, pixels: np.ndarray, visible: np.ndarray, exposure: float | None = None, arrived: bool = True):

@@ -13,6 +13,7 @@ meant for noisy machines.
 import argparse
 import copy
 import dataclasses
+import functools
 import json
 import statistics
 import sys
@@ -23,6 +24,7 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_vs.carriers import build_carrier
+from drake_vs.core.barrier import barrier_rows, shortfall
 from drake_vs.core.camera import normalize, project, project_matrix34, split_measurement
 from drake_vs.core.motion import integrate_body_twist
 from drake_vs.core.rotation import rotation_from_exponential
@@ -101,16 +103,31 @@ def tick_microseconds(n: int, repeats: int) -> float:
 
 
 def cbf_tick(n: int, repeats: int) -> dict:
-    """tick_microseconds for the cbf law, its safety filter's QP solved at every tick: the
-    margin is set 10 px beyond the point nearest the border at the start, so that the
-    nominal twists break a row. Returns the median [µs] and the share of ticks the filter
-    changed."""
+    """tick_microseconds for the cbf law, with the safety filter's margin 10 px beyond the
+    point nearest the border at the start, so that the first nominal twists break a row:
+    {"us": the median tick [µs], "filtered": the share of ticks at which the filter
+    changed the twist (its QP solved), "qp_us": the median [µs] of one solve of its QP, on
+    the first frame's rows and the switching law's twist there, which breaks them}."""
     spec, p_WP, K, X_WC, noise = tick_case(n)
     nearest = float(spec.bands.distances(project(p_WP, X_WC, K)[0]).min())
     cbf = dataclasses.replace(load_scenario(DIAGRAMS / "example2_cbf.yaml").cbf(), margin=nearest + 10.0)
-    spec = dataclasses.replace(spec, law="cbf", barrier=barrier(cbf, spec.depths_desired))
-    frames, modes = closed_loop(spec, p_WP, K, X_WC, noise)
-    return {"us": replay_microseconds(spec, frames, repeats), "filtered": modes.count(Mode.FILTERED) / len(modes)}
+    filtered_spec = dataclasses.replace(spec, law="cbf", barrier=barrier(cbf, spec.depths_desired))
+    frames, modes = closed_loop(filtered_spec, p_WP, K, X_WC, noise)
+    pixels, visible = frames[0]
+    _, nominal, _ = ServoCore(spec).step(pixels, visible)
+    detections = np.concatenate((np.ravel(pixels), visible))
+    A, lower = barrier_rows(
+        detections, spec.K_hat, spec.K_hat_inv, spec.bands.width, spec.bands.height, filtered_spec.barrier
+    )
+    if not shortfall(A, lower, nominal) > 0.0:
+        raise RuntimeError("the cbf benchmark's nominal twist meets every row: its QP would not be solved")
+    solve = functools.partial(filtered_spec._safety_filter.solve, nominal, A, lower)
+    qp = 1e6 * statistics.median(timeit.repeat(solve, number=20, repeat=repeats)) / 20
+    return {
+        "us": replay_microseconds(filtered_spec, frames, repeats),
+        "filtered": modes.count(Mode.FILTERED) / len(modes),
+        "qp_us": qp,
+    }
 
 
 def realtime_factor(name: str, repeats: int) -> float:
@@ -228,7 +245,9 @@ def main(argv=None) -> int:
     for n, us in results["tick_us"].items():
         print(f"  n = {n:>3}: {us:8.1f} µs")
     for n, tick in results["cbf_tick"].items():
-        print(f"  cbf law, its QP solved at every tick, n = {n:>3}: {tick['us']:8.1f} µs")
+        share = 100 * tick["filtered"]
+        print(f"  cbf law, n = {n:>3}: {tick['us']:8.1f} µs (its QP solved at {share:.1f} % of the ticks)")
+        print(f"  one solve of its QP, n = {n:>3}: {tick['qp_us']:8.1f} µs")
     print("diagram simulated faster than real time, median:")
     for name, factor in results["realtime_factor"].items():
         print(f"  {name}: {factor:.0f}x")

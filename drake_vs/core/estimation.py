@@ -32,7 +32,7 @@ import numpy as np
 from scipy.special import chdtri
 
 from drake_vs.core import CACHE_KERNELS
-from drake_vs.core.rotation import nearest_rotation, rotation_exp, rotation_log
+from drake_vs.core.rotation import nearest_rotation, product_3x3, rotation_exp, rotation_log
 
 MIN_POINTS = 8  # correspondences the 8-point algorithm needs: a fit from scratch
 # With a warm start the refinement of its 5 degrees of freedom goes on with fewer: this
@@ -202,7 +202,7 @@ def resolve_cheirality(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: n
     """The factor of E = [t]x R_CW, among (R, +-t) and its twisted pair (R turned by pi
     about t, +-t), that puts the most points in front of both cameras. All four have the
     same Sampson error: a refinement may end on any of them."""
-    return _most_in_front((R, rotation_exp(np.pi * t) @ R), t, m, m_desired)
+    return _most_in_front((R, product_3x3(rotation_exp(np.pi * t), R)), t, m, m_desired)
 
 
 @numba.njit(cache=CACHE_KERNELS)
@@ -282,6 +282,23 @@ def _solve_damped(H: np.ndarray, g: np.ndarray, damping: float, ridge: float) ->
 
 
 @numba.njit(cache=CACHE_KERNELS)
+def _normal_equations(J: np.ndarray, e: np.ndarray):
+    """(J^T J, J^T e) for J (m, k) and e (m,), in loops: at k = 3 or 5, a BLAS call costs
+    more than the arithmetic."""
+    m, k = J.shape
+    H, g = np.zeros((k, k)), np.zeros(k)
+    for i in range(m):
+        for a in range(k):
+            g[a] += J[i, a] * e[i]
+            for b in range(a + 1):
+                H[a, b] += J[i, a] * J[i, b]
+    for a in range(k):
+        for b in range(a):
+            H[b, a] = H[a, b]
+    return H, g
+
+
+@numba.njit(cache=CACHE_KERNELS)
 def refine_essential(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.ndarray, A: np.ndarray, iterations):
     """Levenberg-Marquardt on the Sampson error over (R_CW, t_dir), from a start (R, t).
 
@@ -293,14 +310,13 @@ def refine_essential(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.
     cost = _sampson(R, t, B, m, m_desired, A, e, J)
     damping = 1e-3
     for _ in range(iterations):
-        H = J.T @ J
-        gradient = J.T @ e
+        H, gradient = _normal_equations(J, e)
         if gradient @ gradient <= 1e-24 * (1.0 + cost):
             break  # at a minimum
         accepted = False
         for _ in range(6):
             step = -_solve_damped(H, gradient, damping, damping * 1e-12)
-            R_new = rotation_exp(step[:3]) @ R
+            R_new = product_3x3(rotation_exp(step[:3]), R)
             t_new = t + step[3] * B[0] + step[4] * B[1]
             t_new /= math.sqrt(t_new @ t_new)
             B_new = _tangent_basis(t_new)
@@ -341,8 +357,9 @@ def fit_rotation(m: np.ndarray, m_desired: np.ndarray, K2: np.ndarray, iteration
     for _ in range(iterations):
         if not cost < np.inf:
             break
-        step = -_solve_damped(J.T @ J, J.T @ r, 0.0, 1e-12)
-        R_new = rotation_exp(step) @ R
+        H, gradient = _normal_equations(J, r)
+        step = -_solve_damped(H, gradient, 0.0, 1e-12)
+        R_new = product_3x3(rotation_exp(step), R)
         cost_new = _reprojection(R_new, m, m_desired, K2, r_new, J_new)
         if not cost_new < cost:
             break

@@ -63,6 +63,17 @@ def nearest_rotation(H: np.ndarray) -> np.ndarray:
 
 
 @numba.njit(cache=CACHE_KERNELS)
+def product_3x3(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """A B for 3 x 3 matrices, in loops: numba's @ calls BLAS, which at this size costs
+    several times the arithmetic."""
+    C = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            C[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
+    return C
+
+
+@numba.njit(cache=CACHE_KERNELS)
 def _det3(A: np.ndarray) -> float:
     return (
         A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1])

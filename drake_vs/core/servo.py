@@ -47,7 +47,7 @@ from drake_vs.core.estimation import (
     without_one_outlier,
 )
 from drake_vs.core.prediction import camera_motion, depths_from_pose, forward_pose, move_points, reproject, unit
-from drake_vs.core.rotation import rotation_exp, rotation_log
+from drake_vs.core.rotation import product_3x3, rotation_exp, rotation_log
 from drake_vs.core.switching import (
     LAWS,
     S1,
@@ -245,7 +245,9 @@ class Estimate:
         x[_EXPOSURE], x[_STAMP], x[_FRESH] = self.exposure, self.stamp, float(self.fresh)
         x[_T_FULL : _T_FULL + 3] = 0.0 if self.t is None else self.t
         depths = np.full(n, np.nan) if self.depths is None else self.depths
-        measured = np.where((self.seen != NOT_SEEN)[:, None], self.pixels, np.nan) if self.measured is None else self.measured
+        measured = (
+            np.where((self.seen != NOT_SEEN)[:, None], self.pixels, np.nan) if self.measured is None else self.measured
+        )
         x[_POINTS:] = np.concatenate((np.ravel(self.pixels), depths, self.seen, np.ravel(measured)))
         return x
 
@@ -460,7 +462,7 @@ def _estimate(
     # The translation's own effect on t_dir needs |t|, and is left to the refinement.
     for j in range(twists.shape[0]):
         R_turn = rotation_exp(-period * twists[j, :3])
-        R_prior, t_prior = R_turn @ R_prior, R_turn @ t_prior
+        R_prior, t_prior = product_3x3(R_turn, R_prior), R_turn @ t_prior
     prior_pixels, prior_depths, prior_seen, prior_measured = _estimate_points(prior)
     predicted = np.full((n, 2), np.nan)
     predicted_depths = np.full(n, np.nan)

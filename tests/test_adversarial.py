@@ -295,6 +295,14 @@ def test_10_bad_input_is_one_line_not_a_traceback(tmp_path, text, args, expected
 
 
 def test_11_an_interrupted_run_leaves_nothing(tmp_path):
+    """Interrupted while it simulates: the kernels are compiled (and cached) first, so that
+    a fresh checkout's first compile, about a minute, is not what the signal lands in."""
+    from drake_vs.diagram import simulate
+    from drake_vs.scenario import load_scenario
+
+    scenario = load_scenario(DIAGRAMS / "example2.yaml")
+    scenario.simulation.duration = 1.0
+    simulate(scenario)
     out = tmp_path / "new" / "nested" / "out"
     status, stderr = stopped_run(SIMULATE, "--duration", 5000, "--out", out, signum=signal.SIGINT, after=5.0)
     assert status == 130, stderr

@@ -69,6 +69,24 @@ def test_each_logged_tick_is_the_servo_core_stepped_on_that_ticks_view(name):
     np.testing.assert_allclose(X_next.translation(), tr.camera_position[58], atol=1e-12)
 
 
+def test_a_run_compiles_no_kernel_that_the_start_check_did_not():
+    """The start check steps the servo core once, outside the simulation, where a first
+    run's compile can be interrupted; the Diagram's systems hand the kernels arrays of
+    the same types (writable copies of the state's read-only values), so the run
+    compiles nothing more."""
+    from drake_vs.core import servo
+
+    from drake_vs.scenario import assumption_1_warning
+
+    scenario = load_scenario(DIAGRAMS / "example2_cbf.yaml")
+    scenario.simulation.duration = 0.5
+    assumption_1_warning(scenario)  # the start check of drake-vs-simulate: one step of the core
+    kernels = (servo._estimate, servo._control, servo._view)
+    before = [len(kernel.signatures) for kernel in kernels]
+    simulate(scenario)
+    assert [len(kernel.signatures) for kernel in kernels] == before
+
+
 def test_free_flying_camera_holds_the_twist_exactly_between_ticks():
     X0 = RigidTransform(RotationMatrix(AngleAxis(0.3, [1.0, 0.0, 0.0])), [0.1, 0.2, -0.3])
     camera = FreeFlyingCamera(X0, period=0.05)

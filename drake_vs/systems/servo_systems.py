@@ -99,7 +99,10 @@ class ServoController(LeafSystem):
 
     def _update(self, context, state):
         discrete = context.get_discrete_state()
-        previous, memory = discrete.value(self._command), discrete.value(self._memory)
+        # The state's values are read-only views, and numba compiles a kernel anew for
+        # read-only arrays: as copies, the kernel that the start check compiled (outside
+        # the simulation, where a first run's compile can be interrupted) serves the run.
+        previous, memory = discrete.value(self._command).copy(), discrete.value(self._memory).copy()
         time = context.get_time()
         command, memory = control(self._spec, memory, self._estimate.Eval(context), previous, time)
         state.set_value(self._command, command)

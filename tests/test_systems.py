@@ -13,6 +13,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.analysis import Simulator
 
 from drake_vs.carriers.free_flying import FreeFlyingCamera
+from drake_vs.core import servo
 from drake_vs.core.camera import normalize, project, split_measurement, stamped
 from drake_vs.core.estimation import EstimateStatus
 from drake_vs.core.motion import integrate_body_twist
@@ -20,7 +21,7 @@ from drake_vs.core.servo import CONSISTENT, Command, Estimate, ServoCore
 from drake_vs.core.switching import Mode
 from drake_vs.diagram import build_diagram, simulate
 from drake_vs.results.trajectory import CarrierStatus
-from drake_vs.scenario import load_scenario, servo_spec
+from drake_vs.scenario import assumption_1_warning, load_scenario, servo_spec
 from drake_vs.systems.servo_systems import CameraProjection, PoseEstimator
 
 DATA = ROOT / "tests" / "data"
@@ -74,10 +75,6 @@ def test_a_run_compiles_no_kernel_that_the_start_check_did_not():
     run's compile can be interrupted; the Diagram's systems hand the kernels arrays of
     the same types (writable copies of the state's read-only values), so the run
     compiles nothing more."""
-    from drake_vs.core import servo
-
-    from drake_vs.scenario import assumption_1_warning
-
     scenario = load_scenario(DIAGRAMS / "example2_cbf.yaml")
     scenario.simulation.duration = 0.5
     assumption_1_warning(scenario)  # the start check of drake-vs-simulate: one step of the core

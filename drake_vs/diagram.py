@@ -237,7 +237,8 @@ def simulate(
     ticks, stretch, end = 0, 1, None
     start = time.perf_counter()
     try:
-        while end is None and context.get_time() < duration and not stop():
+        # One stretch at least, so that the log has a tick even when the stop came first.
+        while end is None and context.get_time() < duration and not (ticks and stop()):
             began = time.perf_counter()
             ticks += stretch
             simulator.AdvanceTo(min(ticks * period, duration))

@@ -309,6 +309,16 @@ def test_11_an_interrupted_run_leaves_nothing(tmp_path):
     assert not any(tmp_path.iterdir())
 
 
+def test_11_a_stop_requested_before_the_first_tick_ends_the_run_after_one():
+    """A signal that lands while the Diagram is built (the stop already requested when the
+    simulation starts) once made simulate fail on an empty log: it simulates one tick."""
+    from drake_vs.diagram import simulate
+    from drake_vs.scenario import load_scenario
+
+    trajectory = simulate(load_scenario(DIAGRAMS / "example2.yaml"), should_stop=lambda: True)
+    assert len(trajectory.time) == 1
+
+
 def test_11_an_interrupt_while_the_results_are_written_leaves_nothing(tmp_path, monkeypatch):
     """The interrupt lands after the figures were drawn: before_commit cancels, and the
     folders made for --out are removed again."""

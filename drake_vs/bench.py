@@ -3,7 +3,8 @@
 Reports the median cost of one control tick's math (pose estimation and the switching
 law, replayed on the noisy frames of a closed loop) for several point counts, and with
 the CBF law's QP solved at every tick; the realtime factor of the free-flying
-diagram on Example 2 and of the arm diagrams on the arm examples (6 and 7 joints),
+diagram on Example 2 and of the arm diagrams on the arm examples (6 and 7 joints, and
+the UR-like arm),
 beside the same core stepped in a plain loop on Example 2; the sweep throughput in
 trials per minute; and, for the rendered camera, its realtime factor and the marker
 detector's error against the exact projection. Medians over repeats, because this is
@@ -43,6 +44,7 @@ REALTIME_SCENARIOS = (
     "arm_example1.yaml",
     "arm_example2.yaml",
     "arm7_example2.yaml",
+    "ur_example2.yaml",
 )
 RENDERED_SCENARIOS = ("example2_rendered.yaml",)
 POINT_COUNTS = (8, 32, 128, 512)
@@ -168,7 +170,9 @@ def sweep_trials_per_minute(trials: int, workers: int = 2) -> float:
 
     from drake_vs.sweep import Trial, load_sweep, run_trial_of_text
 
-    sweep, base = load_sweep(DIAGRAMS / "sweep_global.yaml")
+    sweep, bases = load_sweep(DIAGRAMS / "sweep_global.yaml")
+
+    base = bases[""]
     text = yaml_dump_typed(base)  # as run_sweep sends it
     with ProcessPoolExecutor(workers) as executor:
         first = [Trial(0, "switching", 0, 0, 0)] * workers

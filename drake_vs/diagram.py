@@ -27,17 +27,22 @@ from drake_vs.systems.servo_systems import CameraProjection, PoseEstimator, Serv
 FRAMES_KEPT = 6  # images a rendered camera keeps of a run, for figures/camera_frames.png
 
 
-def add_servo(builder: DiagramBuilder, spec: ServoSpec, measurement: OutputPort):
+def add_servo(builder: DiagramBuilder, spec: ServoSpec, measurement: OutputPort, carrier):
     """Adds estimation and control, fed by a ``measurement`` port (3n + camera.STAMP, or 3n
-    detections from a camera without a chain: exposed and arriving at each tick), and
-    a Selector of the parts of the controller's command. Returns the ports of the logged
-    part of the ``command`` (servo.Command.logged: twist, mode, estimate), its ``twist``
-    (6) and its ``mode`` (1); the caller connects the twist to whatever moves the camera."""
+    detections from a camera without a chain: exposed and arriving at each tick) and the
+    `carrier` system's ``achieved_twist`` and ``status``, and a Selector of the parts of
+    the controller's command. Returns the ports of the logged part of the ``command``
+    (servo.Command.logged: twist, mode, estimate), its ``twist`` (6) and its ``mode`` (1);
+    the caller connects the twist to whatever moves the camera."""
     stamped = measurement.size() == 3 * spec.n + STAMP
     estimator = builder.AddNamedSystem("pose_estimator", PoseEstimator(spec, stamped))
     controller = builder.AddNamedSystem("controller", ServoController(spec))
     parts = builder.AddNamedSystem("command_parts", Selector(_command_parts(spec)))
     command = controller.GetOutputPort("command")
+    achieved = carrier.GetOutputPort("achieved_twist")
+    builder.Connect(achieved, estimator.GetInputPort("achieved_twist"))
+    builder.Connect(achieved, controller.GetInputPort("achieved_twist"))
+    builder.Connect(carrier.GetOutputPort("status"), controller.GetInputPort("carrier_status"))
     builder.Connect(measurement, estimator.GetInputPort("measurement"))
     builder.Connect(estimator.GetOutputPort("estimate"), controller.GetInputPort("estimate"))
     builder.Connect(command, estimator.GetInputPort("prior"))
@@ -115,7 +120,7 @@ def build_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> ServoDi
     name = f"drake_vs_{carrier.diagram.get_name()}"
     body = builder.AddNamedSystem("carrier", carrier.diagram)
     measurement, faults, keeper = add_camera(builder, scenario, carrier, body, spec.period)
-    command, twist, mode = add_servo(builder, spec, measurement)
+    command, twist, mode = add_servo(builder, spec, measurement, body)
     builder.Connect(twist, body.GetInputPort("twist"))
     logged = {"command": command, "pose": body.GetOutputPort("pose"), "status": body.GetOutputPort("status")}
     if faults is not None:
@@ -165,7 +170,8 @@ def _add_view(builder, scenario: Scenario, meshcat: Meshcat, carrier: Carrier, b
 
 def _end_of_run(servo: ServoDiagram, scenario: Scenario, until_settled: bool):
     """end_row(context): the first logged row (one a tick, at the tick's publish time) at
-    which the run ends, once it has, else None: the carrier's status not OK; or, until
+    which the run ends, once it has, else None: the row after the carrier's status is
+    first not OK (that row's command, HOLD, is the last of the run); or, until
     settled, the mode CONVERGED, or HOLD with no occlusion to come, for the scenario's
     settle time and two ticks more (so that the logged ticks cover it). Each call looks at
     the rows logged since the last one and at the settle window before them: a calm
@@ -197,10 +203,15 @@ def _end_of_run(servo: ServoDiagram, scenario: Scenario, until_settled: bool):
         data = log.data()
         status = data[status_row]
         stopped = np.flatnonzero(status[checked:] != ok)
-        end = checked + int(stopped[0]) if len(stopped) else None
+        # A stop ends the run at the row after it, which holds the command of the tick
+        # that saw the stop (HOLD): once that row is logged.
+        end = checked + int(stopped[0]) + 1 if len(stopped) else None
         settled = settled_row(log, data[mode_row]) if until_settled else None
         if settled is not None and (end is None or settled < end):
-            end = settled
+            return settled
+        if end is not None and end >= len(status):
+            checked = end - 1  # the stop, found again at the next call
+            return None
         checked = len(status)
         return end
 
@@ -270,6 +281,7 @@ def simulate(
         **Command.unpack(rows["command"]),
         frame_dropped=faults[:, 0] > 0.5,
         wrong_matches=faults[:, 1:] > 0.5,
+        carrier_status=rows["status"][:, 0].astype(int),
         wall_time=wall_time,
         arm=servo.carrier.record(rows, status),
         camera_frames=servo.frame_keeper.frames if servo.frame_keeper else [],

@@ -30,9 +30,23 @@ from drake_vs.results.report import write_report
 from drake_vs.results.summary import summarize
 from drake_vs.results.table import DIMENSIONS, GrowingTable, read_table, row_key
 from drake_vs.results.writing import write_file_atomically
-from drake_vs.scenario.checks import ScenarioError, check_magnitudes, check_run_length, check_scenario, load_scenario
+from drake_vs.scenario.checks import (
+    MAX_HAND_EYE_ROTATION,
+    MAX_HAND_EYE_TRANSLATION,
+    ScenarioError,
+    check_magnitudes,
+    check_run_length,
+    check_scenario,
+    load_scenario,
+)
 from drake_vs.scenario.files import check_unquoted_numbers, parse_yaml, read_text, regular_file
-from drake_vs.scenario.schema import OcclusionConfig, Scenario, scenario_from_yaml
+from drake_vs.scenario.schema import (
+    HandEyeErrorConfig,
+    OcclusionConfig,
+    Scenario,
+    hand_eye_transform,
+    scenario_from_yaml,
+)
 
 MAX_DRAWS = 10_000  # rejection-sampling attempts per start
 MAX_TRIALS = 1_000_000  # random starts in one sweep
@@ -70,6 +84,15 @@ class SweepConfig:
     latency: list[float] | None = None  # camera.latency [s]; default: the base's
     frame_drop: list[float] | None = None  # camera.frame_drop; default: the base's
     outliers: list[float] | None = None  # camera.outliers; default: the base's
+    # Scenario files (relative to the sweep file) whose robot section each start is run
+    # on in turn, the base's all else; default: the base's own carrier. A start must be
+    # reachable by the robot (its inverse kinematics finds a solution).
+    robots: list[str] | None = None
+    # The camera mount's calibration error [deg]: the true camera turned this much about
+    # a random axis, and moved hand_eye_translation_per_deg times it along a random
+    # direction, off the robot's model (robot.hand_eye_error); each start draws its own.
+    hand_eye_error: list[float] = field(default_factory=lambda: [0.0])
+    hand_eye_translation_per_deg: float = 0.005  # m per degree: 1 deg with 5 mm, 3 deg with 15 mm
     feature_loss: FeatureLossConfig = field(default_factory=FeatureLossConfig)
 
 
@@ -90,6 +113,8 @@ class Trial:
     latency: float = 0.0
     frame_drop: float = 0.0
     outliers: float = 0.0
+    robot: str = ""  # one of the sweep's robots; empty: the base's carrier
+    hand_eye_error: float = 0.0  # deg
 
     @property
     def key(self) -> tuple:
@@ -97,10 +122,11 @@ class Trial:
         return (self.index, self.law, *(getattr(self, name) for name in DIMENSIONS))
 
 
-def load_sweep(path) -> tuple[SweepConfig, Scenario]:
+def load_sweep(path) -> tuple[SweepConfig, dict[str, Scenario]]:
     """Reads a sweep file and its base scenario; raises ScenarioError naming the problem.
     The sweep is returned with every dimension given (a dimension it leaves out holds
-    the base's value), as it is run and recorded."""
+    the base's value), as it is run and recorded, and its bases: {robot: the base
+    scenario with that robot} for each of sweep.robots, or {"": the base}."""
     path = Path(path)
     text = read_text(path, "sweep file")
     check_unquoted_numbers(path, SweepConfig, parse_yaml(path, text))
@@ -116,8 +142,9 @@ def load_sweep(path) -> tuple[SweepConfig, Scenario]:
         raise ScenarioError(f"{path}: {e}") from None
     base = load_scenario(path.parent / sweep.base)
     with_base_values(sweep, base)
-    if base.robot is not None:
-        raise ScenarioError(f"{path}: the base scenario must use the free-flying camera")
+    bases = {"": base} if sweep.robots is None else {name: _with_robot(path, base, name) for name in sweep.robots}
+    if max(sweep.hand_eye_error) > 0 and any(b.robot is None for b in bases.values()):
+        raise ScenarioError(f"{path}: hand_eye_error needs an arm (a base or robots with a robot section)")
     if base.camera.measurement == "rendered":
         try:
             check_renderer(base)  # once here, not in every worker
@@ -129,11 +156,22 @@ def load_sweep(path) -> tuple[SweepConfig, Scenario]:
     # base scenario is checked here, before any worker starts.
     for trial in trials(sweep, limit=1):
         try:
-            scenario = trial_scenario(base, sweep, trial)
+            scenario = trial_scenario(bases[trial.robot], sweep, trial)
             check_run_length(scenario)
         except ScenarioError as e:
             raise ScenarioError(f"{path}: trial {trial.index} ({trial.law}): {e}") from None
-    return sweep, base
+    return sweep, bases
+
+
+def _with_robot(path: Path, base: Scenario, name: str) -> Scenario:
+    """The base scenario with the robot section of the scenario file `name` (relative to
+    the sweep file at path)."""
+    if not name or "," in name or any(ord(c) < 32 or c == '"' for c in name):
+        raise ScenarioError(f"{path}: robots lists {name!r}, which is not a scenario file's name")
+    robot = load_scenario(path.parent / name).robot
+    if robot is None:
+        raise ScenarioError(f"{path}: robots lists {name}, which has no robot section")
+    return dataclasses.replace(base, robot=robot)
 
 
 def _check_sweep_values(sweep: SweepConfig) -> None:
@@ -142,7 +180,7 @@ def _check_sweep_values(sweep: SweepConfig) -> None:
         raise ScenarioError(f"trials must be in 1..{MAX_TRIALS:,} and laws among {', '.join(LAWS)}")
     if sweep.seed < 0:
         raise ScenarioError(f"seed must be non-negative, got {sweep.seed}")
-    for name in ("laws", *DIMENSIONS):
+    for name in ("laws", *(d for d in DIMENSIONS if d != "robot")):
         values = getattr(sweep, name)
         if not values:
             raise ScenarioError(f"{name} needs at least one value")
@@ -157,6 +195,18 @@ def _check_sweep_values(sweep: SweepConfig) -> None:
         raise ScenarioError("start.distance must be 0 < low <= high, start.max_angle_deg in (0, 180], lateral >= 0")
     if max(sweep.intrinsics_error) >= 1:
         raise ScenarioError("intrinsics_error is a fraction of K and must be below 1")
+    if sweep.robots is not None and (not sweep.robots or len(set(sweep.robots)) != len(sweep.robots)):
+        raise ScenarioError(f"robots needs at least one scenario file, each once, got {sweep.robots}")
+    worst = math.radians(max(sweep.hand_eye_error)), max(sweep.hand_eye_error) * sweep.hand_eye_translation_per_deg
+    if (
+        sweep.hand_eye_translation_per_deg < 0
+        or worst[0] > MAX_HAND_EYE_ROTATION
+        or worst[1] > MAX_HAND_EYE_TRANSLATION
+    ):
+        raise ScenarioError(
+            f"hand_eye_error reaches {math.degrees(worst[0]):g} deg and {worst[1]:g} m; a calibrated mount is off "
+            f"by at most {math.degrees(MAX_HAND_EYE_ROTATION):.0f} deg and {MAX_HAND_EYE_TRANSLATION:g} m"
+        )
     if sweep.duration is not None and sweep.duration <= 0:
         raise ScenarioError(f"duration must be positive, got {sweep.duration}")
     if sweep.stop_error is not None and sweep.stop_error <= 0:
@@ -167,10 +217,17 @@ def _check_sweep_values(sweep: SweepConfig) -> None:
         raise ScenarioError("feature_loss needs start >= 0 and duration > 0")
 
 
+def dimension_values(sweep: SweepConfig, name: str) -> list:
+    """The values the sweep runs of a dimension (results.table.DIMENSIONS)."""
+    if name == "robot":
+        return sweep.robots or [""]
+    return getattr(sweep, name)
+
+
 def trials(sweep: SweepConfig, limit: int | None = None) -> list[Trial]:
     """Every trial of the sweep (the first `limit` starts only, if given), in a fixed order."""
     starts = range(min(sweep.trials, limit) if limit else sweep.trials)
-    grid = itertools.product(starts, *(getattr(sweep, name) for name in DIMENSIONS), sweep.laws)
+    grid = itertools.product(starts, *(dimension_values(sweep, name) for name in DIMENSIONS), sweep.laws)
     return [Trial(k, law, *values) for k, *values, law in grid]
 
 
@@ -184,11 +241,16 @@ def with_base_values(sweep: SweepConfig, base: Scenario) -> SweepConfig:
 
 def sample_start(base: Scenario, sweep: SweepConfig, index: int) -> RigidTransform:
     """The start X_WC of trial `index`: a random rotation and distance, accepted only when
-    every point is in front of the camera and inside the image."""
+    every point is in front of the camera and inside the image (the true camera's too,
+    at each of the sweep's hand-eye errors), and, with a robot, when the robot reaches
+    it with room to move (MAX_REACH_DRAWS of them at most)."""
     rng = np.random.default_rng([sweep.seed, index])
     p_WP, K = base.points(), base.K()
     centroid = p_WP.mean(axis=0)
     bands = base.bands()
+    mounts = [hand_eye_transform(_hand_eye(sweep, index, size)) for size in sweep.hand_eye_error]
+    reaches = _reach_check(base) if base.robot is not None else None
+    tried = 0
     for _ in range(MAX_DRAWS):
         axis = rng.normal(size=3)
         angle = math.radians(sweep.start.max_angle_deg) * rng.uniform()
@@ -197,10 +259,43 @@ def sample_start(base: Scenario, sweep: SweepConfig, index: int) -> RigidTransfo
         offset = sweep.start.lateral * distance * rng.uniform(-1, 1, 2)
         p_WC = centroid - R_WC @ np.array([offset[0], offset[1], distance])
         X_WC = RigidTransform(R_WC, p_WC)
-        pixels, depths = project(p_WP, X_WC, K)
-        if np.all(depths > 0) and np.all(bands.distances(pixels) >= 0):
+        if not all(_in_view(p_WP, X_WC @ X_CT, K, bands) for X_CT in mounts):
+            continue
+        if reaches is None or reaches(X_WC):
             return X_WC
+        tried += 1
+        if tried == MAX_REACH_DRAWS:
+            break
     raise ScenarioError(f"no feasible start found for trial {index} in {MAX_DRAWS} draws")
+
+
+MAX_REACH_DRAWS = 200  # starts in view that the robot is asked to reach, per trial
+
+
+def _in_view(p_WP: np.ndarray, X_WC: RigidTransform, K: np.ndarray, bands) -> bool:
+    pixels, depths = project(p_WP, X_WC, K)
+    return bool(np.all(depths > 0) and np.all(bands.distances(pixels) >= 0))
+
+
+def _reach_check(base: Scenario):
+    """reaches(X_WC): whether the base's robot places its camera at X_WC with room to move
+    (carriers.arm.reaches_with_room)."""
+    from drake_vs.carriers.arm import make_arm_plant, reaches_with_room
+
+    plant, _, robot = make_arm_plant(base)
+    return lambda X_WC: reaches_with_room(plant, robot, X_WC, base.simulation.seed)
+
+
+def _hand_eye(sweep: SweepConfig, index: int, size_deg: float) -> HandEyeErrorConfig:
+    """The hand-eye error of trial `index` at size_deg: a rotation of size_deg about the
+    start's random axis, and a translation of hand_eye_translation_per_deg times it along
+    its random direction (the start's own stream: every size, the same directions)."""
+    rng = np.random.default_rng([sweep.seed, index, 2])
+    axis, direction = (v / np.linalg.norm(v) for v in rng.normal(size=(2, 3)))
+    return HandEyeErrorConfig(
+        translation=(size_deg * sweep.hand_eye_translation_per_deg * direction).tolist(),
+        rotation=(math.radians(size_deg) * axis).tolist(),
+    )
 
 
 def trial_scenario(base: Scenario, sweep: SweepConfig, trial: Trial) -> Scenario:
@@ -231,11 +326,15 @@ def trial_scenario(base: Scenario, sweep: SweepConfig, trial: Trial) -> Scenario
         duration=sweep.duration if sweep.duration is not None else base.simulation.duration,
         seed=(base.simulation.seed * 1_000_003 + sweep.seed) * 1_000_003 + trial.index,
     )
+    robot = base.robot
+    if robot is not None and trial.hand_eye_error > 0:
+        robot = dataclasses.replace(robot, hand_eye_error=_hand_eye(sweep, trial.index, trial.hand_eye_error))
     scenario = dataclasses.replace(
         base,
         camera=camera,
         controller=controller,
         simulation=simulation,
+        robot=robot,
         initial_camera=dataclasses.replace(
             base.initial_camera,
             rotation=(angle_axis.angle() * angle_axis.axis()).tolist(),
@@ -270,6 +369,9 @@ def run_trial(base: Scenario, sweep: SweepConfig, trial: Trial) -> dict:
         "wrong_matches_accepted": summary["wrong_matches_accepted"],
         "max_frame_age": summary["max_frame_age"],
         **{f"ticks_{name}": count for name, count in summary["ticks"].items()},
+        "robot_status": summary["robot_status"] or "",
+        "peak_joint_speed": summary["peak_joint_speed"],
+        "peak_joint_acceleration": summary["peak_joint_acceleration"],
         "wall_time": summary["wall_time"],
     }
 
@@ -278,10 +380,13 @@ RESOLVED_SWEEP = "resolved_sweep.yaml"  # beside the table: the sweep it holds t
 LOCK = ".lock"
 
 
-def resolved_sweep_text(sweep: SweepConfig, base: Scenario) -> str:
-    """The sweep as run: its settings and its base scenario's content (not file names).
-    A table is resumed only by the sweep whose text this is."""
-    return "# sweep\n" + yaml_dump_typed(dataclasses.replace(sweep, base="")) + "# base\n" + yaml_dump_typed(base)
+def resolved_sweep_text(sweep: SweepConfig, bases: dict[str, Scenario]) -> str:
+    """The sweep as run: its settings and its bases' content (load_sweep; not file names
+    but the robots' names). A table is resumed only by the sweep whose text this is."""
+    text = "# sweep\n" + yaml_dump_typed(dataclasses.replace(sweep, base=""))
+    if list(bases) == [""]:
+        return text + "# base\n" + yaml_dump_typed(bases[""])
+    return text + "".join(f"# base with robots: {name}\n" + yaml_dump_typed(b) for name, b in bases.items())
 
 
 def _same_sweep(recorded: bytes, resolved_text: str) -> bool:
@@ -296,17 +401,17 @@ def _same_sweep(recorded: bytes, resolved_text: str) -> bool:
         base = yaml_load_typed(schema=Scenario, data=base_text)
     except Exception:  # anything that does not read as a sweep is another one
         return False
-    return resolved_sweep_text(with_base_values(sweep, base), base) == resolved_text
+    return resolved_sweep_text(with_base_values(sweep, base), {"": base}) == resolved_text
 
 
-def check_sweep(sweep_path, out_dir) -> tuple[SweepConfig, Scenario]:
+def check_sweep(sweep_path, out_dir) -> tuple[SweepConfig, dict[str, Scenario]]:
     """Every check of a sweep into out_dir that can fail before a trial runs: the sweep
     file and the scenario of every law and dimension value (load_sweep), the output
     folder (check_sweep_folder) and its table (read strictly), and that the table is this
     sweep's. Raises ScenarioError naming the problem."""
-    sweep, base = load_sweep(sweep_path)
+    sweep, bases = load_sweep(sweep_path)
     out_dir = Path(out_dir)
-    resolved_text = resolved_sweep_text(sweep, base)
+    resolved_text = resolved_sweep_text(sweep, bases)
     check_sweep_folder(out_dir, resolved_text)
     table = out_dir / "results.csv"
     rows = read_table(table)
@@ -319,7 +424,7 @@ def check_sweep(sweep_path, out_dir) -> tuple[SweepConfig, Scenario]:
     for number, row in enumerate(rows, start=2):
         if _position(sweep, row_key(row)) is None:
             raise ScenarioError(f"{table} line {number}: a trial that is not in this sweep")
-    return sweep, base
+    return sweep, bases
 
 
 REPORT_FIGURES = ("outcomes.png", "convergence_times.png")
@@ -390,7 +495,7 @@ def _position(sweep: SweepConfig, key: tuple):
     """Where a trial key sorts in the sweep's order (start, swept values, law), or None
     for a key that is not one of the sweep's trials."""
     index, law, *values = key
-    dimensions = (*((getattr(sweep, name), value) for name, value in zip(DIMENSIONS, values, strict=True)),)
+    dimensions = (*((dimension_values(sweep, name), value) for name, value in zip(DIMENSIONS, values, strict=True)),)
     dimensions += ((sweep.laws, law),)
     if not 0 <= index < sweep.trials or any(value not in values for values, value in dimensions):
         return None
@@ -433,15 +538,15 @@ def run_sweep(sweep_path, out_dir, executor, limit=None, progress=None, command=
     check_sweep(sweep_path, out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     with sweep_lock(out_dir):
-        sweep, base = check_sweep(sweep_path, out_dir)  # again, now that no other sweep can write
+        sweep, bases = check_sweep(sweep_path, out_dir)  # again, now that no other sweep can write
         path = out_dir / "results.csv"
-        write_file_atomically(out_dir / RESOLVED_SWEEP, lambda f: f.write(resolved_sweep_text(sweep, base)))
+        write_file_atomically(out_dir / RESOLVED_SWEEP, lambda f: f.write(resolved_sweep_text(sweep, bases)))
         todo = trials(sweep, limit)
         belongs = lambda key: _position(sweep, key) is not None  # noqa: E731
         with GrowingTable(path, belongs) as table:
             missing = [t for t in todo if t.key not in table.rows]
-            base_text = yaml_dump_typed(base)
-            futures = {executor.submit(run_trial_of_text, base_text, sweep, t): t for t in missing}
+            base_texts = {name: yaml_dump_typed(base) for name, base in bases.items()}
+            futures = {executor.submit(run_trial_of_text, base_texts[t.robot], sweep, t): t for t in missing}
             done = len(todo) - len(missing)
             if progress:
                 progress(done, len(todo))
@@ -462,8 +567,9 @@ def _base(text: str) -> Scenario:
 
 
 def run_trial_of_text(base_text: str, sweep: SweepConfig, trial: Trial) -> dict:
-    """run_trial on the base scenario given as its YAML (yaml_dump_typed), as run_sweep
-    sends it to the workers: a few kB, parsed once a worker, not at every trial."""
+    """run_trial on the trial's base scenario (its robot's) given as its YAML
+    (yaml_dump_typed), as run_sweep sends it to the workers: a few kB, parsed once a
+    worker, not at every trial."""
     return run_trial(_base(base_text), sweep, trial)
 
 

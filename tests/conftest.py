@@ -11,6 +11,9 @@ import numpy as np
 import pytest
 from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_vs.core.camera import normalize, project
 
@@ -32,6 +35,28 @@ def stopped_run(script: Path, *args, signum, after: float) -> tuple[int, str]:
     process.send_signal(signum)
     _, stderr = process.communicate(timeout=60)
     return process.returncode, stderr
+
+
+def carrier_with_constant_twist(carrier, twist):
+    """A carrier driven by a constant twist: (simulator, the carrier, its context)."""
+    builder = DiagramBuilder()
+    body = builder.AddSystem(carrier.diagram)
+    source = builder.AddSystem(ConstantVectorSource(np.asarray(twist, float)))
+    builder.Connect(source.get_output_port(), body.GetInputPort("twist"))
+    simulator = Simulator(builder.Build())
+    return simulator, body, body.GetMyContextFromRoot(simulator.get_context())
+
+
+def joint_limit_start(scenario) -> list:
+    """Joints placing the arm of arm_example2.yaml at its initial_camera on the branch whose
+    last joint is past +2 rad, turned a full turn back (the same camera pose, 0.8 rad from
+    the lower limit): the servo's rotation then drives that joint into its limit."""
+    from drake_vs.carriers.arm import ik_solutions, make_arm_plant
+
+    plant, _, robot = make_arm_plant(scenario)
+    q = next(q for q in ik_solutions(plant, robot, scenario.X_WC_initial(), scenario.simulation.seed) if q[5] > 2.0)
+    q[5] -= 2 * np.pi
+    return q.tolist()
 
 
 @dataclass

@@ -905,7 +905,8 @@ def test_r3_14_a_sweep_keeps_the_occlusions_and_the_noise_of_its_base(tmp_path):
     )
     base = scenario_file(tmp_path, hidden, "base.yaml")
     sweep_path = scenario_file(tmp_path, f"base: {base}\ntrials: 2\nlaws: [switching]\nlost_points: [0, 1]\n", "s.yaml")
-    sweep, scenario = load_sweep(sweep_path)
+    sweep, bases = load_sweep(sweep_path)
+    scenario = bases[""]
     assert sweep.pixel_noise == [0.3]
     for trial in trials(sweep):
         s = trial_scenario(scenario, sweep, trial)

@@ -8,31 +8,17 @@ import sys
 import numpy as np
 import pytest
 from browser import SCENE_MIN_COLOURS, rendered_colours, screenshot
-from conftest import DIAGRAMS, ROOT
+from conftest import DIAGRAMS, ROOT, carrier_with_constant_twist, joint_limit_start
 from pydrake.geometry import Meshcat
-from pydrake.math import RigidTransform
-from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource
+from pydrake.math import RigidTransform, RotationMatrix
 
 from drake_vs.carriers import build_carrier
 from drake_vs.carriers.arm import arm_carrier, initial_joints, make_arm_plant
-from drake_vs.carriers.arm_systems import achieved_twists
 from drake_vs.core.motion import integrate_body_twist
 from drake_vs.diagram import simulate
 from drake_vs.results.summary import summarize
 from drake_vs.results.trajectory import ArmRecord, CarrierStatus
 from drake_vs.scenario import ScenarioError, load_scenario
-
-
-def _carrier_with_constant_twist(carrier, twist):
-    """A carrier driven by a constant twist: (simulator, the carrier, its context)."""
-    builder = DiagramBuilder()
-    body = builder.AddSystem(carrier.diagram)
-    source = builder.AddSystem(ConstantVectorSource(np.asarray(twist, float)))
-    builder.Connect(source.get_output_port(), body.GetInputPort("twist"))
-    simulator = Simulator(builder.Build())
-    return simulator, body, body.GetMyContextFromRoot(simulator.get_context())
 
 
 @pytest.mark.parametrize("name", ["example2.yaml", "arm_example2.yaml"])
@@ -49,13 +35,11 @@ def test_every_carrier_has_the_same_ports(name):
 def test_carriers_follow_a_commanded_camera_twist(name):
     scenario = load_scenario(DIAGRAMS / name)
     twist = np.array([0.02, -0.05, 0.03, 0.01, -0.005, 0.008])  # rad/s, m/s in the camera frame
-    simulator, body, context = _carrier_with_constant_twist(build_carrier(scenario, period=0.05), twist)
+    simulator, body, context = carrier_with_constant_twist(build_carrier(scenario, period=0.05), twist)
     X_start = RigidTransform(body.GetOutputPort("X_WC").Eval(context))  # a copy: Eval returns the cached value
     simulator.AdvanceTo(2.0)
-    if scenario.robot is not None:
-        control_plant, _, robot = make_arm_plant(scenario)
-        state = body.GetOutputPort("state").Eval(context)
-        np.testing.assert_allclose(achieved_twists(control_plant, robot.camera, [state])[0], twist, atol=2e-4)
+    # Over the tick before, the camera moved as told (the arm: within its tracking, 2e-4).
+    np.testing.assert_allclose(body.GetOutputPort("achieved_twist").Eval(context), twist, atol=2e-4)
     expected = integrate_body_twist(X_start, twist, 2.0)
     X_end = body.GetOutputPort("X_WC").Eval(context)
     # 26 mm travelled; the arm's differential IK integrates joint velocities once per tick.
@@ -67,7 +51,7 @@ def test_a_joint_limit_stops_the_arm_safely():
     scenario = load_scenario(DIAGRAMS / "arm_example2.yaml")
     control_plant, _, _ = make_arm_plant(scenario)
     # Spinning about the optical axis turns the last joint (W2) until it reaches its limit.
-    simulator, body, context = _carrier_with_constant_twist(arm_carrier(scenario, period=0.05), [0, 0, 1.0, 0, 0, 0])
+    simulator, body, context = carrier_with_constant_twist(arm_carrier(scenario, period=0.05), [0, 0, 1.0, 0, 0, 0])
     simulator.AdvanceTo(15.0)
     assert body.GetOutputPort("status").Eval(context)[0] == CarrierStatus.STUCK
     state = body.GetOutputPort("state").Eval(context)
@@ -78,23 +62,21 @@ def test_a_joint_limit_stops_the_arm_safely():
     assert np.abs(v).max() < 1e-3  # stopped
 
 
-def test_achieved_twists_are_the_camera_jacobian_times_the_joint_velocities():
-    """The camera's achieved twist from the robot's state, against J_WC(q) v expressed in C
-    (Drake's spatial velocity Jacobian), at random states of both arms."""
-    from pydrake.multibody.tree import JacobianWrtVariable
-
-    rng = np.random.default_rng(4)
-    for name in ("arm_example2.yaml", "arm7_example2.yaml"):
-        plant, _, robot = make_arm_plant(load_scenario(DIAGRAMS / name))
-        states = rng.uniform(-1.0, 1.0, (5, plant.num_positions() + plant.num_velocities()))
-        twists = achieved_twists(plant, robot.camera, states)
-        context = plant.CreateDefaultContext()
-        for state, twist in zip(states, twists, strict=True):
-            plant.SetPositionsAndVelocities(context, state)
-            J = plant.CalcJacobianSpatialVelocity(
-                context, JacobianWrtVariable.kV, robot.camera, np.zeros(3), plant.world_frame(), robot.camera
-            )
-            np.testing.assert_allclose(twist, J @ state[plant.num_positions() :], atol=1e-12)
+@pytest.mark.parametrize("name", ["arm_example2.yaml", "arm7_example2.yaml"])
+def test_the_achieved_twist_is_the_motion_of_the_camera_over_each_tick(name):
+    """The carrier's achieved twist at each logged tick, held for a period from the camera's
+    pose at the tick before, gives its pose at this tick (the camera's true poses, which
+    the model's are without a hand-eye error): what the servo predicts the points with."""
+    scenario = load_scenario(DIAGRAMS / name)
+    trajectory = simulate(
+        dataclasses.replace(scenario, simulation=dataclasses.replace(scenario.simulation, duration=10.0))
+    )
+    twists = np.hstack((trajectory.arm.omega_achieved, trajectory.arm.v_achieved))
+    for k in range(1, len(trajectory.time)):
+        X_before = RigidTransform(RotationMatrix(trajectory.camera_rotation[k - 1]), trajectory.camera_position[k - 1])
+        X = integrate_body_twist(X_before, twists[k], 0.05)
+        np.testing.assert_allclose(X.translation(), trajectory.camera_position[k], atol=1e-9)
+        np.testing.assert_allclose(X.rotation().matrix(), trajectory.camera_rotation[k], atol=1e-9)
 
 
 @pytest.mark.parametrize(
@@ -141,11 +123,16 @@ def test_the_arm_images_equal_the_free_flying_ones():
     arm = simulate(dataclasses.replace(load_scenario(DIAGRAMS / "arm_example1.yaml"), simulation=_seconds(20)))
     free = load_scenario(DIAGRAMS / "example1.yaml")
     free = simulate(dataclasses.replace(free, simulation=_seconds(20)))
-    # The arm lags its command by a fraction of a pixel; where that moves a switch by one
-    # tick, the images differ by up to one tick's image shift more (0.86 px in Example 1).
-    difference = np.abs(arm.image_points - free.image_points).max(axis=(1, 2))
-    assert np.median(difference) < 0.3  # px
-    assert difference.max() < 0.4 + 0.86
+    # The arm lags its command (the servo measures it at the tick, as a real arm's
+    # encoders, a plant step behind the command), which delays a switch by a tick now and
+    # then: its images follow the free-flying camera's path a few ticks behind. Each arm
+    # image lies near that path: the closest free-flying image, its largest point
+    # difference (measured: 0.48 px median, 1.16 px at most).
+    arm_images = arm.image_points.reshape(len(arm.time), -1)
+    free_images = free.image_points.reshape(len(free.time), -1)
+    distance = np.array([np.abs(free_images - image).max(axis=1).min() for image in arm_images])
+    assert np.median(distance) < 0.8  # px
+    assert distance.max() < 2.0
 
 
 def _seconds(duration):
@@ -157,11 +144,7 @@ def _seconds(duration):
 def test_a_run_driven_into_a_joint_limit_ends_with_the_safe_status():
     scenario = load_scenario(DIAGRAMS / "arm_example2.yaml")
     control_plant, _, robot = make_arm_plant(scenario)
-    q0 = initial_joints(scenario, control_plant, robot)
-    # The same start, with the last joint turned a full turn back: the servo's rotation then
-    # drives it into its lower limit.
-    q0[5] -= 2 * np.pi
-    scenario.robot.initial_joints = q0.tolist()
+    scenario.robot.initial_joints = joint_limit_start(scenario)
     trajectory = simulate(scenario)
     summary = summarize(trajectory, scenario)
     assert summary["robot_status"] == "stuck"

@@ -1,5 +1,6 @@
-"""The shipped robot models: the PA10-like 6-DOF arm and the 7-DOF arm, each loaded as a
-scenario describes it (model directives) and needing nothing from the network."""
+"""The shipped robot models: the PA10-like 6-DOF arm, the 7-DOF arm and the UR5e-like
+arm, each loaded as a scenario describes it (model directives) and needing nothing from
+the network; the UR5e-like arm against UR5e's published Denavit-Hartenberg parameters."""
 
 import re
 
@@ -22,6 +23,13 @@ MODELS_SHIPPED = {
     "arm7": (("A1", "A2", "A3", "A4", "A5", "A6", "A7"), "A2", 0.35, 0.40 + 0.39 + 0.08 + 0.05, 1.22),
 }
 CAMERA_OFFSET = 0.05  # m beyond the flange
+UR_JOINTS = ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")
+JOINTS = {name: joints for name, (joints, *_) in MODELS_SHIPPED.items()} | {"ur_like": UR_JOINTS}
+# UR5e's published Denavit-Hartenberg parameters (Universal Robots, "DH parameters for
+# calculations of kinematics and dynamics"): d, a [m] and alpha [rad] of each joint.
+UR5E_D = (0.1625, 0.0, 0.0, 0.1333, 0.0997, 0.0996)
+UR5E_A = (0.0, -0.425, -0.3922, 0.0, 0.0, 0.0)
+UR5E_ALPHA = (np.pi / 2, 0.0, 0.0, np.pi / 2, -np.pi / 2, 0.0)
 
 
 def _robot(name):
@@ -45,7 +53,7 @@ def _pose_in_base(plant, robot, context, q=None):
     return robot.camera.CalcPose(context, plant.GetFrameByName("base", robot.model))
 
 
-@pytest.mark.parametrize("name", MODELS_SHIPPED)
+@pytest.mark.parametrize("name", JOINTS)
 def test_model_needs_nothing_from_the_network(name):
     # Drake's own models (package drake_models) are downloaded on first use; the arms must
     # need none of them: each loads with that package removed from the parser's map, and
@@ -59,13 +67,13 @@ def test_model_needs_nothing_from_the_network(name):
     (model,) = parser.AddModelsFromUrl(f"package://drake_vs_models/{name}/{name}.urdf")
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base", model))
     plant.Finalize()
-    assert plant.num_positions(model) == len(MODELS_SHIPPED[name][0])
+    assert plant.num_positions(model) == len(JOINTS[name])
 
 
-@pytest.mark.parametrize("name", MODELS_SHIPPED)
+@pytest.mark.parametrize("name", JOINTS)
 def test_actuated_revolute_joints_with_finite_limits(name):
     plant, robot, _ = _robot(name)
-    names = MODELS_SHIPPED[name][0]
+    names = JOINTS[name]
     assert joint_names(plant, robot.model) == list(names)
     for joint in (plant.GetJointByName(j, robot.model) for j in names):
         assert joint.type_name() == "revolute"
@@ -78,7 +86,7 @@ def test_actuated_revolute_joints_with_finite_limits(name):
     assert all(0 < a.effort_limit() < np.inf for a in actuators)
 
 
-@pytest.mark.parametrize("name", MODELS_SHIPPED)
+@pytest.mark.parametrize("name", JOINTS)
 def test_base_is_welded_where_the_directives_say(name):
     plant, robot, context = _robot(name)
     X_WBase = plant.GetFrameByName("base", robot.model).CalcPoseInWorld(context)
@@ -106,7 +114,33 @@ def test_the_first_pitch_joint_tips_the_arm_toward_base_x(name):
     np.testing.assert_allclose(X_BC.rotation().matrix(), RotationMatrix.MakeYRotation(np.pi / 2).matrix(), atol=1e-9)
 
 
-@pytest.mark.parametrize("name", MODELS_SHIPPED)
+@pytest.mark.parametrize("name", JOINTS)
 def test_total_mass_is_plausible(name):
     plant, robot, context = _robot(name)
     assert 15 < plant.CalcTotalMass(context, [robot.model]) < 60
+
+
+def _dh_flange(q) -> np.ndarray:
+    """The flange pose in the base frame (4, 4) by UR5e's Denavit-Hartenberg chain: each
+    joint Rot_z(q) Trans_z(d) Trans_x(a) Rot_x(alpha)."""
+    X = np.eye(4)
+    for q_i, d, a, alpha in zip(q, UR5E_D, UR5E_A, UR5E_ALPHA, strict=True):
+        c, s, ca, sa = np.cos(q_i), np.sin(q_i), np.cos(alpha), np.sin(alpha)
+        X = X @ np.array([[c, -s * ca, s * sa, a * c], [s, c * ca, -c * sa, a * s], [0, sa, ca, d], [0, 0, 0, 1]])
+    return X
+
+
+def test_the_ur_like_arm_has_ur5e_kinematics():
+    """At random joint angles the camera, 0.05 m beyond the flange along its z, is where
+    UR5e's published Denavit-Hartenberg chain puts it; the joints turn +-2 pi (the elbow
+    +-pi)."""
+    plant, robot, context = _robot("ur_like")
+    rng = np.random.default_rng(3)
+    for q in rng.uniform(-np.pi, np.pi, (10, 6)):
+        X_BF = _dh_flange(q)
+        X_FC = np.eye(4)
+        X_FC[2, 3] = CAMERA_OFFSET
+        X_BC = X_BF @ X_FC
+        np.testing.assert_allclose(_pose_in_base(plant, robot, context, q).GetAsMatrix4(), X_BC, atol=1e-9)
+    upper = [plant.GetJointByName(j, robot.model).position_upper_limits()[0] for j in UR_JOINTS]
+    np.testing.assert_allclose(upper, [2 * np.pi, 2 * np.pi, np.pi, 2 * np.pi, 2 * np.pi, 2 * np.pi], rtol=1e-5)

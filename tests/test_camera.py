@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 from conftest import K_PAPER
 from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
@@ -14,7 +15,7 @@ from drake_vs.core.camera import (
     project,
     project_poses,
 )
-from drake_vs.core.motion import integrate_body_twist
+from drake_vs.core.motion import body_twist, integrate_body_twist
 
 
 def test_projection_matches_hand_computed_pixels():
@@ -107,6 +108,22 @@ def test_integrate_body_twist_is_the_se3_exponential(rng):
         X0 = RigidTransform(RotationMatrix(AngleAxis(0.7, [0.0, 0.6, 0.8])), [0.1, -0.2, 0.3])
         expected = X0.GetAsMatrix4() @ expm(dt * hat)
         np.testing.assert_allclose(integrate_body_twist(X0, twist, dt).GetAsMatrix4(), expected, atol=1e-13)
+
+
+@pytest.mark.parametrize("angle", [0.0, 1e-7, 1e-3, 0.009, 0.011, 0.5, 3.0])
+def test_body_twist_is_the_se3_logarithm(rng, angle):
+    """body_twist against scipy's matrix logarithm of X_start^-1 X_end, for rotations from
+    none to nearly pi (its series below 0.01 rad, its closed form above)."""
+    from scipy.linalg import logm
+
+    axis = rng.normal(size=3)
+    twist = np.concatenate((angle * axis / np.linalg.norm(axis), rng.normal(size=3)))
+    X0 = RigidTransform(RotationMatrix(AngleAxis(0.7, [0.0, 0.6, 0.8])), [0.1, -0.2, 0.3])
+    X1 = integrate_body_twist(X0, twist, 1.0)  # turned by `angle` [rad]
+    log = np.real(logm(X0.inverse().GetAsMatrix4() @ X1.GetAsMatrix4()))
+    expected = np.array([log[2, 1], log[0, 2], log[1, 0], *log[:3, 3]])
+    np.testing.assert_allclose(body_twist(X0.GetAsMatrix34(), X1.GetAsMatrix34(), 1.0), expected, atol=1e-9)
+    np.testing.assert_allclose(body_twist(X0.GetAsMatrix34(), X1.GetAsMatrix34(), 0.5), 2.0 * expected, atol=2e-9)
 
 
 def test_holding_a_twist_twice_for_half_the_time_equals_holding_it_once():

@@ -345,7 +345,9 @@ def test_with_a_wrong_k_hat_the_estimate_stays_physical():
 
     from drake_vs.sweep import Trial, load_sweep, trial_scenario
 
-    sweep, base = load_sweep(DIAGRAMS / "sweep_calibration.yaml")
+    sweep, bases = load_sweep(DIAGRAMS / "sweep_calibration.yaml")
+
+    base = bases[""]
     scenario = trial_scenario(base, sweep, Trial(13, "switching", 0.2, 0.0, 0))
     spec = servo_spec(scenario)
     X_WC = scenario.X_WC_initial()

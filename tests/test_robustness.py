@@ -137,7 +137,9 @@ def test_a_wrong_k_hat_does_not_stall_near_the_goal():
     rotation are zero, and the camera stopped 11 mm and 0.8 deg from the goal."""
     from drake_vs.sweep import Trial, load_sweep, trial_scenario
 
-    sweep, base = load_sweep(DIAGRAMS / "sweep_calibration.yaml")
+    sweep, bases = load_sweep(DIAGRAMS / "sweep_calibration.yaml")
+
+    base = bases[""]
     scenario = trial_scenario(base, sweep, Trial(95, "switching", 0.2, 0.0, 0))
     tr = simulate(scenario)
     summary = summarize(tr, scenario)

@@ -132,7 +132,35 @@ def _render_with(line: str) -> str:
     return RENDERED_TEXT.replace("    renderer_name: vtk", f"    renderer_name: vtk\n    {line}")
 
 
+ARM_TEXT = (DIAGRAMS / "ur_example2.yaml").read_text()
+
+
+def _arm_with(lines: str) -> str:
+    """ur_example2.yaml with more lines in its robot section."""
+    return ARM_TEXT.replace("  joint_damping: 400.0\n", "  joint_damping: 400.0\n" + lines)
+
+
 BAD_SCENARIOS = {
+    "negative max acceleration": (_with(_set("controller.max_acceleration", [-0.5, 0.25])), "max_acceleration"),
+    "zero max acceleration": (_with(_set("controller.max_acceleration", [0.5, 0.0])), "max_acceleration"),
+    "max acceleration of one number": (_with(_set("controller.max_acceleration", [0.5])), "max_acceleration"),
+    "hand-eye translation of two entries": (
+        _arm_with("  hand_eye_error: {translation: [0.001, 0.002]}\n"),
+        "robot.hand_eye_error.translation must have 3 entries",
+    ),
+    "hand-eye rotation of four entries": (
+        _arm_with("  hand_eye_error: {rotation: [0.01, 0, 0, 0]}\n"),
+        "robot.hand_eye_error.rotation must have 3 entries",
+    ),
+    "hand-eye translation of a metre": (
+        _arm_with("  hand_eye_error: {translation: [1.0, 0, 0]}\n"),
+        "robot.hand_eye_error.translation is 1 m",
+    ),
+    "hand-eye rotation of 90 degrees": (
+        _arm_with("  hand_eye_error: {rotation: [0, 1.5708, 0]}\n"),
+        "robot.hand_eye_error.rotation",
+    ),
+    "hand-eye error of a huge number": (_arm_with("  hand_eye_error: {rotation: [1e300, 0, 0]}\n"), "1e+300"),
     "unknown key": (EXAMPLE2_TEXT.replace("  pixel_noise: 0.0", "  pixel_nosie: 0.0"), "unknown"),
     "wrong type": (EXAMPLE2_TEXT.replace("width: 320", "width: wide"), "width"),
     "float for an int": (EXAMPLE2_TEXT.replace("width: 320", "width: 320.5"), "width"),

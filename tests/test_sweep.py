@@ -38,7 +38,8 @@ def _without_wall_time(rows):
 
 
 def test_sampled_starts_are_feasible_and_reproducible():
-    sweep, base = load_sweep(DIAGRAMS / "sweep_global.yaml")
+    sweep, bases = load_sweep(DIAGRAMS / "sweep_global.yaml")
+    base = bases[""]
     bands = base.bands()
     angles = []
     for index in range(60):
@@ -54,7 +55,8 @@ def test_sampled_starts_are_feasible_and_reproducible():
 
 
 def test_intrinsics_errors_stay_within_the_bound():
-    sweep, base = load_sweep(DIAGRAMS / "sweep_calibration.yaml")
+    sweep, bases = load_sweep(DIAGRAMS / "sweep_calibration.yaml")
+    base = bases[""]
     K = base.K()
     for index in range(20):
         K_hat = trial_scenario(base, sweep, Trial(index, "switching", 0.1, 0.0, 0)).K_hat()
@@ -66,7 +68,8 @@ def test_a_trial_that_loses_too_many_points_holds_a_zero_twist(small_sweep):
     """Three of 8 points hidden for 3 s from t = 5 s, five left: fewer than the estimate
     goes on with (MIN_TRACKED_POINTS); the servo goes on from its prediction for the frame
     timeout, then holds a zero twist until they are back."""
-    sweep, base = load_sweep(small_sweep)
+    sweep, bases = load_sweep(small_sweep)
+    base = bases[""]
     trial = Trial(0, "switching", lost_points=3)
     scenario = trial_scenario(base, sweep, trial)
     trajectory = simulate(scenario)
@@ -81,7 +84,8 @@ def test_a_trial_that_loses_too_many_points_holds_a_zero_twist(small_sweep):
 
 def test_with_six_points_left_the_servo_goes_on(small_sweep):
     """Two of 8 hidden: six left, as many as the estimate needs with its warm start."""
-    sweep, base = load_sweep(small_sweep)
+    sweep, bases = load_sweep(small_sweep)
+    base = bases[""]
     trajectory = simulate(trial_scenario(base, sweep, Trial(0, "switching", lost_points=2)))
     hidden = (trajectory.time >= 5.0) & (trajectory.time < 8.0)
     assert not np.any(trajectory.state[hidden] == Mode.HOLD)
@@ -137,9 +141,23 @@ def test_the_sweep_command_writes_the_table_and_the_report(small_sweep, tmp_path
     assert "100%" in result.stderr  # the progress bar
 
 
+ARM_BASE = f"base: {DIAGRAMS / 'arm7_example2.yaml'}\n"
+
+
 @pytest.mark.parametrize(
     "text, expected",
-    [("trials: 0\n", "trials must be in"), ("lawz: [pbvs]\n", "unknown"), ("base: nope.yaml\n", "cannot read")],
+    [
+        ("trials: 0\n", "trials must be in"),
+        ("lawz: [pbvs]\n", "unknown"),
+        ("base: nope.yaml\n", "cannot read"),
+        (ARM_BASE + f"robots: [{DIAGRAMS / 'example2.yaml'}]\n", "has no robot section"),
+        (ARM_BASE + "robots: []\n", "robots needs at least one"),
+        (ARM_BASE + "robots: [nope.yaml]\n", "cannot read"),
+        (f"base: {DIAGRAMS / 'example2.yaml'}\nhand_eye_error: [0.0, 1.0]\n", "hand_eye_error needs an arm"),
+        (ARM_BASE + "hand_eye_error: [45.0]\n", "a calibrated mount is off by at most"),
+        (ARM_BASE + "hand_eye_error: [-1.0]\n", "non-negative"),
+        (ARM_BASE + "hand_eye_error: [1.0]\nhand_eye_translation_per_deg: 1.0\n", "a calibrated mount"),
+    ],
 )
 def test_bad_sweeps_are_one_line_and_exit_2(tmp_path, text, expected):
     path = tmp_path / "bad.yaml"
@@ -171,11 +189,13 @@ def test_a_table_with_other_columns_is_refused_and_left_untouched(small_sweep, t
     assert (out / "results.csv").read_text() == old
 
 
-@pytest.mark.parametrize("earlier", EARLIER_COLUMNS, ids=["before the camera's chain", "before the CBF modes"])
+@pytest.mark.parametrize(
+    "earlier", EARLIER_COLUMNS, ids=["before the arm's columns", "before the camera's chain", "before the CBF modes"]
+)
 def test_a_table_of_earlier_columns_is_resumed_and_migrated(small_sweep, tmp_path, earlier):
-    # The table of a sweep stopped halfway by an earlier version, without the camera
-    # chain's columns (and without ticks_FILTERED and ticks_FALLBACK): its rows are kept (as
-    # 0 in those columns) and the rest is run.
+    # The table of a sweep stopped halfway by an earlier version, without the arm's
+    # columns (and the camera chain's, and ticks_FILTERED and ticks_FALLBACK): its rows are
+    # kept (as 0, or empty, in those columns) and the rest is run.
     with ProcessPoolExecutor(2) as executor:
         reference = read_table(run_sweep(small_sweep, tmp_path / "whole", executor))
     out = tmp_path / "earlier"
@@ -192,7 +212,9 @@ def test_a_table_of_earlier_columns_is_resumed_and_migrated(small_sweep, tmp_pat
     assert (out / "results.csv").read_text().splitlines()[0].split(",") == COLUMNS
     kept = [{name: row[name] for name in earlier if name != "wall_time"} for row in resumed[:7]]
     assert kept == [{name: row[name] for name in earlier if name != "wall_time"} for row in reference[:7]]
-    assert all(row["max_frame_age"] == "" for row in resumed[:7])  # not measured by the earlier version
+    if "max_frame_age" not in earlier:
+        assert all(row["max_frame_age"] == "" for row in resumed[:7])  # not measured by the earlier version
+    assert all(row["robot"] == row["robot_status"] == "" for row in resumed[:7])  # the base's free-flying camera
     assert _without_wall_time(resumed[7:]) == _without_wall_time(reference[7:])
     assert [row["wall_time"] for row in resumed[:7]] == [row["wall_time"] for row in reference[:7]]  # kept, not rerun
 
@@ -232,3 +254,43 @@ def test_a_torn_row_of_an_earlier_table_is_dropped(tmp_path):
     table.write_text(table.read_text() + line.replace("0,", "1,", 1)[: len(line) - 12])  # a second row, cut short
     rows = read_table(table)
     assert len(rows) == 1 and rows[0]["ticks_FALLBACK"] == "0"
+
+
+def test_an_arm_sweep_runs_each_start_on_each_robot_and_hand_eye_error(tmp_path):
+    """Two starts on arm7 and the UR-like arm, each calibrated and off by 3 deg, 15 mm: a row
+    each with the robot's name and status, the starts reachable with room and in view of
+    the true camera, one error direction per start at every size, and the report's arm
+    section."""
+    from drake_vs.sweep import _hand_eye, trials
+
+    sweep_file = tmp_path / "arm.yaml"
+    text = (DIAGRAMS / "sweep_arm.yaml").read_text().replace("trials: 200", "trials: 2")
+    text = text.replace("base: arm7_example2.yaml", ARM_BASE.strip()).replace(
+        "hand_eye_error: [0.0, 1.0, 3.0]", "hand_eye_error: [0.0, 3.0]"
+    )
+    text = text.replace(
+        "robots: [arm7_example2.yaml, ur_example2.yaml]",
+        f"robots: [{DIAGRAMS / 'arm7_example2.yaml'}, {DIAGRAMS / 'ur_example2.yaml'}]",
+    )
+    sweep_file.write_text(text)
+    sweep, bases = load_sweep(sweep_file)
+    assert len(trials(sweep)) == 8
+    for trial in trials(sweep):
+        scenario = trial_scenario(bases[trial.robot], sweep, trial)
+        error = scenario.robot.hand_eye_error
+        if trial.hand_eye_error == 0:
+            assert error is None
+            continue
+        assert np.linalg.norm(error.rotation) == pytest.approx(np.radians(3.0))
+        assert np.linalg.norm(error.translation) == pytest.approx(0.015)
+        unit = _hand_eye(sweep, trial.index, 1.0)  # the same axis and direction at every size
+        np.testing.assert_allclose(error.rotation, 3.0 * np.asarray(unit.rotation))
+    with ProcessPoolExecutor(2) as executor:
+        rows = read_table(run_sweep(sweep_file, tmp_path / "out", executor))
+    assert len(rows) == 8
+    assert {row["robot"] for row in rows} == {str(DIAGRAMS / "arm7_example2.yaml"), str(DIAGRAMS / "ur_example2.yaml")}
+    assert all(row["robot_status"] in ("ok", "stuck", "no_solution", "departed", "singular") for row in rows)
+    assert all(float(row["peak_joint_speed"]) > 0 for row in rows)
+    assert all(row["fov_kept"] == "True" for row in rows)
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "## The arms" in report and "### Failures" in report

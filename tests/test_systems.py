@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import DIAGRAMS, K_PAPER, ROOT
+from conftest import DIAGRAMS, K_PAPER, ROOT, joint_limit_start
 from pin_runs import EXAMPLES, arithmetic_settings, check_against_pins, pin_arrays, pinned_run, tolerances
 from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
@@ -256,12 +256,7 @@ def test_a_run_is_the_same_whatever_the_stretches_between_checks(name, until_set
 
     scenario = load_scenario(DIAGRAMS / name)
     if scenario.robot is not None:  # the start of test_arm's joint-limit run
-        from drake_vs.carriers.arm import initial_joints, make_arm_plant
-
-        plant, _, robot = make_arm_plant(scenario)
-        q0 = initial_joints(scenario, plant, robot)
-        q0[5] -= 2 * np.pi
-        scenario.robot.initial_joints = q0.tolist()
+        scenario.robot.initial_joints = joint_limit_start(scenario)
     stretched = simulate(scenario, until_settled=until_settled)
     monkeypatch.setattr(diagram, "CHECK_EVERY", 1)
     every_tick = simulate(scenario, until_settled=until_settled)

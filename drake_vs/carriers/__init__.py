@@ -9,7 +9,11 @@ without knowing which one it is:
   camera frame);
 - output ``pose`` (12): the same pose as the rows of [R_WC | p_WC], for Drake's vector
   loggers and the analytic camera;
-- output ``status`` (1): a CarrierStatus; the run ends once it is not OK;
+- output ``achieved_twist`` (6): the twist that moved the camera over the last tick
+  (at a tick) or since it (between ticks), from the carrier's own measurement (an arm's
+  joint positions through its model), which the servo predicts the points with;
+- output ``status`` (1): a CarrierStatus, not OK from the tick at which the carrier
+  cannot follow (then it stops); the servo HOLDs, and the run ends;
 - optionally ``query_object``, the scene graph's, when the carrier has geometry to draw
   or a rendered camera (the arm always; the free-flying camera when rendered), and the
   vector outputs it names in `Carrier.logged`, logged once per tick for its record.

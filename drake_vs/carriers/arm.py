@@ -6,33 +6,57 @@ twist goes through Drake's differential IK to the commanded joint positions, and
 camera pose it outputs is the one measured from the plant's state. Any number of joints.
 """
 
+import copy
+import dataclasses
+
 import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
-from pydrake.multibody.tree import JointActuatorIndex, PdControllerGains
+from pydrake.multibody.tree import FixedOffsetFrame, JointActuatorIndex, PdControllerGains
 from pydrake.solvers import Solve
 from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_vs.carriers import Carrier, upright
-from drake_vs.carriers.arm_systems import ArmCamera, CameraTwistToJoints, achieved_twists, joint_middle, redundant
+from drake_vs.carriers.arm_systems import (
+    ArmCamera,
+    CameraTwistToJoints,
+    camera_jacobian,
+    half_ranges,
+    joint_middle,
+    limit_distances,
+    manipulabilities,
+    manipulability,
+    reach,
+    wrapped_near,
+)
 from drake_vs.carriers.renderer import add_renderer
 from drake_vs.carriers.rendering import markers
 from drake_vs.carriers.robot import Robot, add_robot, base_body, check_robot, drake_message, joint_names
+from drake_vs.core.preview import servo_path
 from drake_vs.results.trajectory import ArmRecord
 from drake_vs.scenario.checks import ScenarioError
-from drake_vs.scenario.schema import Scenario
+from drake_vs.scenario.schema import HandEyeErrorConfig, Scenario, hand_eye_transform
+from drake_vs.scenario.spec import servo_spec
 
 IK_ATTEMPTS = 30
+# A start, and the joint path from it to the goal, nearer a singularity than this
+# manipulability (arm_systems.manipulability) are set aside when another is not: the
+# arm slows down below arm_systems.SLOW_MANIPULABILITY.
+MIN_START_MANIPULABILITY = 0.1
+MIN_LIMIT_DISTANCE = 0.1  # rad: the least room from a joint limit a start and its way keep, when one can
+PATH_SAMPLES = 40  # camera poses checked along the way from a start to the goal
+PATH_CANDIDATES = 6  # starts followed along it at most
 
 
 def make_arm_plant(scenario: Scenario, builder: DiagramBuilder = None):
     """The robot (and, in a diagram, the target's markers, and a renderer for a rendered
     camera) in a finalized plant.
 
-    With a builder: (plant, scene_graph, robot) added to it; without: a standalone
-    control plant (plant, None, robot), the scene without the target, for inverse
+    With a builder: (plant, scene_graph, robot) added to it, the robot's camera its true
+    mount (robot.hand_eye_error); without: a standalone control plant (plant, None,
+    robot), the scene without the target and the camera as modelled, for inverse
     dynamics and IK.
     """
     try:
@@ -48,8 +72,15 @@ def _robot_plant(scenario: Scenario, builder: DiagramBuilder | None):
     if builder is None:
         plant, scene_graph = MultibodyPlant(config.plant.time_step), None
     else:
-        plant, scene_graph = AddMultibodyPlant(config.plant, builder)
+        # The servo reads the arm's state at each tick, and the camera's motion between
+        # ticks from it: the plant's outputs report its current state, not one sampled a
+        # step before (Drake's default).
+        plant_config = copy.copy(config.plant)
+        plant_config.use_sampled_output_ports = False
+        plant, scene_graph = AddMultibodyPlant(plant_config, builder)
     robot = add_robot(plant, config)
+    if builder is not None and config.hand_eye_error is not None:
+        robot = dataclasses.replace(robot, camera=_true_camera(plant, robot, config.hand_eye_error))
     if builder is not None:
         gains = PdControllerGains(p=config.joint_stiffness, d=config.joint_damping)
         for i in range(plant.num_actuators()):  # GetJointActuatorIndices is empty before Finalize
@@ -64,11 +95,17 @@ def _robot_plant(scenario: Scenario, builder: DiagramBuilder | None):
     return plant, scene_graph, robot
 
 
+def _true_camera(plant: MultibodyPlant, robot: Robot, error: HandEyeErrorConfig):
+    """The camera's true frame: the model's camera frame C moved by the hand-eye error
+    (X_CT, in C), on the same body."""
+    return plant.AddFrame(FixedOffsetFrame("hand_eye_true_camera", robot.camera, hand_eye_transform(error)))
+
+
 def initial_joints(scenario: Scenario, plant: MultibodyPlant, robot: Robot) -> np.ndarray:
     """The robot's initial configuration q [rad]: robot.initial_joints (which must place the
     camera at initial_camera, within 1 mm and 1 mrad), or the joint-limited IK solution
-    placing it there (seeded random restarts; for a redundant robot, the one nearest the
-    middle of its joint ranges). `plant` is the control plant."""
+    placing it there that leaves the most room on the way to the goal (start_room).
+    `plant` is the control plant."""
     X_WC = scenario.X_WC_initial()
     lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
     if scenario.robot.initial_joints is not None:
@@ -85,34 +122,123 @@ def initial_joints(scenario: Scenario, plant: MultibodyPlant, robot: Robot) -> n
         if np.linalg.norm(X_error.translation()) > 1e-3 or X_error.rotation().ToAngleAxis().angle() > 1e-3:
             raise ScenarioError("robot.initial_joints do not place the camera at initial_camera")
         return q
-    rng = np.random.default_rng(scenario.simulation.seed)
-    # Starts inside the limits; a joint without limits starts within a turn.
-    start_low = np.where(np.isfinite(lower), 0.8 * lower, -np.pi)
-    start_high = np.where(np.isfinite(upper), 0.8 * upper, np.pi)
-    # A redundant robot reaches the camera pose in many ways: the one nearest the middle
-    # of its joint ranges, each joint weighted by its half range.
-    half_range = np.where(np.isfinite(upper - lower), 0.5 * (upper - lower), np.pi)
-    centring = (np.diag(half_range**-2.0), joint_middle(plant)) if redundant(plant) else None
-    for _ in range(IK_ATTEMPTS):
-        ik = InverseKinematics(plant)
-        ik.AddPositionConstraint(robot.camera, np.zeros(3), plant.world_frame(), X_WC.translation(), X_WC.translation())
-        ik.AddOrientationConstraint(
-            plant.world_frame(), X_WC.rotation(), robot.camera, RigidTransform().rotation(), 1e-6
-        )
-        if centring is not None:
-            ik.prog().AddQuadraticErrorCost(*centring, ik.q())
-        ik.prog().SetInitialGuess(ik.q(), rng.uniform(start_low, start_high))
-        result = Solve(ik.prog())
-        if result.is_success():
-            return result.GetSolution(ik.q())
-    raise ScenarioError("the robot cannot reach initial_camera (inverse kinematics found no solution)")
+    starts = ik_solutions(plant, robot, X_WC, scenario.simulation.seed)
+    if not starts:
+        raise ScenarioError("the robot cannot reach initial_camera (inverse kinematics found no solution)")
+    distinct = {tuple(np.round(wrapped_near(plant, q), 3)): wrapped_near(plant, q) for q in starts}
+    return start_room(plant, robot, list(distinct.values()), preview_path(scenario))
+
+
+REACH_ATTEMPTS = 5  # seeded random guesses before a pose is taken to be out of the robot's reach
+
+
+def reaches_with_room(plant: MultibodyPlant, robot: Robot, X_WC: RigidTransform, seed: int) -> bool:
+    """Whether the robot (in a control plant) places its camera at X_WC with room: by a
+    joint-limited IK solution (from REACH_ATTEMPTS seeded random guesses) that, turned to
+    the middle of its ranges, has the room start_room asks of a start."""
+    solutions = _ik_tries(plant, robot, X_WC, seed, REACH_ATTEMPTS)
+    return any(_room(plant, robot, wrapped_near(plant, q)) >= 1.0 for q in solutions)
+
+
+def _room(plant: MultibodyPlant, robot: Robot, q: np.ndarray) -> float:
+    """The room of the arm at q, as a fraction of the least a start keeps: the smaller of
+    its manipulability over MIN_START_MANIPULABILITY and its joints' distance to their
+    limits over MIN_LIMIT_DISTANCE (1 or more: enough)."""
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q)
+    room = manipulability(camera_jacobian(plant, context, robot.camera), reach(plant, robot.camera))
+    return min(room / MIN_START_MANIPULABILITY, limit_distances(plant, q[None])[0] / MIN_LIMIT_DISTANCE)
+
+
+def preview_path(scenario: Scenario) -> np.ndarray:
+    """PATH_SAMPLES camera poses ([R_WC | p_WC], (k, 3, 4)) along the way the servo takes
+    the camera from initial_camera to the goal with an ideal camera (core.preview)."""
+    s = scenario
+    ticks = round(s.simulation.duration / s.controller.period) + 1
+    size = (s.camera.width, s.camera.height)
+    path = servo_path(servo_spec(s), s.points(), s.K(), size, s.X_WC_initial().GetAsMatrix34(), ticks)
+    return path[np.unique(np.linspace(0, len(path) - 1, PATH_SAMPLES).round().astype(int))]
+
+
+def _solve_ik(plant: MultibodyPlant, robot: Robot, X_WC: RigidTransform, guess, centre) -> np.ndarray | None:
+    """The joint-limited configuration placing the camera at X_WC nearest `centre` (each
+    joint weighted by its half range), from the initial guess; None if IK finds none."""
+    ik = InverseKinematics(plant)
+    p_WC = X_WC.translation()
+    ik.AddPositionConstraint(robot.camera, np.zeros(3), plant.world_frame(), p_WC, p_WC)
+    ik.AddOrientationConstraint(plant.world_frame(), X_WC.rotation(), robot.camera, RigidTransform().rotation(), 1e-6)
+    ik.prog().AddQuadraticErrorCost(np.diag(half_ranges(plant) ** -2.0), centre, ik.q())
+    ik.prog().SetInitialGuess(ik.q(), guess)
+    result = Solve(ik.prog())
+    return result.GetSolution(ik.q()) if result.is_success() else None
+
+
+def ik_solutions(plant: MultibodyPlant, robot: Robot, X_WC: RigidTransform, seed: int) -> list:
+    """The joint-limited IK solutions placing the camera at X_WC, from IK_ATTEMPTS seeded
+    random guesses, each drawn toward the middle of the joint ranges (the ways to reach
+    a pose are a continuum for a redundant robot, a few branches for a 6-DOF one)."""
+    return list(_ik_tries(plant, robot, X_WC, seed, IK_ATTEMPTS))
+
+
+def _ik_tries(plant: MultibodyPlant, robot: Robot, X_WC: RigidTransform, seed: int, attempts: int):
+    """The IK solutions of `attempts` seeded random guesses, one by one as they are found."""
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    rng = np.random.default_rng(seed)
+    # Guesses inside the limits; a joint without limits starts within a turn.
+    low = np.where(np.isfinite(lower), 0.8 * lower, -np.pi)
+    high = np.where(np.isfinite(upper), 0.8 * upper, np.pi)
+    for _ in range(attempts):
+        q = _solve_ik(plant, robot, X_WC, rng.uniform(low, high), joint_middle(plant))
+        if q is not None:
+            yield q
+
+
+def path_room(plant: MultibodyPlant, robot: Robot, q_start: np.ndarray, path: np.ndarray) -> float:
+    """The least room (_room) of the arm from q_start, which places the camera at the first
+    of the camera poses `path` ([R_WC | p_WC], (k, 3, 4)), following them (each pose's IK
+    nearest the last configuration). 0 where it cannot follow, or where a 6-DOF arm's
+    Jacobian determinant changes sign along them (it went through a singularity)."""
+    q, rooms, sides = q_start, [], set()
+    context = plant.CreateDefaultContext()
+    for k, X in enumerate(path):
+        q = q if k == 0 else _solve_ik(plant, robot, RigidTransform(X), q, q)
+        if q is None:
+            return 0.0
+        rooms.append(_room(plant, robot, q))
+        if plant.num_velocities() == 6:
+            plant.SetPositions(context, q)
+            sides.add(np.sign(np.linalg.det(camera_jacobian(plant, context, robot.camera))))
+    return 0.0 if len(sides) > 1 else min(rooms)
+
+
+def start_room(plant: MultibodyPlant, robot: Robot, starts: list, path: np.ndarray) -> np.ndarray:
+    """Of the joint configurations `starts` that place the camera at the first of the
+    camera poses `path` (its way to the goal), the one that leaves the most room. Those
+    with room at the start (_room), nearest the middle of the joint ranges first (each
+    joint weighted by its half range), the PATH_CANDIDATES first of them are followed
+    along the path (path_room): the first that keeps that room all along, else the one
+    whose least room along it is the most. Without a start with room, the nearest the
+    middle."""
+    middle, half_range = joint_middle(plant), half_ranges(plant)
+    by_middle = sorted(starts, key=lambda q: float(np.sum(((q - middle) / half_range) ** 2)))
+    at_start = [q for q in by_middle if _room(plant, robot, q) >= 1.0][:PATH_CANDIDATES]
+    if not at_start:
+        return by_middle[0]
+    best, best_room = at_start[0], -1.0
+    for q in at_start:
+        along = path_room(plant, robot, q, path)
+        if along >= 1.0:
+            return q
+        if along > best_room:
+            best, best_room = q, along
+    return best
 
 
 def arm_carrier(scenario: Scenario, *, period: float) -> Carrier:
     """The arm carrier (see drake_vs.carriers): the plant, its PD and gravity-compensation
     control, and the differential IK from the commanded twist held for `period` [s]. Logs
-    the robot's ``state`` [q; v], from which its ArmRecord has the joints and the camera's
-    achieved twists."""
+    the robot's ``state`` [q; v] and the camera's ``achieved_twist``, from which its
+    ArmRecord has the joints, their room and the camera's motion."""
     builder = DiagramBuilder()
     plant, scene_graph, robot = make_arm_plant(scenario, builder)
     control_plant, _, control_robot = make_arm_plant(scenario)
@@ -128,10 +254,12 @@ def arm_carrier(scenario: Scenario, *, period: float) -> Carrier:
     builder.Connect(plant.get_body_poses_output_port(), camera.GetInputPort("body_poses"))
     diff_ik = builder.AddNamedSystem("diff_ik", CameraTwistToJoints(control_plant, control_robot.camera, q0, period))
     builder.Connect(diff_ik.GetOutputPort("desired_state"), plant.get_desired_state_input_port(robot.model))
+    builder.Connect(plant.get_state_output_port(robot.model), diff_ik.GetInputPort("state"))
     builder.ExportInput(diff_ik.GetInputPort("twist"), "twist")
     builder.ExportOutput(camera.GetOutputPort("X_WC"), "X_WC")
     builder.ExportOutput(camera.GetOutputPort("pose"), "pose")
     builder.ExportOutput(diff_ik.GetOutputPort("status"), "status")
+    builder.ExportOutput(diff_ik.GetOutputPort("achieved_twist"), "achieved_twist")
     builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
     builder.ExportOutput(plant.get_state_output_port(robot.model), "state")
     diagram = builder.Build()
@@ -140,11 +268,13 @@ def arm_carrier(scenario: Scenario, *, period: float) -> Carrier:
     names, nq = joint_names(plant, robot.model), plant.num_positions(robot.model)
 
     def record(rows: dict, status: int) -> ArmRecord:
-        achieved = achieved_twists(control_plant, control_robot.camera, rows["state"])
+        q = rows["state"][:, :nq].copy()
         return ArmRecord(
-            q=rows["state"][:, :nq].copy(),
-            omega_achieved=achieved[:, :3],
-            v_achieved=achieved[:, 3:],
+            q=q,
+            omega_achieved=rows["achieved_twist"][:, :3].copy(),
+            v_achieved=rows["achieved_twist"][:, 3:].copy(),
+            manipulability=manipulabilities(control_plant, control_robot.camera, q),
+            limit_distance=limit_distances(control_plant, q),
             robot_status=status,
             joint_names=np.array(names),
             base_position=X_WB.translation().copy(),
@@ -156,7 +286,7 @@ def arm_carrier(scenario: Scenario, *, period: float) -> Carrier:
         mount = (plant.GetBodyFrameIdOrThrow(robot.camera.body().index()), robot.camera.GetFixedPoseInBodyFrame())
     return Carrier(
         diagram,
-        logged=("state",),
+        logged=("state", "achieved_twist"),
         record=record,
         X_UW=upright(scenario.robot.gravity),
         camera_mount=mount,

@@ -4,6 +4,7 @@ In the arm diagram the plant's world frame W is the desired camera frame (the se
 world frame), so the camera pose read from the plant is directly the servo's X_WC.
 """
 
+import numba
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
@@ -12,8 +13,12 @@ from pydrake.multibody.inverse_kinematics import (
     DifferentialInverseKinematicsStatus,
     DoDifferentialInverseKinematics,
 )
+from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
+from drake_vs.carriers.robot import base_body
+from drake_vs.core import CACHE_KERNELS
+from drake_vs.core.motion import body_twist
 from drake_vs.results.trajectory import CarrierStatus
 
 _STATUS = {
@@ -59,21 +64,24 @@ class ArmCamera(LeafSystem):
         output.SetFromVector(self._X_WC(context).GetAsMatrix34().ravel())
 
 
-def achieved_twists(plant, camera_frame, states: np.ndarray) -> np.ndarray:
-    """The twists [omega; v] of the camera frame C, expressed in C [rad/s; m/s] (N, 6), at
-    the robot's states [q; v] (N, nq + nv), by the kinematics of `plant` (a control plant:
-    the robot alone). A run's achieved twists, from its logged states."""
+def manipulabilities(plant, camera_frame, q: np.ndarray) -> np.ndarray:
+    """The manipulability at each of the joint configurations q (N, nq) [rad] (N,)."""
     context = plant.CreateDefaultContext()
-    twists = np.empty((len(states), 6))
-    for k, state in enumerate(states):
-        plant.SetPositionsAndVelocities(context, state)
-        V_WC = camera_frame.CalcSpatialVelocityInWorld(context).get_coeffs()  # [w; v] in W
-        R_WC = camera_frame.CalcRotationMatrixInWorld(context).matrix()
-        twists[k] = (V_WC.reshape(2, 3) @ R_WC).ravel()  # each part by R_CW
-    return twists
+    scale = reach(plant, camera_frame)
+    values = np.empty(len(q))
+    for k, q_k in enumerate(q):
+        plant.SetPositions(context, q_k)
+        values[k] = manipulability(camera_jacobian(plant, context, camera_frame), scale)
+    return values
 
 
-REDUNDANT_CENTERING_GAIN = 1.0  # 1/s: how fast a redundant robot's extra freedom recentres its joints
+def limit_distances(plant, q: np.ndarray) -> np.ndarray:
+    """The smallest distance [rad] of any joint to its limit at each configuration q (N, nq)."""
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    return np.minimum(q - lower, upper - q).min(axis=1)
+
+
+REDUNDANT_CENTERING_GAIN = 1.0  # 1/s: how fast a redundant robot's extra freedom brings its joints back to the start
 
 
 def redundant(plant) -> bool:
@@ -87,30 +95,126 @@ def joint_middle(plant) -> np.ndarray:
     return np.where(np.isfinite(lower) & np.isfinite(upper), 0.5 * (lower + upper), 0.0)
 
 
-def diff_ik_parameters(plant, period: float) -> DifferentialInverseKinematicsParameters:
+def half_ranges(plant) -> np.ndarray:
+    """Half of each joint's range [rad]; pi for a joint without limits."""
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    return np.where(np.isfinite(upper - lower), 0.5 * (upper - lower), np.pi)
+
+
+def wrapped_near(plant, q: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
+    """q [rad] with each revolute joint whose range spans more than a turn moved by whole
+    turns as near `reference` (default: the middle of its range) as its limits allow:
+    the same arm pose."""
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    reference = joint_middle(plant) if reference is None else reference
+    q = np.array(q, dtype=float)
+    for joint in (plant.get_joint(j) for j in plant.GetJointIndices()):
+        if joint.type_name() != "revolute" or joint.num_positions() != 1:
+            continue
+        i = joint.position_start()
+        if not upper[i] - lower[i] > 2.0 * np.pi:
+            continue
+        turns = np.arange(np.ceil((lower[i] - q[i]) / (2 * np.pi)), np.floor((upper[i] - q[i]) / (2 * np.pi)) + 1)
+        if len(turns):
+            q[i] += 2.0 * np.pi * turns[np.argmin(np.abs(q[i] + 2.0 * np.pi * turns - reference[i]))]
+    return q
+
+
+def camera_jacobian(plant, context, camera_frame) -> np.ndarray:
+    """The camera frame C's spatial velocity Jacobian (6, nv): [omega; v] of C in W
+    [rad/s; m/s] per unit of joint velocity."""
+    return plant.CalcJacobianSpatialVelocity(
+        context, JacobianWrtVariable.kV, camera_frame, np.zeros(3), plant.world_frame(), plant.world_frame()
+    )
+
+
+def reach(plant, camera_frame) -> float:
+    """The arm's reach [m]: from its base (robot.base_body) to the camera at q = 0."""
+    context = plant.CreateDefaultContext()
+    base = base_body(plant, camera_frame.body().model_instance())
+    return float(
+        np.linalg.norm(
+            camera_frame.CalcPoseInWorld(context).translation() - base.EvalPoseInWorld(context).translation()
+        )
+    )
+
+
+@numba.njit(cache=CACHE_KERNELS)
+def manipulability(J: np.ndarray, reach: float) -> float:
+    """The camera's manipulability: the smallest singular value of its spatial velocity
+    Jacobian J (6, nv), [omega; v] per unit joint velocity, its translation rows over the
+    arm's reach [m] (so that both parts are per radian): the speed of its slowest
+    direction at unit joint speed, 0 at a singularity."""
+    scaled = J.copy()
+    scaled[3:] /= reach
+    if scaled.shape[1] < 6:
+        return 0.0
+    return np.linalg.svd(scaled)[1][5]
+
+
+def diff_ik_parameters(plant, period: float, q_nominal: np.ndarray) -> DifferentialInverseKinematicsParameters:
     """Drake's differential IK parameters with the robot's joint position and velocity
     limits. A redundant robot (more than 6 joints) uses its extra freedom, in the null
-    space of the camera's motion, to draw its joints toward the middle of their ranges."""
+    space of the camera's motion, to draw its joints toward q_nominal [rad] (its start,
+    chosen with room: the middle of the ranges is often a singularity, a straight wrist
+    or elbow)."""
     nq = plant.num_positions()
     params = DifferentialInverseKinematicsParameters(nq, plant.num_velocities())
     params.set_time_step(period)
     params.set_joint_position_limits((plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()))
     params.set_joint_velocity_limits((plant.GetVelocityLowerLimits(), plant.GetVelocityUpperLimits()))
     gain = REDUNDANT_CENTERING_GAIN if redundant(plant) else 0.0
-    params.set_nominal_joint_position(joint_middle(plant))
+    params.set_nominal_joint_position(np.asarray(q_nominal, dtype=float))
     params.set_joint_centering_gain(gain * np.eye(nq))
     return params
 
 
-class CameraTwistToJoints(LeafSystem):
-    """Differential IK from the commanded camera twist to commanded joint positions.
+# Following: the camera's achieved motion over a tick departs from the plan when it is
+# farther from the twists the differential IK planned for that tick and the one before
+# (between which a lagging arm moves) than this fraction of their speed, plus a floor.
+FOLLOW_TOLERANCE = 0.5
+FOLLOW_FLOOR = np.array((0.01, 0.002))  # rad/s, m/s
+# Near a singularity (manipulability below SLOW_MANIPULABILITY) the twist is scaled by
+# the manipulability over it, its direction kept; below STOP_MANIPULABILITY the arm stops.
+SLOW_MANIPULABILITY = 0.1
+STOP_MANIPULABILITY = 0.005
 
-    Input ``twist`` (6): [omega; v] of the camera frame C, expressed in C, held between
-    control ticks. Discrete state, updated every `period`: the commanded positions q_k
-    at the last tick and the CarrierStatus. Outputs ``desired_state`` (2 nq): [q; qdot]
-    with q = q_k + (t - t_k) qdot, and ``status`` (1). qdot comes from
-    DoDifferentialInverseKinematics at q_k, with the joint position and velocity limits;
-    once it cannot follow (a singularity, a joint limit) qdot stays zero: the arm stops.
+
+@numba.njit(cache=CACHE_KERNELS)
+def follows(achieved: np.ndarray, planned: np.ndarray, planned_before: np.ndarray) -> bool:
+    """Whether a camera's achieved twist over a tick [omega; v] (frame C) [rad/s; m/s] is
+    within FOLLOW_TOLERANCE (and FOLLOW_FLOOR) of the segment from the twist planned for
+    the tick before to the one planned for this tick, its rotation and translation each."""
+    for part in range(2):
+        a, b, x = (
+            planned_before[3 * part : 3 * part + 3],
+            planned[3 * part : 3 * part + 3],
+            achieved[3 * part : 3 * part + 3],
+        )
+        d = b - a
+        dd = d @ d
+        s = min(max((x - a) @ d / dd, 0.0), 1.0) if dd > 0.0 else 0.0
+        allowed = FOLLOW_TOLERANCE * max(np.linalg.norm(a), np.linalg.norm(b)) + FOLLOW_FLOOR[part]
+        if np.linalg.norm(x - (a + s * d)) > allowed:
+            return False
+    return True
+
+
+class CameraTwistToJoints(LeafSystem):
+    """Differential IK from the commanded camera twist to commanded joint positions, and
+    the camera's achieved motion measured back.
+
+    Inputs ``twist`` (6): [omega; v] of the camera frame C, expressed in C, held between
+    control ticks; ``state`` (nq + nv): the robot's measured [q; v]. Every `period`, at
+    the tick: qdot from DoDifferentialInverseKinematics at q_k, with the joint position
+    and velocity limits, for the twist scaled down as the manipulability falls below
+    SLOW_MANIPULABILITY (the direction kept; Drake's QP keeps it too).
+    Outputs ``desired_state`` (2 nq): [q; qdot] with q = q_k + (t - t_k) qdot;
+    ``achieved_twist`` (6): the constant twist that moved the model's camera frame from
+    its pose at the last tick to now (from the measured q); ``status`` (1): a
+    CarrierStatus, not OK from the tick at which the IK cannot follow (a joint limit, a
+    singularity) or the achieved motion departs from the plan (follows). Once it is not
+    OK, qdot stays zero: the arm stops.
 
     `plant` is a plant holding only the arm (a control plant).
     """
@@ -119,41 +223,86 @@ class CameraTwistToJoints(LeafSystem):
         super().__init__()
         self._plant = plant
         self._plant_context = plant.CreateDefaultContext()
+        self._measured_context = plant.CreateDefaultContext()
         self._frame = camera_frame
-        self._params = diff_ik_parameters(plant, period)
+        self._params = diff_ik_parameters(plant, period, q_initial)
         nq = plant.num_positions()
+        q_initial = np.asarray(q_initial, dtype=float)
+        plant.SetPositions(self._plant_context, q_initial)
+        self._reach = reach(plant, camera_frame)
         twist = self.DeclareVectorInputPort("twist", 6)
+        self._state = self.DeclareVectorInputPort("state", nq + plant.num_velocities())
         # [t_k, q_k]: the time of the last tick and the commanded positions then.
-        tick = self.DeclareDiscreteState(np.concatenate(([0.0], np.asarray(q_initial, dtype=float))))
+        tick = self.DeclareDiscreteState(np.concatenate(([0.0], q_initial)))
         status = self.DeclareDiscreteState(BasicVector([float(CarrierStatus.OK)]))
-        self._tick, self._status = int(tick), int(status)  # ints, which pydrake takes fastest
+        # At the last tick: the camera's pose from the measured q (12), the achieved twist
+        # over the tick before it (6) and the twist planned for that tick (6).
+        pose = camera_frame.CalcPoseInWorld(self._plant_context).GetAsMatrix34().ravel()
+        measured = self.DeclareDiscreteState(np.concatenate((pose, np.zeros(12))))
+        self._tick, self._status, self._measured = int(tick), int(status), int(measured)  # ints: fastest
         self._joint_velocity = declare_cache(self, "joint velocity", self._solve, {twist.ticket(), self.xd_ticket()})
+        following = {twist.ticket(), self._state.ticket(), self.xd_ticket(), self.time_ticket()}
+        self._following = declare_cache(self, "following", self._follow, following)
         self.DeclareVectorOutputPort("desired_state", 2 * nq, self._calc_desired_state)
-        self.DeclareStateOutputPort("status", status)
+        self.DeclareVectorOutputPort("achieved_twist", 6, self._calc_achieved)
+        self.DeclareVectorOutputPort("status", 1, self._calc_status)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
 
     def _solve(self, context):
-        """(qdot, status) for the held twist at q_k; zero once the arm has stopped."""
+        """(qdot, status, the camera twist planned [omega; v] in C) for the held twist at
+        q_k; zero once the arm has stopped."""
         status = CarrierStatus(int(context.get_discrete_state(self._status).GetAtIndex(0)))
+        zero = np.zeros(self._plant.num_velocities())
         if status != CarrierStatus.OK:
-            return np.zeros(self._plant.num_velocities()), status
+            return zero, status, np.zeros(6)
         self._plant.SetPositions(self._plant_context, context.get_discrete_state(self._tick).value()[1:])
+        J = camera_jacobian(self._plant, self._plant_context, self._frame)
+        room = manipulability(J, self._reach)
+        scale = room / SLOW_MANIPULABILITY
+        if room < STOP_MANIPULABILITY:
+            return zero, CarrierStatus.SINGULAR, np.zeros(6)
         R_WC = self._frame.CalcRotationMatrixInWorld(self._plant_context).matrix()
-        V_WC = (self.get_input_port().Eval(context).reshape(2, 3) @ R_WC.T).ravel()  # [w; v] in W
+        twist = min(scale, 1.0) * self.get_input_port(0).Eval(context)
+        V_WC = (twist.reshape(2, 3) @ R_WC.T).ravel()  # [w; v] in W
         result = DoDifferentialInverseKinematics(self._plant, self._plant_context, V_WC, self._frame, self._params)
         status = _STATUS[result.status]
         if status != CarrierStatus.OK:
-            return np.zeros(self._plant.num_velocities()), status
-        return np.asarray(result.joint_velocities, dtype=float).ravel(), status
+            return zero, status, np.zeros(6)
+        qdot = np.asarray(result.joint_velocities, dtype=float).ravel()
+        planned = ((J @ qdot).reshape(2, 3) @ R_WC).ravel()  # each part by R_CW
+        return qdot, status, planned
 
     def _calc_desired_state(self, context, output):
         tick = context.get_discrete_state(self._tick).value()  # [t_k, q_k]
-        qdot, _ = self._joint_velocity.Eval(context)
+        qdot = self._joint_velocity.Eval(context)[0]
         output.SetFromVector(np.concatenate((tick[1:] + (context.get_time() - tick[0]) * qdot, qdot)))
+
+    def _follow(self, context):
+        """(the achieved twist since the last tick, at the tick itself over the tick before;
+        the status now)."""
+        measured = context.get_discrete_state(self._measured).value()
+        _, status, planned = self._joint_velocity.Eval(context)
+        elapsed = context.get_time() - context.get_discrete_state(self._tick).GetAtIndex(0)
+        if elapsed <= 1e-9:
+            return measured[12:18].copy(), status, measured[:12]
+        self._plant.SetPositions(self._measured_context, self._state.Eval(context)[: self._plant.num_positions()])
+        pose = self._frame.CalcPoseInWorld(self._measured_context).GetAsMatrix34()
+        achieved = body_twist(measured[:12].reshape(3, 4), pose, elapsed)
+        if status == CarrierStatus.OK and not follows(achieved, planned, measured[18:]):
+            status = CarrierStatus.DEPARTED
+        return achieved, status, pose.ravel()
+
+    def _calc_achieved(self, context, output):
+        output.SetFromVector(self._following.Eval(context)[0])
+
+    def _calc_status(self, context, output):
+        output.SetFromVector([float(self._following.Eval(context)[1])])
 
     def _update(self, context, state):
         tick = context.get_discrete_state(self._tick).value()
-        qdot, status = self._joint_velocity.Eval(context)
+        qdot, _, planned = self._joint_velocity.Eval(context)
         t = context.get_time()
+        achieved, status, pose = self._following.Eval(context)
         state.set_value(self._tick, np.concatenate(([t], tick[1:] + (t - tick[0]) * qdot)))
         state.set_value(self._status, np.array([float(status)]))
+        state.set_value(self._measured, np.concatenate((pose, achieved, planned)))

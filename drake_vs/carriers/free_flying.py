@@ -21,8 +21,9 @@ class FreeFlyingCamera(LeafSystem):
     Input ``twist`` (6), [omega; v] in frame C, piecewise constant with the controller's
     period. Outputs at any time, the pose at the last update moved by the held twist
     since then: ``pose`` (12), X_WC as the rows of [R_WC | p_WC] (for vector loggers and
-    the analytic camera), and ``X_WC`` (RigidTransform), the same pose. Discrete state:
-    [t_last, pose at t_last (12)].
+    the analytic camera), and ``X_WC`` (RigidTransform), the same pose; and
+    ``achieved_twist`` (6), the held twist: the camera does exactly what it is told.
+    Discrete state: [t_last, pose at t_last (12)].
     """
 
     def __init__(self, X_WC_initial: RigidTransform, period: float):
@@ -31,12 +32,16 @@ class FreeFlyingCamera(LeafSystem):
         self.DeclareDiscreteState(np.concatenate(([0.0], X_WC_initial.GetAsMatrix34().ravel())))
         self._pose = self.DeclareVectorOutputPort("pose", 12, self._calc_pose)
         self.DeclareAbstractOutputPort("X_WC", lambda: AbstractValue.Make(RigidTransform()), self._calc_X_WC)
+        self.DeclareVectorOutputPort("achieved_twist", 6, self._calc_achieved)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
 
     def _calc_pose(self, context, output):
         x = context.get_discrete_state_vector().value()
         X_WC = moved_matrix34(x[1:].reshape(3, 4), self._twist.Eval(context), context.get_time() - x[0])
         output.SetFromVector(X_WC.ravel())
+
+    def _calc_achieved(self, context, output):
+        output.SetFromVector(self._twist.Eval(context))
 
     def _calc_X_WC(self, context, output):
         output.set_value(RigidTransform(self._pose.Eval(context).reshape(3, 4)))
@@ -71,6 +76,7 @@ def free_flying_carrier(scenario: Scenario, *, period: float) -> Carrier:
     builder.ExportInput(camera.GetInputPort("twist"), "twist")
     builder.ExportOutput(camera.GetOutputPort("X_WC"), "X_WC")
     builder.ExportOutput(camera.GetOutputPort("pose"), "pose")
+    builder.ExportOutput(camera.GetOutputPort("achieved_twist"), "achieved_twist")
     builder.ExportOutput(status.get_output_port(), "status")
     mount = None
     if scenario.camera.measurement == "rendered":

@@ -1,8 +1,9 @@
 """A robot from the scenario's description: Drake's model directives, processed into a plant.
 
 The plant's world frame is W, the desired camera frame. The shipped models are the
-package ``drake_vs_models`` (``drake_vs/carriers/models``): a PA10-like 6-DOF arm and
-a 7-DOF arm, each with a ``camera`` frame 0.05 m beyond its flange (+z the optical axis).
+package ``drake_vs_models`` (``drake_vs/carriers/models``): a PA10-like 6-DOF arm, a
+7-DOF arm and a UR5e-like 6-DOF arm (``ur_like``), each with a ``camera`` frame 0.05 m
+beyond its flange (+z the optical axis).
 Every problem with a description is a ScenarioError naming it in one line.
 """
 

@@ -6,21 +6,24 @@ frame, so that the LeafSystems, plain loops and tests all run the same tick:
 - `estimate`: from the frame that arrived (or none): the relative pose (r, t/|t|,
   parallax, quality), the image error, and each point where it was at the frame's
   exposure, told consistent or not. Each point is gated against where the last frame
-  and the twists commanded since put it, and against the fit; the essential fit of the
-  last frame, moved by those twists, is the warm start. Without a new frame, the last
+  and the camera's motion since put it, and against the fit; the essential fit of the
+  last frame, moved by that motion, is the warm start. Without a new frame, the last
   estimate is carried.
 - `control`: the mode and the twist, from the estimate brought forward to now over the
-  latency (the twists commanded since the exposure: the rotation exactly, the
+  latency (the camera's motion since the exposure: the rotation exactly, the
   translation at the depths the desired view gives), where the missing points were last
-  seen, and Table I on the points brought forward. A frame older than the latency plus
-  the frame timeout is no frame: HOLD.
+  seen, and Table I on the points brought forward (and, with an acceleration bound,
+  where the blend to rest will carry them). A frame older than the latency plus the
+  frame timeout is no frame: HOLD. So is a carrier that no longer follows.
 
-Everything a tick carries is a flat vector, the form a Diagram's ports and discrete
-state hold: the measurement (3n + camera.STAMP), the estimate (Estimate.size(n)), the
-command (Command.size(n, history): the twist [omega; v] (frame C) [rad/s; m/s], the
-mode, the estimate it came from, its time and the twists commanded before it) and the
-controller's memory (3 + 3n). `Estimate`, `Command` and `Memory` name their parts.
-`ServoCore` steps both halves for loops outside a Diagram.
+The camera's motion is the twists held since, each tick's as the carrier achieved it
+(`with_achieved`; the commanded one for a carrier that does as told). Everything a tick
+carries is a flat vector, the form a Diagram's ports and discrete state hold: the
+measurement (3n + camera.STAMP), the estimate (Estimate.size(n)), the command
+(Command.size(n, history): the twist [omega; v] (frame C) [rad/s; m/s], the mode, the
+estimate it came from, its time and the twists held before it) and the controller's
+memory (3 + 3n). `Estimate`, `Command` and `Memory` name their parts. `ServoCore` steps
+both halves for loops outside a Diagram.
 """
 
 import functools
@@ -46,6 +49,7 @@ from drake_vs.core.estimation import (
     relative_pose,
     without_one_outlier,
 )
+from drake_vs.core.motion import rate_limited
 from drake_vs.core.prediction import camera_motion, depths_from_pose, forward_pose, move_points, reproject, unit
 from drake_vs.core.rotation import product_3x3, rotation_exp, rotation_log
 from drake_vs.core.switching import (
@@ -97,6 +101,7 @@ class ServoSpec:
     barrier: Barrier | None  # the safety filter of the CBF laws (core.barrier); None for the others
     latency: int = 0  # control periods from a frame's exposure to its arrival, that the controller assumes
     frame_timeout: int = 10  # control periods the controller goes on from its prediction without a frame
+    max_acceleration: tuple[float, float] | None = None  # [rad/s^2, m/s^2] of the commanded twist; None: no bound
 
     def ticks(self, duration: float) -> int:
         """A duration [s] as a number of control ticks."""
@@ -165,6 +170,7 @@ class ServoSpec:
             *map(float, thresholds),
             *ticks,
             float(self.terminal_error),
+            np.array(self.max_acceleration or (np.inf, np.inf), dtype=float),
         )
 
     @functools.cached_property
@@ -323,7 +329,7 @@ def _set_warm_start(x, R_CW, t_dir, cost) -> None:
 
 
 # The command vector: the twist, the mode, the estimate the twist was computed from, the
-# time it was decided at, then the twists commanded before it (newest first).
+# time it was decided at, then the twists held before it (newest first; as achieved).
 _TWIST, _MODE, _USED = 0, 6, 7
 
 
@@ -415,11 +421,23 @@ def _twists_since(command, n: int, since: float, until: float, period: float):
     return True, twists
 
 
-def estimate(spec: ServoSpec, measurement: np.ndarray, command: np.ndarray) -> np.ndarray:
+def with_achieved(command: np.ndarray, achieved: np.ndarray | None) -> np.ndarray:
+    """The previous tick's command with the twist the carrier achieved over that tick in
+    place of the one it was told (None: the one told), so that the points are moved as
+    the camera moved; its history holds the achieved twists of the ticks before."""
+    if achieved is None:
+        return command
+    command = command.copy()
+    command[_TWIST : _TWIST + 6] = achieved
+    return command
+
+
+def estimate(spec: ServoSpec, measurement: np.ndarray, command: np.ndarray, achieved=None) -> np.ndarray:
     """The estimate (Estimate.size(n)) from a measurement (3n + camera.STAMP) and the
-    previous tick's command (Command): the twists held since, and the estimate whose warm
-    start and points they move (Command.initial: none)."""
-    return _estimate(measurement, command, *spec._estimator_constants)
+    previous tick's command (Command): the twists held since (the one of the last tick as
+    the carrier `achieved` it, with_achieved), and the estimate whose warm start and
+    points they move (Command.initial: none)."""
+    return _estimate(measurement, with_achieved(command, achieved), *spec._estimator_constants)
 
 
 @numba.njit(cache=CACHE_KERNELS)
@@ -453,7 +471,7 @@ def _estimate(
     exposure = command[_USED + estimate_size(n)] + period - latency * period
     pixels, visible = split_measurement(measurement)
     # The camera's motion from the last frame's exposure to this one's, under the twists
-    # commanded: the prior fit and the prior points are moved by it.
+    # held: the prior fit and the prior points are moved by it.
     known, twists = _twists_since(command, n, prior[_EXPOSURE], exposure, period)
     has_prior = known and prior[_HAS_FIT] > 0.5
     R_prior = np.ascontiguousarray(prior[_FIT_R : _FIT_R + 9]).reshape(3, 3)
@@ -709,6 +727,11 @@ def _fit_consistent(
     return fitted + (consistent,)
 
 
+@numba.njit(cache=CACHE_KERNELS)
+def _norm3(x) -> float:
+    return math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
+
+
 @dataclass(frozen=True)
 class Memory:
     """The controller's memory between ticks, named.
@@ -761,14 +784,24 @@ def _memory_vector(state, held, retreat, last_margin, zones, given_up) -> np.nda
     return x
 
 
-def control(spec: ServoSpec, memory: np.ndarray, estimate: np.ndarray, command: np.ndarray, time: float):
+def control(
+    spec: ServoSpec,
+    memory: np.ndarray,
+    estimate: np.ndarray,
+    command: np.ndarray,
+    time: float,
+    achieved: np.ndarray | None = None,
+    carrier_follows: bool = True,
+):
     """One control decision at `time` [s]: (command, next memory) from the memory vector,
-    the tick's estimate vector and the previous command (its twists); the command
-    (Command) holds the mode, the twist, that estimate, the time and the history.
+    the tick's estimate vector and the previous command (its twists, the last one as the
+    carrier `achieved` it: with_achieved); the command (Command) holds the mode, the
+    twist, that estimate, the time and the history. A carrier that no longer follows
+    (carrier_follows False) is told to stay: HOLD and no twist.
 
     The estimate is brought forward from its frame's exposure to `time` (_view): the
-    points and the pose move by the twists commanded since. A frame older than the
-    latency and the frame timeout together, or none at all, is no frame: HOLD.
+    points and the pose move by the twists held since. A frame older than the latency
+    and the frame timeout together, or none at all, is no frame: HOLD.
 
     A missing point last seen in the bands is escaping: the switching law backs off (S3,
     which needs no pose estimate) until it returns, for at most max_retreat seconds, after
@@ -781,12 +814,24 @@ def control(spec: ServoSpec, memory: np.ndarray, estimate: np.ndarray, command: 
     The CBF laws pass their baseline's twist through the safety filter (core.barrier):
     FILTERED when it changed the twist (CONVERGED stays), FALLBACK (backward motion, law
     (5)) when its QP has no solution.
+
+    With spec.max_acceleration, the twist moves from the last one told toward the law's by
+    at most that much a second (motion.rate_limited): the mode switches at once, the
+    twist blends.
     """
+    told = command[_TWIST : _TWIST + 6].copy()
+    command = with_achieved(command, achieved)
     result, memory = _control(memory, estimate, command, time, *spec._controller_constants)
+    if not carrier_follows:
+        result[_MODE], result[_TWIST : _TWIST + 6] = _HOLD, 0.0
+        return result, memory
     if spec.barrier is not None:
         view = _view(estimate, command, time, *spec._view_constants)
         mode, twist = _filter(spec, int(result[_MODE]), result[_TWIST : _TWIST + 6].copy(), view)
         result[_MODE], result[_TWIST : _TWIST + 6] = mode, twist
+    if spec.max_acceleration is not None:
+        twist = np.ascontiguousarray(result[_TWIST : _TWIST + 6])
+        result[_TWIST : _TWIST + 6] = rate_limited(twist, told, *spec.max_acceleration, spec.period)
     return result, memory
 
 
@@ -794,10 +839,10 @@ def control(spec: ServoSpec, memory: np.ndarray, estimate: np.ndarray, command: 
 def _view(estimate, command, time, period, K_hat, K_hat_inv, m_desired, squared, max_age):
     """The estimate brought forward to `time` [s]: (fresh enough, detections (3n) of the
     points seen (consistent or not) where they are now, consistent (n,), r, t_dir, image
-    error). A frame exposed `age` ticks before is moved by the twists commanded over
-    those ticks (prediction: the rotation exactly, the translation at each point's
-    estimated depth; the pose by the same motion, its translation scaled by the desired
-    depths). Not fresh enough when there is no frame, or it is older than max_age ticks."""
+    error, depths (n,) [m] now). A frame exposed `age` ticks before is moved by the
+    twists held over those ticks (prediction: the rotation exactly, the translation at
+    each point's estimated depth; the pose by the same motion, its translation scaled by
+    the desired depths). Not fresh enough when there is no frame, or it is older than max_age ticks."""
     n = m_desired.shape[0]
     pixels, depths, seen, _ = _estimate_points(estimate)
     pixels = pixels.copy()
@@ -809,10 +854,10 @@ def _view(estimate, command, time, period, K_hat, K_hat_inv, m_desired, squared,
     age = round((time - exposure) / period) if exposure > -np.inf else max_age + 1
     known, twists = _twists_since(command, n, exposure, time, period)
     if age > max_age or not known:
-        return False, np.concatenate((pixels.ravel(), np.zeros(n))), consistent, r, t_dir, error
+        return False, np.concatenate((pixels.ravel(), np.zeros(n))), consistent, r, t_dir, error, depths
     if age > 0:
         X = camera_motion(twists, period)
-        pixels = move_points(pixels, depths, X, K_hat, K_hat_inv)[0]
+        pixels, depths = move_points(pixels, depths, X, K_hat, K_hat_inv)
         t_full = estimate[_T_FULL : _T_FULL + 3]
         status = int(estimate[_STATUS])
         R_now, t_now = forward_pose(rotation_exp(r), t_full if t_full.any() else t_dir, X)
@@ -824,7 +869,7 @@ def _view(estimate, command, time, period, K_hat, K_hat_inv, m_desired, squared,
     detections = np.empty(3 * n)
     detections[: 2 * n] = pixels.ravel()
     detections[2 * n :] = visible
-    return True, detections, consistent, r, t_dir, error
+    return True, detections, consistent, r, t_dir, error, depths
 
 
 def _filter(spec: ServoSpec, mode: int, nominal: np.ndarray, view) -> tuple:
@@ -834,7 +879,7 @@ def _filter(spec: ServoSpec, mode: int, nominal: np.ndarray, view) -> tuple:
     mode stays, whatever the filter does. Otherwise FILTERED and the QP's twist, or
     FALLBACK and law (5), backward motion, which moves every point towards the principal
     point at any depth."""
-    _, detections, _, r, t_dir, error = view
+    _, detections, _, r, t_dir, error, _ = view
     A, lower = barrier_rows(detections, spec.K_hat, spec.K_hat_inv, spec.bands.width, spec.bands.height, spec.barrier)
     if shortfall(A, lower, nominal) == 0.0:
         return mode, nominal
@@ -873,17 +918,26 @@ def _control(
     dwell_ticks,
     retreat_ticks,
     terminal_error,
+    max_acceleration,
 ):
     bands = ImageBands(bands[0], bands[1], bands[2], bands[3])
     gains = Gains(gains[0], gains[1], gains[2], gains[3])
     view = _view(estimate, previous, time, period, K_hat, K_hat_inv, m_desired, squared, max_age)
-    fresh, detections, consistent, r, t_dir, error = view
+    fresh, detections, consistent, r, t_dir, error, depths = view
     pixels, visible = split_measurement(detections)
     last_state, held, retreat, last_margin, last_zones, given_up = _memory_parts(memory)
     status = int(estimate[_STATUS])
     parallax = estimate[_PARALLAX]
+    # Table I sees each point where the camera's present motion, blended to rest at the
+    # acceleration bound, will have carried it (half the blend's time at its speed): a
+    # switch is decided early enough for the blend to end inside the band.
+    ahead = pixels
+    twist = np.ascontiguousarray(previous[_TWIST : _TWIST + 6])
+    blend = max(_norm3(twist[:3]) / max_acceleration[0], _norm3(twist[3:]) / max_acceleration[1])
+    if blend > 0.0:
+        ahead = move_points(pixels, depths, camera_motion(twist.reshape(1, 6), 0.5 * blend), K_hat, K_hat_inv)[0]
     # A missing point is where the estimate predicts it, else where it was last seen.
-    distances = border_distance(pixels, bands.width, bands.height)
+    distances = border_distance(ahead, bands.width, bands.height)
     margins = np.where(visible | (distances > -np.inf), distances, last_margin)
     zones = np.where(visible, point_zones(margins, last_zones, bands, hysteresis), last_zones)
     escaping = ~visible & (last_margin < a0_edge(bands)) & ~given_up
@@ -912,10 +966,8 @@ def _control(
             # for a more restrictive one (S3 is never delayed). Every point seen counts,
             # a wrong match where it was predicted.
             near = zones[visible]
-            m_seen = normalize_visible(pixels, visible, K_hat_inv)
-            state = switching_mode(
-                pixels[visible], m_seen, near, r, t_dir, bands, K_hat, rotation_threshold, hysteresis
-            )
+            m_seen = normalize_visible(ahead, visible, K_hat_inv)
+            state = switching_mode(ahead[visible], m_seen, near, r, t_dir, bands, K_hat, rotation_threshold, hysteresis)
             relaxes = restriction(state) <= restriction(last_state)
             if state != last_state and relaxes and held < dwell_ticks:
                 state = last_state
@@ -944,22 +996,33 @@ class ServoCore:
         self.memory = Memory.initial(spec.n)
         self.time = 0.0
 
-    def advance(self, pixels: np.ndarray, visible: np.ndarray, exposure: float | None = None, arrived: bool = True):
+    def advance(
+        self,
+        pixels: np.ndarray,
+        visible: np.ndarray,
+        exposure: float | None = None,
+        arrived: bool = True,
+        achieved: np.ndarray | None = None,
+        carrier_follows: bool = True,
+    ):
         """One tick on measured pixels (n, 2) [px] and the visibility mask (n,) of a frame
         exposed at `exposure` [s] (default: now), or on no frame (arrived False), the
-        previous twist having been held for one period, as the Diagram's two systems run
-        it (estimate, then control): the estimate vector (Estimate.size(n)); the command
-        is `self.command`."""
+        previous twist having moved the camera for one period (or the twist `achieved`
+        instead, [omega; v] in C), as the Diagram's two systems run it (estimate, then
+        control): the estimate vector (Estimate.size(n)); the command is `self.command`."""
         n = self.spec.n
         measurement = np.empty(3 * n + STAMP)
         measurement[: 2 * n], measurement[2 * n : 3 * n] = np.ravel(pixels), visible
         measurement[3 * n :] = self.time if exposure is None else exposure, arrived
-        est = estimate(self.spec, measurement, self.command)
-        self.command, self.memory = control(self.spec, self.memory, est, self.command, self.time)
+        est = estimate(self.spec, measurement, self.command, achieved)
+        self.command, self.memory = control(
+            self.spec, self.memory, est, self.command, self.time, achieved, carrier_follows
+        )
         self.time = (round(self.time / self.spec.period) + 1) * self.spec.period
         return est
 
     def step(self, pixels: np.ndarray, visible: np.ndarray, exposure: float | None = None, arrived: bool = True):
-        """`advance`, named: (mode, twist [omega; v], estimate)."""
+        """`advance` of a carrier that does what it is told, named: (mode, twist [omega; v],
+        estimate)."""
         est = self.advance(pixels, visible, exposure, arrived)
         return *Command.split(self.command), Estimate.from_vector(est)

@@ -11,6 +11,7 @@ from drake_vs.core.barrier import FILTERED_LAWS
 from drake_vs.core.switching import LAWS, Mode
 from drake_vs.results.png import save_png
 from drake_vs.results.table import DIMENSIONS, read_table
+from drake_vs.results.trajectory import STOP_REASONS, CarrierStatus
 from drake_vs.results.writing import write_file_atomically
 
 
@@ -61,7 +62,7 @@ RANKED_COLUMNS = (
 def shown_dimensions(rows: list[dict]) -> tuple[str, ...]:
     """The dimensions a table shows: the first three always (the sweeps' first columns),
     the others where a row has a value other than 0."""
-    return tuple(d for i, d in enumerate(DIMENSIONS) if i < 3 or any(float(row[d]) != 0 for row in rows))
+    return tuple(d for i, d in enumerate(DIMENSIONS) if i < 3 or any(row[d] not in ("", "0", "0.0") for row in rows))
 
 
 def leaders(rows: list[dict]) -> str:
@@ -85,9 +86,72 @@ def _groups(rows: list[dict], dimensions: tuple[str, ...]) -> dict:
     """Rows by the values of `dimensions` (in their numeric order), then by law (in the
     order of LAWS)."""
     groups = {}
-    for row in sorted(rows, key=lambda row: (*(float(row[d]) for d in dimensions), LAWS.index(row["law"]))):
+    for row in sorted(rows, key=lambda row: (*(_sortable(row[d]) for d in dimensions), LAWS.index(row["law"]))):
         groups.setdefault(tuple(row[d] for d in dimensions), {}).setdefault(row["law"], []).append(row)
     return groups
+
+
+def failure_reason(row: dict) -> str | None:
+    """Why a trial is not a success (None: it is): the arm's stop, a point lost, or no
+    convergence within the duration."""
+    status = row.get("robot_status", "")
+    if row["fov_kept"] != "True":
+        return "a point left the image"
+    if status not in ("", "ok"):
+        return f"the arm stopped: {STOP_REASONS[CarrierStatus[status.upper()]]} ({status})"
+    if row["converged"] != "True":
+        return "did not converge within the duration"
+    return None
+
+
+def arm_section(rows: list[dict]) -> str:
+    """For the rows on an arm: per robot and hand-eye error, every point kept, success,
+    the arm's final status, the peak joint speed and acceleration, and each failure with
+    its reason; empty without an arm."""
+    arm_rows = [row for row in rows if row.get("robot_status", "")]
+    if not arm_rows:
+        return ""
+    lines = [
+        "\n\n## The arms\n",
+        "Peak joint speed and acceleration: the largest of any joint between ticks, over the trials (median "
+        "and largest).\n",
+        "| robot | hand-eye error (deg) | law | trials | every point kept | success | arm's final status | "
+        "peak joint speed (rad/s) | peak joint acceleration (rad/s²) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    groups = {}
+    for row in arm_rows:
+        groups.setdefault((row["robot"], float(row["hand_eye_error"]), row["law"]), []).append(row)
+    for (robot, hand_eye, law), group in sorted(groups.items()):
+        statuses = {}
+        for row in group:
+            statuses[row["robot_status"]] = statuses.get(row["robot_status"], 0) + 1
+        speed, acceleration = _numbers(group, "peak_joint_speed"), _numbers(group, "peak_joint_acceleration")
+        s = law_statistics(group)
+        lines.append(
+            f"| {robot or '(base)'} | {hand_eye:g} | {law} | {len(group)} | {100 * s['fov_kept']:.1f} % | "
+            f"{100 * s['success']:.1f} % | {', '.join(f'{k} {v}' for k, v in sorted(statuses.items()))} | "
+            f"{np.nanmedian(speed):.2f} / {np.nanmax(speed):.2f} | {np.nanmedian(acceleration):.2f} / "
+            f"{np.nanmax(acceleration):.2f} |"
+        )
+    failures = [(row, failure_reason(row)) for row in arm_rows]
+    failures = [(row, reason) for row, reason in failures if reason]
+    lines.append(f"\n### Failures ({len(failures)})\n")
+    for row, reason in failures:
+        where = f"{row['robot'] or '(base)'}, hand-eye {float(row['hand_eye_error']):g} deg, {row['law']}"
+        lines.append(
+            f"- trial {row['trial']} ({where}; start {float(row['start_angle_deg']):.0f} deg, "
+            f"{float(row['start_distance']):.2f} m): {reason}"
+        )
+    return "\n".join(lines)
+
+
+def _sortable(text: str) -> tuple:
+    """A dimension's value as it sorts: numbers in their order, then names (robot)."""
+    try:
+        return (0, float(text), "")
+    except ValueError:
+        return (1, 0.0, text)
 
 
 def _number(value: float, spec: str) -> str:
@@ -174,6 +238,7 @@ def write_report(table: Path, out_dir: Path, command: str) -> Path:
         "path and the final error are over each law's own successful trials, which are not the same starts for "
         "every law: a law that fails the hard starts is timed on the easy ones.\n\n"
         + leaders(rows)
+        + arm_section(rows)
         + "\n\n![outcome against the initial rotation and distance](figures/outcomes.png)\n\n"
         "![convergence times](figures/convergence_times.png)\n"
     )

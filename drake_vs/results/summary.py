@@ -6,7 +6,7 @@ from drake_vs.core.estimation import EstimateStatus
 from drake_vs.core.rotation import rotation_angles
 from drake_vs.core.servo import CONSISTENT, INCONSISTENT
 from drake_vs.core.switching import Mode
-from drake_vs.results.trajectory import CarrierStatus, Trajectory
+from drake_vs.results.trajectory import STOP_REASONS, CarrierStatus, Trajectory
 from drake_vs.scenario.schema import Scenario
 from drake_vs.scenario.spec import latency_ticks, servo_spec, tick_motion_bound
 
@@ -69,11 +69,46 @@ def summarize(trajectory: Trajectory, scenario: Scenario) -> dict:
         "final_rotation_error": float(rotation_angles(tr.camera_rotation[-1])),
         "settled_image_error_px": float(pixel_error[last_second].mean()),
         **camera_chain_figures(tr, s, spec.period),
+        **command_figures(tr, spec.period),
         "simulated_time": duration,
         "robot_status": CarrierStatus(tr.arm.robot_status).name.lower() if tr.arm else None,
+        "stop_reason": STOP_REASONS.get(CarrierStatus(tr.arm.robot_status)) if tr.arm else None,
+        **arm_figures(tr, spec.period),
         "wall_time": tr.wall_time,
         "realtime_factor": duration / tr.wall_time if tr.wall_time > 0 else None,
     }
+
+
+def command_figures(tr: Trajectory, period: float) -> dict:
+    """The commanded twist's largest change per second, rotation [rad/s^2] and translation
+    [m/s^2], and of that change per second (jerk) [rad/s^3, m/s^3], tick to tick."""
+    figures = {}
+    for name, twist in (("rotation", tr.omega), ("translation", tr.v)):
+        acceleration = np.diff(twist, axis=0) / period
+        jerk = np.diff(acceleration, axis=0) / period
+        figures[f"peak_commanded_acceleration_{name}"] = _largest_norm(acceleration)
+        figures[f"peak_commanded_jerk_{name}"] = _largest_norm(jerk)
+    return figures
+
+
+def arm_figures(tr: Trajectory, period: float) -> dict:
+    """An arm's room at the start and at its least along the run (manipulability,
+    arm_systems.manipulability; the smallest distance of a joint to its limit [rad]), and
+    its peak joint speed [rad/s] and acceleration [rad/s^2], tick to tick; None without
+    an arm."""
+    names = ("start_manipulability", "min_manipulability", "start_limit_distance", "min_limit_distance")
+    names += ("peak_joint_speed", "peak_joint_acceleration")
+    if tr.arm is None or not len(tr.arm.q):
+        return dict.fromkeys(names)
+    speed = np.diff(tr.arm.q, axis=0) / period
+    values = (tr.arm.manipulability[0], tr.arm.manipulability.min(), tr.arm.limit_distance[0])
+    values += (tr.arm.limit_distance.min(), np.abs(speed).max(initial=0.0))
+    values += (np.abs(np.diff(speed, axis=0) / period).max(initial=0.0),)
+    return {name: float(value) for name, value in zip(names, values, strict=True)}
+
+
+def _largest_norm(rows: np.ndarray) -> float:
+    return float(np.linalg.norm(rows, axis=1).max(initial=0.0))
 
 
 def camera_chain_figures(tr: Trajectory, s: Scenario, period: float) -> dict:
@@ -122,5 +157,15 @@ def format_summary(summary: dict) -> str:
             f"simulated {s['simulated_time']:.1f} s in {s['wall_time']:.2f} s "
             f"({_factor(s['realtime_factor'])} real time)",
         )
-        + ((f"robot status: {s['robot_status']}",) if s["robot_status"] else ())
+        + ((_robot_line(s),) if s["robot_status"] else ())
+    )
+
+
+def _robot_line(s: dict) -> str:
+    """The arm's status (and why it stopped), and its room at the start."""
+    status = s["robot_status"] + (f" ({s['stop_reason']})" if s["stop_reason"] else "")
+    return (
+        f"robot status: {status}; start manipulability {s['start_manipulability']:.3f} (least "
+        f"{s['min_manipulability']:.3f}), {s['start_limit_distance']:.2f} rad from a joint limit (least "
+        f"{s['min_limit_distance']:.2f}); peak joint speed {s['peak_joint_speed']:.2f} rad/s"
     )

@@ -9,39 +9,60 @@ import time
 from pathlib import Path
 
 from drake_vs.core.switching import LAWS, Mode
+from drake_vs.results.trajectory import CarrierStatus
 from drake_vs.results.writing import write_file_atomically
 from drake_vs.scenario.checks import ScenarioError
 
 # The dimensions a sweep runs every combination of, in the order of their columns.
-DIMENSIONS = ("intrinsics_error", "pixel_noise", "lost_points", "latency", "frame_drop", "outliers")
+DIMENSIONS = (
+    "intrinsics_error",
+    "pixel_noise",
+    "lost_points",
+    "latency",
+    "frame_drop",
+    "outliers",
+    "robot",
+    "hand_eye_error",
+)
 CHAIN_DIMENSIONS = ("latency", "frame_drop", "outliers")  # the camera's chain: added with its columns
 CHAIN_COLUMNS = ("wrong_matches_accepted", "max_frame_age")
+ARM_DIMENSIONS = ("robot", "hand_eye_error")  # the arm: added with its columns
+ARM_COLUMNS = ("robot_status", "peak_joint_speed", "peak_joint_acceleration")
 COLUMNS = (
     ["trial", "law", *DIMENSIONS, "start_angle_deg", "start_distance"]
     + ["fov_kept", "converged", "time_to_converge", "min_margin_px", "path_ratio", "max_distance_to_target"]
     + ["final_position_error", "final_rotation_error", "settled_image_error_px", "switches", *CHAIN_COLUMNS]
     + [f"ticks_{mode.name}" for mode in Mode]
-    + ["wall_time"]
+    + [*ARM_COLUMNS, "wall_time"]
 )
 # The columns of earlier tables, each read with 0 in the columns it lacks (its sweep had
-# no such modes, and a perfect camera's chain: no latency, loss or wrong match) and
-# written back with this version's columns when a sweep resumes it: before the camera's
-# chain, and before the CBF laws' modes too.
+# no such modes, a perfect camera's chain: no latency, loss or wrong match, and the base's
+# carrier, calibrated) and written back with this version's columns when a sweep resumes
+# it: before the arm's columns, before the camera's chain too, and before the CBF laws'
+# modes too.
 ADDED_MODES = (Mode.FILTERED, Mode.FALLBACK)
-_BEFORE_CHAIN = [name for name in COLUMNS if name not in (*CHAIN_DIMENSIONS, *CHAIN_COLUMNS)]
+_BEFORE_ARM = [name for name in COLUMNS if name not in (*ARM_DIMENSIONS, *ARM_COLUMNS)]
+_BEFORE_CHAIN = [name for name in _BEFORE_ARM if name not in (*CHAIN_DIMENSIONS, *CHAIN_COLUMNS)]
 EARLIER_COLUMNS = (
+    _BEFORE_ARM,
     _BEFORE_CHAIN,
     [name for name in _BEFORE_CHAIN if name not in {f"ticks_{mode.name}" for mode in ADDED_MODES}],
 )
 MAX_LINE = 4096  # characters: a row is a few hundred
 _INTEGERS = {"trial", "lost_points", "switches", "wrong_matches_accepted", *(f"ticks_{mode.name}" for mode in Mode)}
 _BOOLEANS = {"fov_kept", "converged"}
-_OPTIONAL = {"time_to_converge", "max_frame_age"}  # empty when the trial did not converge, or had no frame
+# Empty when the trial did not converge, had no frame, or no arm.
+_OPTIONAL = {"time_to_converge", "max_frame_age", "peak_joint_speed", "peak_joint_acceleration"}
+_ROBOT_STATUSES = ("", *(status.name.lower() for status in CarrierStatus))  # empty: no arm
+_ROBOT_NAME = re.compile(r"[^\x00-\x1f,\"]*")  # a scenario file's name as the sweep lists it; empty: the base's
 _UNBOUNDED = {"path_ratio", "min_margin_px"}  # nan (no straight line) or -inf (behind the camera) can be true
 # A column an earlier table lacks, as 0 (its sweep had none of it), in the form the csv
 # writer gives, so that a table read and written back keeps its text; empty where 0
 # would be a measurement it did not make (the oldest frame acted on).
-_FILL = {name: "" if name in _OPTIONAL else ("0" if name in _INTEGERS else "0.0") for name in COLUMNS}
+_FILL = {
+    name: "" if name in (*_OPTIONAL, "robot", "robot_status") else ("0" if name in _INTEGERS else "0.0")
+    for name in COLUMNS
+}
 _INTEGER = re.compile(r"-?[0-9]+")
 _NUMBER = re.compile(r"-?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][-+]?[0-9]+)?|nan|-?inf")  # as Python's csv writes floats
 
@@ -51,6 +72,12 @@ def _check_value(name: str, text: str) -> None:
     if name == "law":
         if text not in LAWS:
             raise ValueError(f"law {text!r} is not one of {', '.join(LAWS)}")
+    elif name == "robot_status":
+        if text not in _ROBOT_STATUSES:
+            raise ValueError(f"robot_status {text!r} is not one of {', '.join(_ROBOT_STATUSES[1:])} (or empty)")
+    elif name == "robot":
+        if not _ROBOT_NAME.fullmatch(text) or len(text) > 255:
+            raise ValueError(f"robot {text!r} is not a scenario file's name")
     elif name in _BOOLEANS:
         if text not in ("True", "False"):
             raise ValueError(f"{name} is {text!r}, not True or False")
@@ -68,7 +95,10 @@ def _check_value(name: str, text: str) -> None:
 
 def row_key(row: dict) -> tuple:
     """The Trial.key of a row read back from the table (all values as text)."""
-    dimensions = (int(row[name]) if name in _INTEGERS else float(row[name]) for name in DIMENSIONS)
+    dimensions = (
+        row[name] if name == "robot" else int(row[name]) if name in _INTEGERS else float(row[name])
+        for name in DIMENSIONS
+    )
     return (int(row["trial"]), row["law"], *dimensions)
 
 

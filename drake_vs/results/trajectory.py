@@ -13,8 +13,19 @@ class CarrierStatus(enum.IntEnum):
     """Whether the carrier (the free-flying camera, an arm) follows the commanded twist."""
 
     OK = 0
-    STUCK = 1  # differential IK could only follow a negligible fraction of the twist
+    STUCK = 1  # differential IK could only follow a negligible fraction of the twist (a joint limit)
     NO_SOLUTION = 2  # differential IK found no feasible joint velocity
+    DEPARTED = 3  # the camera's achieved motion over a tick departed from the one planned (lag, a limit)
+    SINGULAR = 4  # the arm came so near a singularity that it slowed to a stop
+
+
+# Why a run that the carrier ended stopped, for the summary and the sweep tables.
+STOP_REASONS = {
+    CarrierStatus.STUCK: "a joint limit: differential IK could follow almost none of the twist",
+    CarrierStatus.NO_SOLUTION: "differential IK found no feasible joint velocity",
+    CarrierStatus.DEPARTED: "the camera's achieved motion departed from the one planned",
+    CarrierStatus.SINGULAR: "the arm slowed to a stop near a singularity",
+}
 
 
 @dataclass
@@ -22,8 +33,12 @@ class ArmRecord:
     """What an arm run adds: one row per control tick, and the arm's setting."""
 
     q: np.ndarray  # (N, nq) joint positions [rad]
-    omega_achieved: np.ndarray  # (N, 3) achieved angular velocity of frame C, in C [rad/s]
-    v_achieved: np.ndarray  # (N, 3) achieved linear velocity of frame C, in C [m/s]
+    # The twist that moved the camera over the tick before each row, from the joint
+    # positions through the robot's model (what the servo predicts with)
+    omega_achieved: np.ndarray  # (N, 3) angular velocity of frame C, in C [rad/s]
+    v_achieved: np.ndarray  # (N, 3) linear velocity of frame C, in C [m/s]
+    manipulability: np.ndarray  # (N,) Yoshikawa's, of the camera's Jacobian (arm_systems.manipulability)
+    limit_distance: np.ndarray  # (N,) the smallest distance of a joint to its limit [rad]
     robot_status: int  # CarrierStatus at the end of the run
     joint_names: np.ndarray  # (nq,) str, the joints of q in order
     base_position: np.ndarray  # (3,) p_WB [m], B the robot model's body welded to the world
@@ -54,6 +69,7 @@ class Trajectory:
     point_status: np.ndarray  # (N, n) int: 0 not seen, 1 consistent, 2 inconsistent (not where predicted)
     frame_dropped: np.ndarray  # (N,) bool: the frame exposed at this tick was lost
     wrong_matches: np.ndarray  # (N, n) bool: the points of the frame exposed at this tick that were wrong matches
+    carrier_status: np.ndarray  # (N,) CarrierStatus: whether the carrier followed over the tick before
     wall_time: float  # [s] spent simulating
     arm: ArmRecord | None = None  # arm runs only
     # A rendered camera's images at a few ticks: (time [s], RGB (H, W, 3) uint8); not in trajectory.npz

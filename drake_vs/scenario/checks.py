@@ -291,6 +291,10 @@ def check_scenario(s: Scenario) -> None:
         if isinstance(value, float) and value < 0:
             raise ScenarioError(f"controller.{name} must be non-negative, got {value}")
     _check_chain(s)
+    if ctl.max_acceleration is not None and (len(ctl.max_acceleration) != 2 or min(ctl.max_acceleration) <= 0):
+        raise ScenarioError(
+            f"controller.max_acceleration must be [rad/s^2, m/s^2], both positive, got {ctl.max_acceleration}"
+        )
     for f in dataclasses.fields(GainsConfig):
         if getattr(ctl.gains, f.name) <= 0:
             raise ScenarioError(f"controller.gains.{f.name} must be positive")
@@ -515,6 +519,27 @@ def _check_robot(robot: RobotConfig) -> None:
     for name in ("joint_stiffness", "joint_damping"):
         if getattr(robot, name) <= 0:
             raise ScenarioError(f"robot.{name} must be positive, got {getattr(robot, name)}")
+    if robot.hand_eye_error is not None:
+        _check_hand_eye_error(robot.hand_eye_error)
+
+
+MAX_HAND_EYE_TRANSLATION = 0.1  # m: a camera mount calibrated worse than this is not calibrated
+MAX_HAND_EYE_ROTATION = 0.5  # rad (29 deg)
+
+
+def _check_hand_eye_error(error) -> None:
+    for name, bound, unit in (
+        ("translation", MAX_HAND_EYE_TRANSLATION, "m"),
+        ("rotation", MAX_HAND_EYE_ROTATION, "rad"),
+    ):
+        value = getattr(error, name)
+        if len(value) != 3:
+            raise ScenarioError(f"robot.hand_eye_error.{name} must have 3 entries [{unit}], got {len(value)}")
+        if np.linalg.norm(value) > bound:
+            raise ScenarioError(
+                f"robot.hand_eye_error.{name} is {np.linalg.norm(value):g} {unit}; at most {bound:g} {unit} "
+                "(a mount off by more is not calibrated)"
+            )
 
 
 def _check_plant_config(config: MultibodyPlantConfig) -> None:

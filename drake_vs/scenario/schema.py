@@ -122,6 +122,9 @@ class ControllerConfig:
     # default: DEFAULT_FRAME_TIMEOUT_TICKS periods (0.5 s at 50 ms).
     frame_timeout: float | None = None
     cbf: CbfConfig | None = None  # the CBF laws' filter; default CbfConfig()
+    # [rad/s^2, m/s^2]: the commanded twist's rotation and translation change by at most
+    # this much per second, so that a switch blends over a few ticks; default: no bound.
+    max_acceleration: list[float] | None = None
 
 
 @dataclass
@@ -142,6 +145,22 @@ PA10_URL = f"package://{SHIPPED_MODELS}/pa10/pa10.urdf"
 STANDARD_GRAVITY = 9.81  # m/s^2
 # Gravity in W for a desired camera that looks horizontally: along the image's +y (down).
 DEFAULT_GRAVITY = (0.0, STANDARD_GRAVITY, 0.0)
+
+
+@dataclass
+class HandEyeErrorConfig:
+    """How far the camera's true mount is from the one the robot's model gives it:
+    X_MC_true = X_MC_model * X_error, in the model's camera frame C."""
+
+    translation: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # p [m], in C
+    rotation: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # exp. coords [rad], in C
+
+
+def hand_eye_transform(error: HandEyeErrorConfig | None) -> RigidTransform:
+    """X_CT: the camera's true frame T in the model's camera frame C (identity: none)."""
+    if error is None:
+        return RigidTransform()
+    return RigidTransform(rotation_from_exponential(error.rotation), np.asarray(error.translation, dtype=float))
 
 
 @dataclass
@@ -168,6 +187,9 @@ class RobotConfig:
     plant: MultibodyPlantConfig = field(default_factory=default_plant_config)  # Drake's plant config
     joint_stiffness: float = 4000.0  # PD position gain of every joint [N m/rad]
     joint_damping: float = 400.0  # PD velocity gain of every joint [N m s/rad]
+    # The camera's true mount, off the model's camera_frame (which the start's IK and the
+    # differential IK use); default: calibrated exactly.
+    hand_eye_error: HandEyeErrorConfig | None = None
     # The earlier form, which checks.load_scenario turns into directives: the PA10-like
     # arm with its base B at p_WB [m] and R_WB (exponential coordinates [rad]), +z up;
     # and robot.time_step, now robot.plant.time_step.

@@ -39,6 +39,7 @@ def servo_spec(s: Scenario) -> ServoSpec:
         barrier=barrier(s.cbf(), depths_desired) if c.law in FILTERED_LAWS else None,
         latency=round(s.assumed_latency() / c.period),
         frame_timeout=s.frame_timeout_ticks(),
+        max_acceleration=tuple(map(float, c.max_acceleration)) if c.max_acceleration is not None else None,
     )
 
 
@@ -60,7 +61,8 @@ def first_tick_shift(s: Scenario) -> float:
     """Largest image shift [px] of any point over the latency and the first control
     period (latency_ticks + 1 periods), for the twist of each law the controller could
     pick at the start (true depths): with a frame that old, a command acts that long
-    after the image it was decided on."""
+    after the image it was decided on. (With controller.max_acceleration, Table I sees
+    the points where a blend to rest will have carried them: the blend needs no more.)"""
     spec = servo_spec(s)
     span = (latency_ticks(s) + 1) * spec.period
     p_WP, X_WC = s.points(), s.X_WC_initial()

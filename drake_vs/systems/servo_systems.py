@@ -13,6 +13,7 @@ from pydrake.systems.framework import LeafSystem
 
 from drake_vs.core.camera import STAMP, measure, stamped
 from drake_vs.core.servo import Command, Estimate, Memory, ServoSpec, control, estimate
+from drake_vs.results.trajectory import CarrierStatus
 
 
 class CameraProjection(LeafSystem):
@@ -56,10 +57,13 @@ class PoseEstimator(LeafSystem):
     """Relative pose from the measured and the desired image points (servo.estimate).
 
     Inputs ``measurement`` (3n + camera.STAMP: the frame that arrived, if any; with
-    stamped False, 3n detections: a frame exposed and arriving now) and ``prior``
+    stamped False, 3n detections: a frame exposed and arriving now), ``prior``
     (servo.Command), the controller's last command: the twists held since, and the
-    estimate whose warm start and points they move into this one's. Output ``estimate``
-    (servo.Estimate.size(n)). No state: the controller holds the last command.
+    estimate whose warm start and points they move into this one's; and
+    ``achieved_twist`` (6), the carrier's, which stands for the last command's twist
+    (unconnected: the camera did as told).
+    Output ``estimate`` (servo.Estimate.size(n)). No state: the controller holds the
+    last command.
     """
 
     def __init__(self, spec: ServoSpec, stamped: bool = True):
@@ -67,19 +71,23 @@ class PoseEstimator(LeafSystem):
         self._spec, self._stamped = spec, stamped
         self._measurement = self.DeclareVectorInputPort("measurement", 3 * spec.n + (STAMP if stamped else 0))
         self._prior = self.DeclareVectorInputPort("prior", Command.size(spec.n, spec.history))
+        self._achieved = self.DeclareVectorInputPort("achieved_twist", 6)
         self.DeclareVectorOutputPort("estimate", Estimate.size(spec.n), self._calc)
 
     def _calc(self, context, output):
         measurement = self._measurement.Eval(context)
         if not self._stamped:
             measurement = stamped(measurement, context.get_time())
-        output.SetFromVector(estimate(self._spec, measurement, self._prior.Eval(context)))
+        prior, achieved = self._prior.Eval(context), _optional(self._achieved, context)
+        output.SetFromVector(estimate(self._spec, measurement, prior, achieved))
 
 
 class ServoController(LeafSystem):
     """The switching visual servo (or a baseline), sampled every `period` seconds (servo.control).
 
-    Input ``estimate`` (servo.Estimate.size(n)). State output ``command``
+    Inputs ``estimate`` (servo.Estimate.size(n)), and the carrier's ``achieved_twist``
+    (6, over the last tick) and ``carrier_status`` (1, a CarrierStatus; each unconnected:
+    a carrier that does as told). State output ``command``
     (servo.Command.size(n, history)), held between updates: the twist [omega; v] in frame
     C [rad/s; m/s], the mode, the estimate the twist was computed from, the time and the
     twists before it (the estimator's next prior). The memory of servo.control is
@@ -90,6 +98,8 @@ class ServoController(LeafSystem):
         super().__init__()
         self._spec = spec
         self._estimate = self.DeclareVectorInputPort("estimate", Estimate.size(spec.n))
+        self._achieved = self.DeclareVectorInputPort("achieved_twist", 6)
+        self._carrier_status = self.DeclareVectorInputPort("carrier_status", 1)
         command = self.DeclareDiscreteState(Command.initial(spec.n, spec.history, spec.period))
         memory = self.DeclareDiscreteState(Memory.initial(spec.n))
         self.DeclareStateOutputPort("command", command)
@@ -104,6 +114,13 @@ class ServoController(LeafSystem):
         # the simulation, where a first run's compile can be interrupted) serves the run.
         previous, memory = discrete.value(self._command).copy(), discrete.value(self._memory).copy()
         time = context.get_time()
-        command, memory = control(self._spec, memory, self._estimate.Eval(context), previous, time)
+        achieved, status = _optional(self._achieved, context), _optional(self._carrier_status, context)
+        follows = status is None or status[0] == CarrierStatus.OK
+        command, memory = control(self._spec, memory, self._estimate.Eval(context), previous, time, achieved, follows)
         state.set_value(self._command, command)
         state.set_value(self._memory, memory)
+
+
+def _optional(port, context) -> np.ndarray | None:
+    """The value of an input port, or None when it is not connected."""
+    return port.Eval(context) if port.HasValue(context) else None

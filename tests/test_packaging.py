@@ -46,4 +46,8 @@ def test_the_wheel_runs_the_main_command_from_a_fresh_venv(tmp_path):
         text=True,
     )
     assert arm.returncode == 0, arm.stderr
-    assert "compiling" not in arm.stderr  # cached by the first run
+    # The arm's own kernels compile on its first run (before its simulation); a second
+    # run finds them, and the servo's, cached.
+    again = subprocess.run(arm.args, cwd=tmp_path, capture_output=True, text=True)
+    assert again.returncode == 0, again.stderr
+    assert "compiling" not in again.stderr

@@ -18,6 +18,10 @@ from drake_vs.scenario import load_scenario
 SCRIPT = ROOT / "diagrams" / "simulate.py"
 SUMMARY_KEYS = {
     "converged",
+    "peak_commanded_acceleration_rotation",
+    "peak_commanded_jerk_translation",
+    "stop_reason",
+    "start_manipulability",
     "time_to_converge",
     "fov_kept",
     "min_margin_px",
@@ -67,8 +71,10 @@ def test_default_run_is_example2_and_writes_every_output(tmp_path):
         "point_status": (n_ticks, 8),
         "frame_dropped": (n_ticks,),
         "wrong_matches": (n_ticks, 8),
+        "carrier_status": (n_ticks,),
     }
     assert {k: data[k].shape for k in data.files} == shapes
+    assert not data["carrier_status"].any()  # the free-flying camera always follows
     np.testing.assert_allclose(data["camera_position"][0], [-0.6, -0.1, 1.5])
     assert np.issubdtype(data["state"].dtype, np.integer)
     summary = json.loads((out / "summary.json").read_text())

@@ -84,6 +84,26 @@ def test_a_run_compiles_no_kernel_that_the_start_check_did_not():
     assert [len(kernel.signatures) for kernel in kernels] == before
 
 
+def test_an_arm_run_compiles_no_kernel_once_its_diagram_is_built():
+    """The arm's carrier compiles the kernels its ticks call as it is built (outside the
+    simulation), and the start check compiles the servo's (the acceleration bound's too):
+    the run compiles nothing more."""
+    from drake_vs.carriers import arm_systems
+    from drake_vs.core import motion
+    from drake_vs.diagram import build_diagram
+
+    scenario = load_scenario(DIAGRAMS / "arm_example2.yaml")
+    scenario.simulation.duration = 0.5
+    scenario.controller.max_acceleration = [0.5, 0.25]
+    assumption_1_warning(scenario)
+    build_diagram(scenario)
+    kernels = (servo._estimate, servo._control, servo._view, motion.rate_limited)
+    kernels += (motion.body_twist, arm_systems.follows, arm_systems.manipulability)
+    before = [len(kernel.signatures) for kernel in kernels]
+    simulate(scenario)
+    assert [len(kernel.signatures) for kernel in kernels] == before
+
+
 def test_free_flying_camera_holds_the_twist_exactly_between_ticks():
     X0 = RigidTransform(RotationMatrix(AngleAxis(0.3, [1.0, 0.0, 0.0])), [0.1, 0.2, -0.3])
     camera = FreeFlyingCamera(X0, period=0.05)

@@ -239,6 +239,10 @@ class CameraTwistToJoints(LeafSystem):
         # over the tick before it (6) and the twist planned for that tick (6).
         pose = camera_frame.CalcPoseInWorld(self._plant_context).GetAsMatrix34().ravel()
         measured = self.DeclareDiscreteState(np.concatenate((pose, np.zeros(12))))
+        # The kernels a tick calls, compiled (on a first run) now, outside the simulation,
+        # where an interrupt would wait for the compile to end.
+        follows(np.zeros(6), np.zeros(6), np.zeros(6))
+        body_twist(pose.reshape(3, 4), pose.reshape(3, 4), period)
         self._tick, self._status, self._measured = int(tick), int(status), int(measured)  # ints: fastest
         self._joint_velocity = declare_cache(self, "joint velocity", self._solve, {twist.ticket(), self.xd_ticket()})
         following = {twist.ticket(), self._state.ticket(), self.xd_ticket(), self.time_ticket()}
@@ -280,13 +284,13 @@ class CameraTwistToJoints(LeafSystem):
     def _follow(self, context):
         """(the achieved twist since the last tick, at the tick itself over the tick before;
         the status now)."""
-        measured = context.get_discrete_state(self._measured).value()
+        measured = context.get_discrete_state(self._measured).value().copy()  # writable: the kernels compiled
         _, status, planned = self._joint_velocity.Eval(context)
         elapsed = context.get_time() - context.get_discrete_state(self._tick).GetAtIndex(0)
         if elapsed <= 1e-9:
             return measured[12:18].copy(), status, measured[:12]
         self._plant.SetPositions(self._measured_context, self._state.Eval(context)[: self._plant.num_positions()])
-        pose = self._frame.CalcPoseInWorld(self._measured_context).GetAsMatrix34()
+        pose = np.ascontiguousarray(self._frame.CalcPoseInWorld(self._measured_context).GetAsMatrix34())
         achieved = body_twist(measured[:12].reshape(3, 4), pose, elapsed)
         if status == CarrierStatus.OK and not follows(achieved, planned, measured[18:]):
             status = CarrierStatus.DEPARTED

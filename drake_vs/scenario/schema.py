@@ -156,10 +156,8 @@ class HandEyeErrorConfig:
     rotation: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # exp. coords [rad], in C
 
 
-def hand_eye_transform(error: HandEyeErrorConfig | None) -> RigidTransform:
-    """X_CT: the camera's true frame T in the model's camera frame C (identity: none)."""
-    if error is None:
-        return RigidTransform()
+def hand_eye_transform(error: HandEyeErrorConfig) -> RigidTransform:
+    """X_CT: the camera's true frame T in the model's camera frame C."""
     return RigidTransform(rotation_from_exponential(error.rotation), np.asarray(error.translation, dtype=float))
 
 

@@ -149,7 +149,7 @@ def manipulability(J: np.ndarray, reach: float) -> float:
     scaled[3:] /= reach
     if scaled.shape[1] < 6:
         return 0.0
-    return np.linalg.svd(scaled)[1][5]
+    return np.sqrt(max(np.linalg.eigvalsh(scaled @ scaled.T)[0], 0.0))  # the SVD's, at half the cost
 
 
 def diff_ik_parameters(plant, period: float, q_nominal: np.ndarray) -> DifferentialInverseKinematicsParameters:
@@ -226,6 +226,7 @@ class CameraTwistToJoints(LeafSystem):
         self._measured_context = plant.CreateDefaultContext()
         self._frame = camera_frame
         self._params = diff_ik_parameters(plant, period, q_initial)
+        self._v_zero = np.zeros(plant.num_velocities())  # the IK plans from rest, as its plant overload does
         nq = plant.num_positions()
         q_initial = np.asarray(q_initial, dtype=float)
         plant.SetPositions(self._plant_context, q_initial)
@@ -259,7 +260,8 @@ class CameraTwistToJoints(LeafSystem):
         zero = np.zeros(self._plant.num_velocities())
         if status != CarrierStatus.OK:
             return zero, status, np.zeros(6)
-        self._plant.SetPositions(self._plant_context, context.get_discrete_state(self._tick).value()[1:])
+        q = context.get_discrete_state(self._tick).value()[1:]
+        self._plant.SetPositions(self._plant_context, q)
         J = camera_jacobian(self._plant, self._plant_context, self._frame)
         room = manipulability(J, self._reach)
         scale = room / SLOW_MANIPULABILITY
@@ -268,7 +270,8 @@ class CameraTwistToJoints(LeafSystem):
         R_WC = self._frame.CalcRotationMatrixInWorld(self._plant_context).matrix()
         twist = min(scale, 1.0) * self.get_input_port(0).Eval(context)
         V_WC = (twist.reshape(2, 3) @ R_WC.T).ravel()  # [w; v] in W
-        result = DoDifferentialInverseKinematics(self._plant, self._plant_context, V_WC, self._frame, self._params)
+        # The overload that takes J: the plant's overload would compute it again.
+        result = DoDifferentialInverseKinematics(q, self._v_zero, V_WC, J, self._params)
         status = _STATUS[result.status]
         if status != CarrierStatus.OK:
             return zero, status, np.zeros(6)

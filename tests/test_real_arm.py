@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from conftest import DIAGRAMS, carrier_with_constant_twist
 from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.inverse_kinematics import DoDifferentialInverseKinematics
 
 from drake_vs.carriers.arm import (
     MIN_START_MANIPULABILITY,
@@ -19,6 +20,7 @@ from drake_vs.carriers.arm import (
 from drake_vs.carriers.arm_systems import (
     STOP_MANIPULABILITY,
     camera_jacobian,
+    diff_ik_parameters,
     follows,
     manipulability,
     reach,
@@ -102,6 +104,44 @@ def test_the_summary_reports_the_starts_room():
 
 
 # Following
+
+
+def test_manipulability_is_the_smallest_singular_value_and_zero_at_the_wrist_singularity():
+    """Against numpy's SVD of the Jacobian with its translation rows over the reach, on
+    random configurations of the UR-like arm, and 0 (to rounding) with wrist 2 at 0,
+    where wrist 1 and wrist 3 align."""
+    plant, _, robot = make_arm_plant(load_scenario(UR))
+    context, scale = plant.CreateDefaultContext(), reach(plant, robot.camera)
+    rng = np.random.default_rng(3)
+    for q in rng.uniform(-np.pi, np.pi, (20, 6)):
+        plant.SetPositions(context, q)
+        J = camera_jacobian(plant, context, robot.camera)
+        expected = np.linalg.svd(np.vstack((J[:3], J[3:] / scale)), compute_uv=False)[-1]
+        assert manipulability(J, scale) == pytest.approx(expected, rel=1e-9, abs=1e-12)
+        q[4] = 0.0
+        plant.SetPositions(context, q)
+        assert manipulability(camera_jacobian(plant, context, robot.camera), scale) < 1e-7
+
+
+def test_differential_ik_from_the_jacobian_plans_what_it_plans_from_the_plant():
+    """The carrier hands Drake's differential IK the Jacobian it computed for the
+    manipulability: the joint velocities are those of the overload that takes the plant,
+    limits and null-space centring (arm7, redundant) included."""
+    for name in ("arm7_example2.yaml", "ur_example2.yaml"):
+        scenario = load_scenario(DIAGRAMS / name)
+        plant, _, robot = make_arm_plant(scenario)
+        q0 = initial_joints(scenario, plant, robot)
+        params = diff_ik_parameters(plant, scenario.controller.period, q0)
+        context = plant.CreateDefaultContext()
+        rng = np.random.default_rng(4)
+        for q in q0 + rng.uniform(-0.3, 0.3, (5, len(q0))):
+            plant.SetPositions(context, q)
+            V_WC = rng.uniform(-0.2, 0.2, 6)
+            J = camera_jacobian(plant, context, robot.camera)
+            from_plant = DoDifferentialInverseKinematics(plant, context, V_WC, robot.camera, params)
+            from_J = DoDifferentialInverseKinematics(q, np.zeros(len(q)), V_WC, J, params)
+            assert from_J.status == from_plant.status
+            np.testing.assert_allclose(from_J.joint_velocities, from_plant.joint_velocities, atol=1e-9)
 
 
 def test_a_carrier_that_departs_says_so_on_that_tick_and_the_servo_holds_with_every_point_in_view():

@@ -251,6 +251,20 @@ def test_the_acceleration_bound_holds_and_every_point_stays_in_view(name):
     assert summary["switches"] <= free["switches"] + 2
 
 
+def test_the_cbf_law_keeps_its_margin_under_the_acceleration_bound():
+    """The filter's rows, with the bound, are those of the points where the present and
+    the nominal motion, blended to rest, will carry them: the rate limit after it no
+    longer eats its margin (without the anticipation the closest point came to 2.6 px of
+    a 5 px margin; without the bound, 5.2 px)."""
+    scenario = load_scenario(DIAGRAMS / "example2_cbf.yaml")
+    scenario.controller.max_acceleration = [0.5, 0.25]
+    summary = summarize(simulate(scenario, until_settled=True), scenario)
+    assert summary["peak_commanded_acceleration_rotation"] <= 0.5 + 1e-9
+    assert summary["peak_commanded_acceleration_translation"] <= 0.25 + 1e-9
+    assert summary["min_margin_px"] >= 0.9 * scenario.controller.cbf.margin
+    assert summary["converged"] and summary["ticks"]["FILTERED"] > 0
+
+
 def test_the_hand_eye_error_moves_only_the_true_mount():
     """With a hand-eye error the camera the carrier outputs (what the camera sees) is the
     model's camera moved by the error; the joints, which the model drives, move exactly as

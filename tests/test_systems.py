@@ -104,6 +104,23 @@ def test_an_arm_run_compiles_no_kernel_once_its_diagram_is_built():
     assert [len(kernel.signatures) for kernel in kernels] == before
 
 
+def test_a_cbf_run_with_the_acceleration_bound_compiles_no_kernel_once_its_diagram_is_built():
+    """The CBF filter's anticipation (servo._ahead, called from Python at every tick with
+    the bound) is compiled by the start check, with the types of the run."""
+    from drake_vs.core import barrier, motion
+    from drake_vs.diagram import build_diagram
+
+    scenario = load_scenario(DIAGRAMS / "example2_cbf.yaml")
+    scenario.simulation.duration = 0.5
+    scenario.controller.max_acceleration = [0.5, 0.25]
+    assumption_1_warning(scenario)
+    build_diagram(scenario)
+    kernels = (servo._control, servo._view, servo._ahead, motion.rate_limited, barrier.barrier_rows, barrier.shortfall)
+    before = [len(kernel.signatures) for kernel in kernels]
+    simulate(scenario)
+    assert [len(kernel.signatures) for kernel in kernels] == before
+
+
 def test_free_flying_camera_holds_the_twist_exactly_between_ticks():
     X0 = RigidTransform(RotationMatrix(AngleAxis(0.3, [1.0, 0.0, 0.0])), [0.1, 0.2, -0.3])
     camera = FreeFlyingCamera(X0, period=0.05)

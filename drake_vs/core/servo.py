@@ -177,7 +177,8 @@ class ServoSpec:
     def _safety_filter(self) -> SafetyFilter:
         """The CBF laws' QP, built once per spec (one per simulated servo, which a sweep
         builds in its worker; the program is neither shared between threads nor pickled)."""
-        return SafetyFilter(ROWS_PER_POINT * len(self.m_desired), self.barrier.depth_scale)
+        sets = 1 if self.max_acceleration is None else 2  # servo._filter: rows ahead of two motions
+        return SafetyFilter(sets * ROWS_PER_POINT * len(self.m_desired), self.barrier.depth_scale)
 
 
 def noise_image_error(K_hat_inv: np.ndarray, pixel_noise: float, squared: bool = False) -> float:
@@ -728,6 +729,19 @@ def _fit_consistent(
 
 
 @numba.njit(cache=CACHE_KERNELS)
+def _ahead(pixels, depths, twist, max_acceleration, K_hat, K_hat_inv):
+    """The pixels (n, 2) [px] of points at `pixels` with `depths` (n,) [m] where the
+    camera's twist [omega; v] (frame C), blended to rest at max_acceleration [rad/s^2,
+    m/s^2] (motion.rate_limited), will have carried them: half the blend's time at that
+    twist. The pixels themselves without a bound (infinite) or at rest."""
+    twist = np.ascontiguousarray(twist)
+    blend = max(_norm3(twist[:3]) / max_acceleration[0], _norm3(twist[3:]) / max_acceleration[1])
+    if blend == 0.0:
+        return pixels
+    return move_points(pixels, depths, camera_motion(twist.reshape(1, 6), 0.5 * blend), K_hat, K_hat_inv)[0]
+
+
+@numba.njit(cache=CACHE_KERNELS)
 def _norm3(x) -> float:
     return math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
 
@@ -821,13 +835,14 @@ def control(
     """
     told = command[_TWIST : _TWIST + 6].copy()
     command = with_achieved(command, achieved)
+    motion = command[_TWIST : _TWIST + 6].copy()  # the camera's present twist, as _control sees it
     result, memory = _control(memory, estimate, command, time, *spec._controller_constants)
     if not carrier_follows:
         result[_MODE], result[_TWIST : _TWIST + 6] = _HOLD, 0.0
         return result, memory
     if spec.barrier is not None:
         view = _view(estimate, command, time, *spec._view_constants)
-        mode, twist = _filter(spec, int(result[_MODE]), result[_TWIST : _TWIST + 6].copy(), view)
+        mode, twist = _filter(spec, int(result[_MODE]), result[_TWIST : _TWIST + 6].copy(), view, motion)
         result[_MODE], result[_TWIST : _TWIST + 6] = mode, twist
     if spec.max_acceleration is not None:
         twist = np.ascontiguousarray(result[_TWIST : _TWIST + 6])
@@ -872,15 +887,29 @@ def _view(estimate, command, time, period, K_hat, K_hat_inv, m_desired, squared,
     return True, detections, consistent, r, t_dir, error, depths
 
 
-def _filter(spec: ServoSpec, mode: int, nominal: np.ndarray, view) -> tuple:
+def _filter(spec: ServoSpec, mode: int, nominal: np.ndarray, view, motion: np.ndarray) -> tuple:
     """(mode, twist [omega; v] (frame C) [rad/s; m/s]) after the safety filter, from the
-    law's mode and nominal twist (HOLD's zero twist too) and the view brought forward
-    (_view). The nominal ones if the twist meets every row; at the goal (CONVERGED) the
-    mode stays, whatever the filter does. Otherwise FILTERED and the QP's twist, or
-    FALLBACK and law (5), backward motion, which moves every point towards the principal
-    point at any depth."""
-    _, detections, _, r, t_dir, error, _ = view
-    A, lower = barrier_rows(detections, spec.K_hat, spec.K_hat_inv, spec.bands.width, spec.bands.height, spec.barrier)
+    law's mode and nominal twist (HOLD's zero twist too), the view brought forward
+    (_view) and the camera's present twist `motion`. The nominal ones if the twist meets
+    every row; at the goal (CONVERGED) the mode stays, whatever the filter does.
+    Otherwise FILTERED and the QP's twist, or FALLBACK and law (5), backward motion,
+    which moves every point towards the principal point at any depth. With
+    spec.max_acceleration, the rows are those of the points where the present motion
+    will have carried them once blended to rest, and those where the nominal twist would
+    (_ahead, as Table I sees them): the filter acts early enough for the blend, and keeps
+    acting while the blend toward the nominal twist goes on."""
+    _, detections, _, r, t_dir, error, depths = view
+    rows = (spec.K_hat, spec.K_hat_inv, spec.bands.width, spec.bands.height, spec.barrier)
+    if spec.max_acceleration is None:
+        A, lower = barrier_rows(detections, *rows)
+    else:
+        pixels, visible = split_measurement(detections)
+        limits = np.asarray(spec.max_acceleration, dtype=float)
+        parts = []
+        for twist in (motion, nominal):
+            ahead = _ahead(pixels, depths, twist, limits, spec.K_hat, spec.K_hat_inv)
+            parts.append(barrier_rows(np.concatenate((ahead.ravel(), visible.astype(np.float64))), *rows))
+        A, lower = np.vstack([a for a, _ in parts]), np.concatenate([b for _, b in parts])
     if shortfall(A, lower, nominal) == 0.0:
         return mode, nominal
     twist = spec._safety_filter.solve(nominal, A, lower)
@@ -929,13 +958,9 @@ def _control(
     status = int(estimate[_STATUS])
     parallax = estimate[_PARALLAX]
     # Table I sees each point where the camera's present motion, blended to rest at the
-    # acceleration bound, will have carried it (half the blend's time at its speed): a
-    # switch is decided early enough for the blend to end inside the band.
-    ahead = pixels
-    twist = np.ascontiguousarray(previous[_TWIST : _TWIST + 6])
-    blend = max(_norm3(twist[:3]) / max_acceleration[0], _norm3(twist[3:]) / max_acceleration[1])
-    if blend > 0.0:
-        ahead = move_points(pixels, depths, camera_motion(twist.reshape(1, 6), 0.5 * blend), K_hat, K_hat_inv)[0]
+    # acceleration bound, will have carried it: a switch is decided early enough for the
+    # blend to end inside the band.
+    ahead = _ahead(pixels, depths, previous[_TWIST : _TWIST + 6], max_acceleration, K_hat, K_hat_inv)
     # A missing point is where the estimate predicts it, else where it was last seen.
     distances = border_distance(ahead, bands.width, bands.height)
     margins = np.where(visible | (distances > -np.inf), distances, last_margin)

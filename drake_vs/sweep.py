@@ -372,6 +372,7 @@ def run_trial(base: Scenario, sweep: SweepConfig, trial: Trial) -> dict:
         "robot_status": summary["robot_status"] or "",
         "peak_joint_speed": summary["peak_joint_speed"],
         "peak_joint_acceleration": summary["peak_joint_acceleration"],
+        "path_room": summary["path_room"],
         "wall_time": summary["wall_time"],
     }
 

@@ -157,7 +157,7 @@ def test_a_run_driven_into_a_joint_limit_ends_with_the_safe_status():
 def test_initial_joints_that_miss_initial_camera_are_rejected():
     scenario = load_scenario(DIAGRAMS / "arm_example2.yaml")
     control_plant, _, robot = make_arm_plant(scenario)
-    q0 = initial_joints(scenario, control_plant, robot)
+    q0, _ = initial_joints(scenario, control_plant, robot)
     q0[0] += 0.1  # another camera pose than initial_camera
     scenario.robot.initial_joints = q0.tolist()
     with pytest.raises(ScenarioError, match="initial_camera"):

@@ -28,10 +28,11 @@ from drake_vs.carriers.arm_systems import (
 )
 from drake_vs.core.motion import rate_limited
 from drake_vs.diagram import simulate
-from drake_vs.results.summary import summarize
+from drake_vs.results.summary import format_summary, summarize
 from drake_vs.results.trajectory import STOP_REASONS, CarrierStatus
 from drake_vs.scenario import load_scenario
 from drake_vs.scenario.schema import HandEyeErrorConfig, hand_eye_transform
+from drake_vs.sweep import Trial, load_sweep, trial_scenario
 
 UR = DIAGRAMS / "ur_example2.yaml"
 TURN = 2.0 * np.pi
@@ -66,7 +67,7 @@ def test_the_start_takes_the_mid_range_turn_of_a_two_turn_joint():
     assert np.all(np.abs(wrapped_near(plant, far)[two_turns]) <= np.pi + 1e-12)
     # initial_joints starts the arm there: every two-turn joint within half a turn of 0,
     # the camera at initial_camera.
-    q0 = initial_joints(scenario, plant, robot)
+    q0, _ = initial_joints(scenario, plant, robot)
     assert np.all(np.abs(q0[two_turns]) <= np.pi)
     context = plant.CreateDefaultContext()
     plant.SetPositions(context, q0)
@@ -79,28 +80,29 @@ def test_the_start_keeps_away_from_a_singular_configuration():
     wrist 1 and 3 aligned): the start takes the other."""
     scenario = load_scenario(UR)
     plant, _, robot = make_arm_plant(scenario)
-    regular = initial_joints(scenario, plant, robot)
+    regular, _ = initial_joints(scenario, plant, robot)
     singular = np.zeros(6)
     singular[[1, 2, 3]] = [-1.0, 1.0, 0.5]
     assert _room(plant, robot, singular) < 1e-9 < MIN_START_MANIPULABILITY <= _room(plant, robot, regular)
     middle = np.zeros(6)
     assert np.sum(singular**2) < np.sum((regular - middle) ** 2)  # the singular one is nearer the middle
     poses = np.zeros((1, 3, 4))  # only the start is looked at
-    np.testing.assert_array_equal(start_room(plant, robot, [singular, regular], poses), regular)
+    np.testing.assert_array_equal(start_room(plant, robot, [singular, regular], poses)[0], regular)
     # Without another, the singular one is all there is.
-    np.testing.assert_array_equal(start_room(plant, robot, [singular], poses), singular)
+    np.testing.assert_array_equal(start_room(plant, robot, [singular], poses)[0], singular)
 
 
 def test_the_summary_reports_the_starts_room():
     scenario = _seconds(load_scenario(UR), 2.0)
     summary = summarize(simulate(scenario), scenario)
     plant, _, robot = make_arm_plant(scenario)
-    q0 = initial_joints(scenario, plant, robot)
+    q0, along = initial_joints(scenario, plant, robot)
     lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
     assert summary["start_limit_distance"] == pytest.approx(np.minimum(q0 - lower, upper - q0).min(), abs=1e-6)
     assert summary["start_manipulability"] == pytest.approx(_room(plant, robot, q0), rel=1e-6)
     assert summary["min_manipulability"] <= summary["start_manipulability"]
     assert summary["robot_status"] == "ok" and summary["stop_reason"] is None
+    assert summary["path_room"] == along >= 1.0  # the way to the goal keeps the floors
 
 
 # Following
@@ -130,7 +132,7 @@ def test_differential_ik_from_the_jacobian_plans_what_it_plans_from_the_plant():
     for name in ("arm7_example2.yaml", "ur_example2.yaml"):
         scenario = load_scenario(DIAGRAMS / name)
         plant, _, robot = make_arm_plant(scenario)
-        q0 = initial_joints(scenario, plant, robot)
+        q0, _ = initial_joints(scenario, plant, robot)
         params = diff_ik_parameters(plant, scenario.controller.period, q0)
         context = plant.CreateDefaultContext()
         rng = np.random.default_rng(4)
@@ -142,6 +144,23 @@ def test_differential_ik_from_the_jacobian_plans_what_it_plans_from_the_plant():
             from_J = DoDifferentialInverseKinematics(q, np.zeros(len(q)), V_WC, J, params)
             assert from_J.status == from_plant.status
             np.testing.assert_allclose(from_J.joint_velocities, from_plant.joint_velocities, atol=1e-9)
+
+
+def test_a_start_whose_way_leaves_the_arms_reach_is_told_at_the_start_and_the_arm_stops_on_it():
+    """Start 73 of sweep_arm.yaml on the UR-like arm, rotated 178 deg: the servo's backward
+    motion (S3) takes the camera farther than the arm reaches, from every start
+    configuration. The preview says so (path_room 0) and the arm stops with the elbow
+    straight (singular), every point in view."""
+    sweep, bases = load_sweep(DIAGRAMS / "sweep_arm.yaml")
+    name = next(robot for robot in bases if robot.startswith("ur"))
+    trial = Trial(73, "switching", robot=name, pixel_noise=sweep.pixel_noise[0], latency=sweep.latency[0])
+    scenario = trial_scenario(bases[name], sweep, trial)
+    trajectory = simulate(scenario, until_settled=True)
+    summary = summarize(trajectory, scenario)
+    assert summary["path_room"] == 0.0
+    assert summary["robot_status"] == "singular" and summary["fov_kept"] and not summary["converged"]
+    assert summary["ticks"]["S3"] > 0 and abs(trajectory.arm.q[-1][2]) < 0.1  # the elbow straight
+    assert "leaves what the arm can follow" in format_summary(summary)
 
 
 def test_a_carrier_that_departs_says_so_on_that_tick_and_the_servo_holds_with_every_point_in_view():

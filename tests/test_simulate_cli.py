@@ -22,6 +22,7 @@ SUMMARY_KEYS = {
     "peak_commanded_jerk_translation",
     "stop_reason",
     "start_manipulability",
+    "path_room",
     "time_to_converge",
     "fov_kept",
     "min_margin_px",

@@ -190,7 +190,14 @@ def test_a_table_with_other_columns_is_refused_and_left_untouched(small_sweep, t
 
 
 @pytest.mark.parametrize(
-    "earlier", EARLIER_COLUMNS, ids=["before the arm's columns", "before the camera's chain", "before the CBF modes"]
+    "earlier",
+    EARLIER_COLUMNS,
+    ids=[
+        "before the arm's previewed room",
+        "before the arm's columns",
+        "before the camera's chain",
+        "before the CBF modes",
+    ],
 )
 def test_a_table_of_earlier_columns_is_resumed_and_migrated(small_sweep, tmp_path, earlier):
     # The table of a sweep stopped halfway by an earlier version, without the arm's
@@ -291,6 +298,7 @@ def test_an_arm_sweep_runs_each_start_on_each_robot_and_hand_eye_error(tmp_path)
     assert {row["robot"] for row in rows} == {str(DIAGRAMS / "arm7_example2.yaml"), str(DIAGRAMS / "ur_example2.yaml")}
     assert all(row["robot_status"] in ("ok", "stuck", "no_solution", "departed", "singular") for row in rows)
     assert all(float(row["peak_joint_speed"]) > 0 for row in rows)
+    assert all(float(row["path_room"]) >= 0 for row in rows)  # measured on every arm trial
     assert all(row["fov_kept"] == "True" for row in rows)
     report = (tmp_path / "out" / "report.md").read_text()
-    assert "## The arms" in report and "### Failures" in report
+    assert "## The arms" in report and "### Failures" in report and "success, followable" in report

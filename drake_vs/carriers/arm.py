@@ -101,11 +101,12 @@ def _true_camera(plant: MultibodyPlant, robot: Robot, error: HandEyeErrorConfig)
     return plant.AddFrame(FixedOffsetFrame("hand_eye_true_camera", robot.camera, hand_eye_transform(error)))
 
 
-def initial_joints(scenario: Scenario, plant: MultibodyPlant, robot: Robot) -> np.ndarray:
-    """The robot's initial configuration q [rad]: robot.initial_joints (which must place the
-    camera at initial_camera, within 1 mm and 1 mrad), or the joint-limited IK solution
-    placing it there that leaves the most room on the way to the goal (start_room).
-    `plant` is the control plant."""
+def initial_joints(scenario: Scenario, plant: MultibodyPlant, robot: Robot) -> tuple[np.ndarray, float]:
+    """(q, room along): the robot's initial configuration q [rad], robot.initial_joints
+    (which must place the camera at initial_camera, within 1 mm and 1 mrad) or the
+    joint-limited IK solution placing it there that leaves the most room on the way to
+    the goal (start_room); and the arm's least room along that way from q (path_room: 0
+    where the arm cannot follow it). `plant` is the control plant."""
     X_WC = scenario.X_WC_initial()
     lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
     if scenario.robot.initial_joints is not None:
@@ -121,7 +122,7 @@ def initial_joints(scenario: Scenario, plant: MultibodyPlant, robot: Robot) -> n
         X_error = X_WC.InvertAndCompose(robot.camera.CalcPoseInWorld(context))
         if np.linalg.norm(X_error.translation()) > 1e-3 or X_error.rotation().ToAngleAxis().angle() > 1e-3:
             raise ScenarioError("robot.initial_joints do not place the camera at initial_camera")
-        return q
+        return q, path_room(plant, robot, q, preview_path(scenario))
     starts = ik_solutions(plant, robot, X_WC, scenario.simulation.seed)
     if not starts:
         raise ScenarioError("the robot cannot reach initial_camera (inverse kinematics found no solution)")
@@ -211,28 +212,28 @@ def path_room(plant: MultibodyPlant, robot: Robot, q_start: np.ndarray, path: np
     return 0.0 if len(sides) > 1 else min(rooms)
 
 
-def start_room(plant: MultibodyPlant, robot: Robot, starts: list, path: np.ndarray) -> np.ndarray:
-    """Of the joint configurations `starts` that place the camera at the first of the
-    camera poses `path` (its way to the goal), the one that leaves the most room. Those
-    with room at the start (_room), nearest the middle of the joint ranges first (each
-    joint weighted by its half range), the PATH_CANDIDATES first of them are followed
-    along the path (path_room): the first that keeps that room all along, else the one
-    whose least room along it is the most. Without a start with room, the nearest the
-    middle."""
+def start_room(plant: MultibodyPlant, robot: Robot, starts: list, path: np.ndarray) -> tuple[np.ndarray, float]:
+    """(q, its least room along the path): of the joint configurations `starts` that place
+    the camera at the first of the camera poses `path` (its way to the goal), the one
+    that leaves the most room. Those with room at the start (_room), nearest the middle
+    of the joint ranges first (each joint weighted by its half range), the
+    PATH_CANDIDATES first of them are followed along the path (path_room): the first
+    that keeps that room all along, else the one whose least room along it is the most.
+    Without a start with room, the nearest the middle."""
     middle, half_range = joint_middle(plant), half_ranges(plant)
     by_middle = sorted(starts, key=lambda q: float(np.sum(((q - middle) / half_range) ** 2)))
     scale = reach(plant, robot.camera)
     at_start = [q for q in by_middle if _room(plant, robot, q, scale) >= 1.0][:PATH_CANDIDATES]
     if not at_start:
-        return by_middle[0]
+        return by_middle[0], path_room(plant, robot, by_middle[0], path)
     best, best_room = at_start[0], -1.0
     for q in at_start:
         along = path_room(plant, robot, q, path)
         if along >= 1.0:
-            return q
+            return q, along
         if along > best_room:
             best, best_room = q, along
-    return best
+    return best, best_room
 
 
 def arm_carrier(scenario: Scenario, *, period: float) -> Carrier:
@@ -243,7 +244,7 @@ def arm_carrier(scenario: Scenario, *, period: float) -> Carrier:
     builder = DiagramBuilder()
     plant, scene_graph, robot = make_arm_plant(scenario, builder)
     control_plant, _, control_robot = make_arm_plant(scenario)
-    q0 = initial_joints(scenario, control_plant, control_robot)
+    q0, room_along = initial_joints(scenario, control_plant, control_robot)
     plant.SetDefaultPositions(robot.model, q0)
     gravity = builder.AddNamedSystem(
         "gravity_compensation",
@@ -276,6 +277,7 @@ def arm_carrier(scenario: Scenario, *, period: float) -> Carrier:
             v_achieved=rows["achieved_twist"][:, 3:].copy(),
             manipulability=manipulabilities(control_plant, control_robot.camera, q),
             limit_distance=limit_distances(control_plant, q),
+            path_room=room_along,
             robot_status=status,
             joint_names=np.array(names),
             base_position=X_WB.translation().copy(),

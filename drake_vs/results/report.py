@@ -106,18 +106,21 @@ def failure_reason(row: dict) -> str | None:
 
 def arm_section(rows: list[dict]) -> str:
     """For the rows on an arm: per robot and hand-eye error, every point kept, success,
-    the arm's final status, the peak joint speed and acceleration, and each failure with
-    its reason; empty without an arm."""
+    success among the starts whose previewed way the arm can follow (path_room > 0), the
+    arm's final status, the peak joint speed and acceleration, and each failure with its
+    reason; empty without an arm."""
     arm_rows = [row for row in rows if row.get("robot_status", "")]
     if not arm_rows:
         return ""
     lines = [
         "\n\n## The arms\n",
         "Peak joint speed and acceleration: the largest of any joint between ticks, over the trials (median "
-        "and largest).\n",
-        "| robot | hand-eye error (deg) | law | trials | every point kept | success | arm's final status | "
-        "peak joint speed (rad/s) | peak joint acceleration (rad/s²) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "and largest). Followable: the starts from which the arm can follow the servo's way to the goal, "
+        "previewed at the start with an ideal camera (path_room > 0; the others leave its reach, its joint "
+        "limits or cross a singularity from every start configuration), and the success among them.\n",
+        "| robot | hand-eye error (deg) | law | trials | every point kept | success | followable | "
+        "success, followable | arm's final status | peak joint speed (rad/s) | peak joint acceleration (rad/s²) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     groups = {}
     for row in arm_rows:
@@ -128,9 +131,15 @@ def arm_section(rows: list[dict]) -> str:
             statuses[row["robot_status"]] = statuses.get(row["robot_status"], 0) + 1
         speed, acceleration = _numbers(group, "peak_joint_speed"), _numbers(group, "peak_joint_acceleration")
         s = law_statistics(group)
+        rooms = [str(row.get("path_room", "")) for row in group]  # empty: a table from before it was measured
+        followable = [row for row, room in zip(group, rooms, strict=True) if room and float(room) > 0.0]
+        count, followed = ("–", "–") if not any(rooms) else (len(followable), "–")
+        if followable:
+            followed = f"{100 * law_statistics(followable)['success']:.1f} %"
         lines.append(
             f"| {robot or '(base)'} | {hand_eye:g} | {law} | {len(group)} | {100 * s['fov_kept']:.1f} % | "
-            f"{100 * s['success']:.1f} % | {', '.join(f'{k} {v}' for k, v in sorted(statuses.items()))} | "
+            f"{100 * s['success']:.1f} % | {count} | {followed} | "
+            f"{', '.join(f'{k} {v}' for k, v in sorted(statuses.items()))} | "
             f"{np.nanmedian(speed):.2f} / {np.nanmax(speed):.2f} | {np.nanmedian(acceleration):.2f} / "
             f"{np.nanmax(acceleration):.2f} |"
         )

@@ -94,16 +94,16 @@ def command_figures(tr: Trajectory, period: float) -> dict:
 def arm_figures(tr: Trajectory, period: float) -> dict:
     """An arm's room at the start and at its least along the run (manipulability,
     arm_systems.manipulability; the smallest distance of a joint to its limit [rad]), and
-    its peak joint speed [rad/s] and acceleration [rad/s^2], tick to tick; None without
-    an arm."""
+    its peak joint speed [rad/s] and acceleration [rad/s^2], tick to tick, and its least
+    room along the servo's previewed way (ArmRecord.path_room); None without an arm."""
     names = ("start_manipulability", "min_manipulability", "start_limit_distance", "min_limit_distance")
-    names += ("peak_joint_speed", "peak_joint_acceleration")
+    names += ("peak_joint_speed", "peak_joint_acceleration", "path_room")
     if tr.arm is None or not len(tr.arm.q):
         return dict.fromkeys(names)
     speed = np.diff(tr.arm.q, axis=0) / period
     values = (tr.arm.manipulability[0], tr.arm.manipulability.min(), tr.arm.limit_distance[0])
     values += (tr.arm.limit_distance.min(), np.abs(speed).max(initial=0.0))
-    values += (np.abs(np.diff(speed, axis=0) / period).max(initial=0.0),)
+    values += (np.abs(np.diff(speed, axis=0) / period).max(initial=0.0), tr.arm.path_room)
     return {name: float(value) for name, value in zip(names, values, strict=True)}
 
 
@@ -162,10 +162,17 @@ def format_summary(summary: dict) -> str:
 
 
 def _robot_line(s: dict) -> str:
-    """The arm's status (and why it stopped), and its room at the start."""
+    """The arm's status (and why it stopped), its room at the start, and whether it could
+    follow the servo's previewed way."""
     status = s["robot_status"] + (f" ({s['stop_reason']})" if s["stop_reason"] else "")
-    return (
+    line = (
         f"robot status: {status}; start manipulability {s['start_manipulability']:.3f} (least "
         f"{s['min_manipulability']:.3f}), {s['start_limit_distance']:.2f} rad from a joint limit (least "
         f"{s['min_limit_distance']:.2f}); peak joint speed {s['peak_joint_speed']:.2f} rad/s"
     )
+    if s["path_room"] == 0.0:
+        line += (
+            "\nthe servo's way, previewed at the start, leaves what the arm can follow (its reach, "
+            "its joint limits or a singularity) from every start configuration"
+        )
+    return line

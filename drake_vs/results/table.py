@@ -27,7 +27,7 @@ DIMENSIONS = (
 CHAIN_DIMENSIONS = ("latency", "frame_drop", "outliers")  # the camera's chain: added with its columns
 CHAIN_COLUMNS = ("wrong_matches_accepted", "max_frame_age")
 ARM_DIMENSIONS = ("robot", "hand_eye_error")  # the arm: added with its columns
-ARM_COLUMNS = ("robot_status", "peak_joint_speed", "peak_joint_acceleration")
+ARM_COLUMNS = ("robot_status", "peak_joint_speed", "peak_joint_acceleration", "path_room")
 COLUMNS = (
     ["trial", "law", *DIMENSIONS, "start_angle_deg", "start_distance"]
     + ["fov_kept", "converged", "time_to_converge", "min_margin_px", "path_ratio", "max_distance_to_target"]
@@ -38,12 +38,14 @@ COLUMNS = (
 # The columns of earlier tables, each read with 0 in the columns it lacks (its sweep had
 # no such modes, a perfect camera's chain: no latency, loss or wrong match, and the base's
 # carrier, calibrated) and written back with this version's columns when a sweep resumes
-# it: before the arm's columns, before the camera's chain too, and before the CBF laws'
-# modes too.
+# it: before the arm's previewed room (empty: not measured), before the arm's columns,
+# before the camera's chain too, and before the CBF laws' modes too.
 ADDED_MODES = (Mode.FILTERED, Mode.FALLBACK)
+_BEFORE_PATH_ROOM = [name for name in COLUMNS if name != "path_room"]
 _BEFORE_ARM = [name for name in COLUMNS if name not in (*ARM_DIMENSIONS, *ARM_COLUMNS)]
 _BEFORE_CHAIN = [name for name in _BEFORE_ARM if name not in (*CHAIN_DIMENSIONS, *CHAIN_COLUMNS)]
 EARLIER_COLUMNS = (
+    _BEFORE_PATH_ROOM,
     _BEFORE_ARM,
     _BEFORE_CHAIN,
     [name for name in _BEFORE_CHAIN if name not in {f"ticks_{mode.name}" for mode in ADDED_MODES}],
@@ -52,7 +54,7 @@ MAX_LINE = 4096  # characters: a row is a few hundred
 _INTEGERS = {"trial", "lost_points", "switches", "wrong_matches_accepted", *(f"ticks_{mode.name}" for mode in Mode)}
 _BOOLEANS = {"fov_kept", "converged"}
 # Empty when the trial did not converge, had no frame, or no arm.
-_OPTIONAL = {"time_to_converge", "max_frame_age", "peak_joint_speed", "peak_joint_acceleration"}
+_OPTIONAL = {"time_to_converge", "max_frame_age", "peak_joint_speed", "peak_joint_acceleration", "path_room"}
 _ROBOT_STATUSES = ("", *(status.name.lower() for status in CarrierStatus))  # empty: no arm
 _ROBOT_NAME = re.compile(r"[^\x00-\x1f,\"]*")  # a scenario file's name as the sweep lists it; empty: the base's
 _UNBOUNDED = {"path_ratio", "min_margin_px"}  # nan (no straight line) or -inf (behind the camera) can be true

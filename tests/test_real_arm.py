@@ -148,9 +148,9 @@ def test_differential_ik_from_the_jacobian_plans_what_it_plans_from_the_plant():
 
 def test_a_start_whose_way_leaves_the_arms_reach_is_told_at_the_start_and_the_arm_stops_on_it():
     """Start 73 of sweep_arm.yaml on the UR-like arm, rotated 178 deg: the servo's backward
-    motion (S3) takes the camera farther than the arm reaches, from every start
-    configuration. The preview says so (path_room 0) and the arm stops with the elbow
-    straight (singular), every point in view."""
+    motion (S3) takes the camera farther than the arm reaches. The preview says so at the
+    start (path_room 0), and the arm stops with the elbow straight (singular), every
+    point in view."""
     sweep, bases = load_sweep(DIAGRAMS / "sweep_arm.yaml")
     name = next(robot for robot in bases if robot.startswith("ur"))
     trial = Trial(73, "switching", robot=name, pixel_noise=sweep.pixel_noise[0], latency=sweep.latency[0])

@@ -116,8 +116,8 @@ def arm_section(rows: list[dict]) -> str:
         "\n\n## The arms\n",
         "Peak joint speed and acceleration: the largest of any joint between ticks, over the trials (median "
         "and largest). Followable: the starts from which the arm can follow the servo's way to the goal, "
-        "previewed at the start with an ideal camera (path_room > 0; the others leave its reach, its joint "
-        "limits or cross a singularity from every start configuration), and the success among them.\n",
+        "previewed at the start with an ideal camera (path_room > 0; from the others the way leaves its reach "
+        "or its joint limits, or crosses a singularity), and the success among them.\n",
         "| robot | hand-eye error (deg) | law | trials | every point kept | success | followable | "
         "success, followable | arm's final status | peak joint speed (rad/s) | peak joint acceleration (rad/s²) |",
         "|---|---|---|---|---|---|---|---|---|---|---|",

@@ -172,7 +172,7 @@ def _robot_line(s: dict) -> str:
     )
     if s["path_room"] == 0.0:
         line += (
-            "\nthe servo's way, previewed at the start, leaves what the arm can follow (its reach, "
-            "its joint limits or a singularity) from every start configuration"
+            "\nthe servo's way, previewed at the start, leaves what the arm can follow from its start "
+            "(its reach, its joint limits or a singularity): it will stop on the way"
         )
     return line

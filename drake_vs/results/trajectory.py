@@ -40,8 +40,8 @@ class ArmRecord:
     manipulability: np.ndarray  # (N,) Yoshikawa's, of the camera's Jacobian (arm_systems.manipulability)
     limit_distance: np.ndarray  # (N,) the smallest distance of a joint to its limit [rad]
     # The arm's least room along the servo's previewed way from its start (carriers.arm.
-    # path_room, a fraction of the start's floors): 0 where it cannot follow that way (out
-    # of its reach or its joint limits, or through a singularity): it will stop there.
+    # path_room, a fraction of the start's floors); 0: it cannot follow that way (out of
+    # its reach or its joint limits, or through a singularity), and will stop on it.
     path_room: float
     robot_status: int  # CarrierStatus at the end of the run
     joint_names: np.ndarray  # (nq,) str, the joints of q in order

@@ -171,7 +171,6 @@ def sweep_trials_per_minute(trials: int, workers: int = 2) -> float:
     from drake_vs.sweep import Trial, load_sweep, run_trial_of_text
 
     sweep, bases = load_sweep(DIAGRAMS / "sweep_global.yaml")
-
     base = bases[""]
     text = yaml_dump_typed(base)  # as run_sweep sends it
     with ProcessPoolExecutor(workers) as executor:

@@ -86,7 +86,7 @@ class SweepConfig:
     outliers: list[float] | None = None  # camera.outliers; default: the base's
     # Scenario files (relative to the sweep file) whose robot section each start is run
     # on in turn, the base's all else; default: the base's own carrier. A start must be
-    # reachable by the robot (its inverse kinematics finds a solution).
+    # one the robot reaches with room (carriers.arm.reaches_with_room).
     robots: list[str] | None = None
     # The camera mount's calibration error [deg]: the true camera turned this much about
     # a random axis, and moved hand_eye_translation_per_deg times it along a random

@@ -138,14 +138,15 @@ def reaches_with_room(plant: MultibodyPlant, robot: Robot, X_WC: RigidTransform,
     joint-limited IK solution (from REACH_ATTEMPTS seeded random guesses) that, turned to
     the middle of its ranges, has the room start_room asks of a start."""
     solutions, scale = _ik_tries(plant, robot, X_WC, seed, REACH_ATTEMPTS), reach(plant, robot.camera)
-    return any(_room(plant, robot, wrapped_near(plant, q), scale) >= 1.0 for q in solutions)
+    context = plant.CreateDefaultContext()
+    return any(_room(plant, robot, context, wrapped_near(plant, q), scale) >= 1.0 for q in solutions)
 
 
-def _room(plant: MultibodyPlant, robot: Robot, q: np.ndarray, scale: float) -> float:
+def _room(plant: MultibodyPlant, robot: Robot, context, q: np.ndarray, scale: float) -> float:
     """The room of the arm at q, as a fraction of the least a start keeps: the smaller of
     its manipulability over MIN_START_MANIPULABILITY and its joints' distance to their
-    limits over MIN_LIMIT_DISTANCE (1 or more: enough). `scale`: the arm's reach [m]."""
-    context = plant.CreateDefaultContext()
+    limits over MIN_LIMIT_DISTANCE (1 or more: enough). `scale`: the arm's reach [m];
+    `context`, the plant's, is left at q."""
     plant.SetPositions(context, q)
     room = manipulability(camera_jacobian(plant, context, robot.camera), scale)
     return min(room / MIN_START_MANIPULABILITY, limit_distances(plant, q[None])[0] / MIN_LIMIT_DISTANCE)
@@ -205,9 +206,8 @@ def path_room(plant: MultibodyPlant, robot: Robot, q_start: np.ndarray, path: np
         q = q if k == 0 else _solve_ik(plant, robot, RigidTransform(X), q, q)
         if q is None:
             return 0.0
-        rooms.append(_room(plant, robot, q, scale))
-        if plant.num_velocities() == 6:
-            plant.SetPositions(context, q)
+        rooms.append(_room(plant, robot, context, q, scale))
+        if plant.num_velocities() == 6:  # the context is at q
             sides.add(np.sign(np.linalg.det(camera_jacobian(plant, context, robot.camera))))
     return 0.0 if len(sides) > 1 else min(rooms)
 
@@ -222,8 +222,8 @@ def start_room(plant: MultibodyPlant, robot: Robot, starts: list, path: np.ndarr
     Without a start with room, the nearest the middle."""
     middle, half_range = joint_middle(plant), half_ranges(plant)
     by_middle = sorted(starts, key=lambda q: float(np.sum(((q - middle) / half_range) ** 2)))
-    scale = reach(plant, robot.camera)
-    at_start = [q for q in by_middle if _room(plant, robot, q, scale) >= 1.0][:PATH_CANDIDATES]
+    context, scale = plant.CreateDefaultContext(), reach(plant, robot.camera)
+    at_start = [q for q in by_middle if _room(plant, robot, context, q, scale) >= 1.0][:PATH_CANDIDATES]
     if not at_start:
         return by_middle[0], path_room(plant, robot, by_middle[0], path)
     best, best_room = at_start[0], -1.0

@@ -133,9 +133,8 @@ def arm_section(rows: list[dict]) -> str:
         s = law_statistics(group)
         rooms = [str(row.get("path_room", "")) for row in group]  # empty: a table from before it was measured
         followable = [row for row, room in zip(group, rooms, strict=True) if room and float(room) > 0.0]
-        count, followed = ("–", "–") if not any(rooms) else (len(followable), "–")
-        if followable:
-            followed = f"{100 * law_statistics(followable)['success']:.1f} %"
+        count = len(followable) if any(rooms) else "–"
+        followed = f"{100 * law_statistics(followable)['success']:.1f} %" if followable else "–"
         lines.append(
             f"| {robot or '(base)'} | {hand_eye:g} | {law} | {len(group)} | {100 * s['fov_kept']:.1f} % | "
             f"{100 * s['success']:.1f} % | {count} | {followed} | "

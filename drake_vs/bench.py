@@ -27,6 +27,7 @@ from pydrake.systems.framework import DiagramBuilder
 from drake_vs.carriers import build_carrier
 from drake_vs.core.barrier import barrier_rows, shortfall
 from drake_vs.core.camera import normalize, project, project_matrix34, split_measurement
+from drake_vs.core.laws import LAWS, find_law
 from drake_vs.core.motion import integrate_body_twist
 from drake_vs.core.rotation import rotation_from_exponential
 from drake_vs.core.servo import Command, ServoCore
@@ -132,6 +133,23 @@ def cbf_tick(n: int, repeats: int) -> dict:
     }
 
 
+def law_tick(n: int, law: str, repeats: int, config=None) -> float:
+    """tick_microseconds for another law (its `config`: its section's dataclass, default
+    its defaults), on the frames of its own closed loop from the same start."""
+    spec, p_WP, K, X_WC, noise = tick_case(n)
+    chosen = find_law(law)
+    section = config if config is not None else (chosen.config() if chosen.config else None)
+    params = section if chosen.params is None else chosen.params(None, section)
+    law_spec = dataclasses.replace(spec, law=law, params=params)
+    return replay_microseconds(law_spec, closed_loop(law_spec, p_WP, K, X_WC, noise)[0], repeats)
+
+
+def law_ticks(repeats: int) -> dict:
+    """Every other registered law's tick at n = 8 [µs], at its defaults."""
+    others = [name for name, law in LAWS.items() if name != "switching" and law.filters is None]
+    return {name: law_tick(8, name, repeats) for name in others}
+
+
 def realtime_factor(name: str, repeats: int) -> float:
     """Median simulated time over wall time for a shipped scenario."""
     scenario = load_scenario(DIAGRAMS / name)
@@ -230,44 +248,65 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m drake_vs.bench", description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--repeats", type=int, default=7, help="repeats for each median (default 7)")
+    parser.add_argument("--only", nargs="+", metavar="MEASURE", help="measure only these (the --json keys)")
     args = parser.parse_args(argv)
-    results = {
-        "tick_us": {str(n): tick_microseconds(n, args.repeats) for n in POINT_COUNTS},
-        "cbf_tick": {"8": cbf_tick(8, args.repeats)},
-        "realtime_factor": {name: realtime_factor(name, max(3, args.repeats // 2)) for name in REALTIME_SCENARIOS},
-        "plain_loop_realtime_factor": {"example2.yaml": plain_loop_factor("example2.yaml", max(3, args.repeats // 2))},
-        "sweep_trials_per_minute": sweep_trials_per_minute(trials=8 * args.repeats),
+    slow = max(3, args.repeats // 2)
+    measures = {
+        "tick_us": lambda: {str(n): tick_microseconds(n, args.repeats) for n in POINT_COUNTS},
+        "cbf_tick": lambda: {"8": cbf_tick(8, args.repeats)},
+        "law_tick_us": lambda: law_ticks(args.repeats),
+        "realtime_factor": lambda: {name: realtime_factor(name, slow) for name in REALTIME_SCENARIOS},
+        "plain_loop_realtime_factor": lambda: {"example2.yaml": plain_loop_factor("example2.yaml", slow)},
+        "sweep_trials_per_minute": lambda: sweep_trials_per_minute(trials=8 * args.repeats),
         # One run each: a rendered run takes tens of seconds, nearly all of it rendering.
-        "rendered_realtime_factor": {name: realtime_factor(name, 1) for name in RENDERED_SCENARIOS},
-        "detector": detector_accuracy(),
+        "rendered_realtime_factor": lambda: {name: realtime_factor(name, 1) for name in RENDERED_SCENARIOS},
+        "detector": detector_accuracy,
     }
+    unknown = set(args.only or ()) - set(measures)
+    if unknown:
+        parser.error(f"--only takes {', '.join(measures)}; got {', '.join(sorted(unknown))}")
+    results = {name: measure() for name, measure in measures.items() if not args.only or name in args.only}
     if args.json:
         print(json.dumps(results, indent=2))
         return 0
-    print("control tick (estimation + switching law, on a closed loop's frames), median µs:")
-    for n, us in results["tick_us"].items():
-        print(f"  n = {n:>3}: {us:8.1f} µs")
-    for n, tick in results["cbf_tick"].items():
+    _print(results)
+    return 0
+
+
+def _print(results: dict) -> None:
+    if "tick_us" in results:
+        print("control tick (estimation + switching law, on a closed loop's frames), median µs:")
+        for n, us in results["tick_us"].items():
+            print(f"  n = {n:>3}: {us:8.1f} µs")
+    for n, tick in results.get("cbf_tick", {}).items():
         share = 100 * tick["filtered"]
         print(f"  cbf law, n = {n:>3}: {tick['us']:8.1f} µs (its QP solved at {share:.1f} % of the ticks)")
         print(f"  one solve of its QP, n = {n:>3}: {tick['qp_us']:8.1f} µs")
-    print("diagram simulated faster than real time, median:")
-    for name, factor in results["realtime_factor"].items():
-        print(f"  {name}: {factor:.0f}x")
-    print("the same servo core in a plain loop (no Simulator), median:")
-    for name, factor in results["plain_loop_realtime_factor"].items():
-        print(f"  {name}: {factor:.0f}x")
-    print(f"sweep throughput (sweep_global.yaml, 2 workers): {results['sweep_trials_per_minute']:.0f} trials/minute")
-    print("rendered camera, one run:")
-    for name, factor in results["rendered_realtime_factor"].items():
-        print(f"  {name}: {factor:.1f}x")
-    d = results["detector"]
-    print(
-        f"marker detector against the exact projection ({d['frames']} frames of example2.yaml): bias "
-        f"{d['bias_px'][0]:+.3f} / {d['bias_px'][1]:+.3f} px, std {d['std_px'][0]:.3f} / {d['std_px'][1]:.3f} px "
-        f"(u / v), detection rate {100 * d['detection_rate']:.1f} %, {d['frame_ms']:.1f} ms a frame"
-    )
-    return 0
+    for law, us in results.get("law_tick_us", {}).items():
+        print(f"  {law} law, n =   8: {us:8.1f} µs")
+    if "realtime_factor" in results:
+        print("diagram simulated faster than real time, median:")
+        for name, factor in results["realtime_factor"].items():
+            print(f"  {name}: {factor:.0f}x")
+    if "plain_loop_realtime_factor" in results:
+        print("the same servo core in a plain loop (no Simulator), median:")
+        for name, factor in results["plain_loop_realtime_factor"].items():
+            print(f"  {name}: {factor:.0f}x")
+    if "sweep_trials_per_minute" in results:
+        print(
+            f"sweep throughput (sweep_global.yaml, 2 workers): {results['sweep_trials_per_minute']:.0f} trials/minute"
+        )
+    if "rendered_realtime_factor" in results:
+        print("rendered camera, one run:")
+        for name, factor in results["rendered_realtime_factor"].items():
+            print(f"  {name}: {factor:.1f}x")
+    if "detector" in results:
+        d = results["detector"]
+        print(
+            f"marker detector against the exact projection ({d['frames']} frames of example2.yaml): bias "
+            f"{d['bias_px'][0]:+.3f} / {d['bias_px'][1]:+.3f} px, std {d['std_px'][0]:.3f} / {d['std_px'][1]:.3f} px "
+            f"(u / v), detection rate {100 * d['detection_rate']:.1f} %, {d['frame_ms']:.1f} ms a frame"
+        )
 
 
 if __name__ == "__main__":

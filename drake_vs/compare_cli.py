@@ -51,7 +51,7 @@ def main(argv=None) -> int:
 
 def _run(argv, stops: StopRequest) -> int:
     with stops.deferred(), lasting_imports():  # a signal during an import would break it
-        from drake_vs.core.switching import LAWS
+        from drake_vs.core.laws import NAMES
         from drake_vs.diagram import simulate
         from drake_vs.results.figures import law_comparison_figure
         from drake_vs.results.png import save_png
@@ -61,7 +61,7 @@ def _run(argv, stops: StopRequest) -> int:
         from drake_vs.scenario.checks import check_run_length, with_overrides
         from drake_vs.scenario.shipped import resolve
 
-    args = parse_args(argv, LAWS)
+    args = parse_args(argv, NAMES)
     try:
         base = load_scenario(resolve(args.scenario))
         if base.robot is not None:

@@ -29,7 +29,9 @@ def parse_args(argv, laws):
         help="scenario YAML, or the name of a shipped one (default: example2, the paper's Example 2)",
     )
     parser.add_argument("--out", default="results", help="output folder (default: results)")
-    parser.add_argument("--law", choices=laws, help="override controller.law")
+    parser.add_argument(
+        "--law", choices=laws, help="override controller.law (cbf_NAME: the law NAME through the CBF filter)"
+    )
     parser.add_argument("--duration", type=positive(), help="override simulation.duration [s]")
     parser.add_argument("--meshcat", action="store_true", help="serve a live Meshcat view while simulating")
     parser.add_argument(
@@ -109,7 +111,7 @@ def main(argv=None) -> int:
 def _run(argv, stops: StopRequest) -> int:
     with stops.deferred(), lasting_imports():  # a signal during an import would break it
         from drake_vs.core.estimation import EstimateStatus
-        from drake_vs.core.switching import LAWS
+        from drake_vs.core.laws import NAMES
         from drake_vs.diagram import simulate
         from drake_vs.results.summary import format_summary, summarize
         from drake_vs.results.writing import check_out_dir, commit_file, write_results
@@ -118,7 +120,7 @@ def _run(argv, stops: StopRequest) -> int:
         from drake_vs.scenario.shipped import resolve
         from drake_vs.scenario.spec import latency_ticks, servo_spec, tick_motion_bound
 
-    args = parse_args(argv, LAWS)
+    args = parse_args(argv, NAMES)
     compile_notice(PROG)  # the checks step the servo core once, which compiles it on a first run
     try:
         scenario_path = resolve(args.scenario)

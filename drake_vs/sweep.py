@@ -24,7 +24,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 
 from drake_vs.carriers.renderer import check_renderer
 from drake_vs.core.camera import project
-from drake_vs.core.switching import LAWS
+from drake_vs.core.laws import NAMES
 from drake_vs.diagram import simulate
 from drake_vs.results.report import write_report
 from drake_vs.results.summary import summarize
@@ -70,7 +70,7 @@ class SweepConfig:
     base: str = "example2.yaml"  # base scenario, relative to the sweep file
     trials: int = 100  # random starts
     seed: int = 0
-    laws: list[str] = field(default_factory=lambda: list(LAWS))
+    laws: list[str] = field(default_factory=lambda: list(NAMES))
     duration: float | None = None  # override the base scenario's [s]
     stop_error: float | None = None  # override the base scenario's
     settle_time: float = 2.0  # overrides controller.settle_time: a trial ends once converged this long [s]
@@ -176,8 +176,12 @@ def _with_robot(path: Path, base: Scenario, name: str) -> Scenario:
 
 def _check_sweep_values(sweep: SweepConfig) -> None:
     check_magnitudes(sweep)
-    if not 1 <= sweep.trials <= MAX_TRIALS or not set(sweep.laws) <= set(LAWS) or not sweep.laws:
-        raise ScenarioError(f"trials must be in 1..{MAX_TRIALS:,} and laws among {', '.join(LAWS)}")
+    if not 1 <= sweep.trials <= MAX_TRIALS:
+        raise ScenarioError(f"trials must be in 1..{MAX_TRIALS:,}")
+    if any(not isinstance(law, str) or not law.isidentifier() for law in sweep.laws):
+        # each law is checked against what the base scenario knows (a law of one's own
+        # too) with the first start, below
+        raise ScenarioError(f"laws are names among {', '.join(NAMES)} (or cbf_NAME, or a law of one's own)")
     if sweep.seed < 0:
         raise ScenarioError(f"seed must be non-negative, got {sweep.seed}")
     for name in ("laws", *(d for d in DIMENSIONS if d != "robot")):

@@ -31,7 +31,7 @@ import os
 import matplotlib.pyplot as plt
 import numpy as np
 
-from drake_vs.core import switching
+from drake_vs.core import laws
 from drake_vs.core.rotation import rotation_angles
 from drake_vs.diagram import simulate
 from drake_vs.results.figures import (
@@ -192,25 +192,26 @@ for label, (scenario, trajectory) in noisy.items():
     )
 
 # %% [markdown]
-# ## Example 2 under a control-barrier-function filter
+# ## Every law from Example 2's start
 #
 # Twenty years on, the usual way to keep points in view is a control barrier function: a QP
 # changes a nominal servo twist as little as possible so that every point stays a margin
 # inside the image, for every depth in an interval (`drake_vs/core/barrier.py`). The laws
 # `cbf` (PBVS filtered) and `cbf_ibvs` (IBVS filtered) run here from Example 2's start
-# beside the switching law and the unfiltered baselines, with the settings of
+# beside the switching law, the unfiltered baselines and every other registered law
+# (`drake_vs.core.laws.LAWS`, README: *Every law side by side*), with the settings of
 # `diagrams/example2_cbf.yaml` (Example 2's gains; a 5 px margin, the outer band's width).
 # FILTERED marks the ticks at which the filter changed the nominal twist.
 
 # %%
-compared = [run("example2_cbf.yaml", law) for law in switching.LAWS]
-fig = plt.figure(figsize=(12, 7), layout="constrained")
+compared = [run("example2_cbf.yaml", law) for law in laws.LAWS]
+fig = plt.figure(figsize=(16, 9), layout="constrained")
 draw_law_comparison(fig, compared)
 
 for _, _, summary in compared:
     converged = f"converged at {summary['time_to_converge']:.1f} s" if summary["converged"] else "not converged"
     print(
-        f"{summary['law']:>9}: {converged}; every point kept: {summary['fov_kept']} "
+        f"{summary['law']:>10}: {converged}; every point kept: {summary['fov_kept']} "
         f"(closest {summary['min_margin_px']:.1f} px from the border); filtered ticks: {summary['ticks']['FILTERED']}; "
         f"final error {1e3 * summary['final_position_error']:.2f} mm"
     )

@@ -12,10 +12,11 @@ import pytest
 from conftest import DIAGRAMS, K_PAPER, stopped_run
 from test_adversarial import SIMULATE, assert_one_line, run
 
-from drake_vs.core.barrier import FILTERED_LAWS, Barrier, SafetyFilter, barrier_rows, depth_interval, shortfall
+from drake_vs.core.barrier import Barrier, SafetyFilter, barrier_rows, depth_interval, shortfall
 from drake_vs.core.camera import interaction_matrix, normalize, stamped
 from drake_vs.core.estimation import EstimateStatus, RelativePose
-from drake_vs.core.servo import CONSISTENT, Command, Estimate, Memory, control
+from drake_vs.core.laws import LAWS
+from drake_vs.core.servo import CONSISTENT, Command, Estimate, control, initial_memory
 from drake_vs.core.switching import Mode
 from drake_vs.diagram import simulate
 from drake_vs.results.summary import summarize
@@ -44,7 +45,7 @@ def _control(spec, pixels):
     pose = RelativePose(EstimateStatus.OK, np.array([0.0, 0.5, 0.0]), np.array([1.0, 0.0, 0.0]), parallax=1.0)
     est = Estimate(pose, 0.2, None, np.asarray(pixels, float), np.full(len(pixels), CONSISTENT)).as_vector()
     initial = Command.initial(spec.n, spec.history, spec.period)
-    command, memory = control(spec, Memory.initial(len(pixels)), est, initial, 0.0)
+    command, memory = control(spec, initial_memory(spec), est, initial, 0.0)
     return (*Command.split(command), memory), est
 
 
@@ -69,7 +70,7 @@ def test_the_depth_interval_is_the_desired_depths_widened_by_the_ratio():
 def test_a_safe_nominal_twist_passes_unchanged(law):
     # Every point well inside: the filtered law commands exactly its baseline's twist.
     spec = dataclasses.replace(_cbf_spec(), law=law)
-    baseline = dataclasses.replace(spec, law=FILTERED_LAWS[law], barrier=None)
+    baseline = dataclasses.replace(spec, law=LAWS[law].filters, barrier=None)
     pixels = np.vstack((INTERIOR, [[200, 80], [120, 120]]))
     (mode, twist, _), _ = _control(spec, pixels)
     (nominal_mode, nominal, _), _ = _control(baseline, pixels)

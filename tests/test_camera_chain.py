@@ -23,10 +23,10 @@ from drake_vs.core.servo import (
     INCONSISTENT,
     Command,
     Estimate,
-    Memory,
     ServoCore,
     control,
     estimate,
+    initial_memory,
 )
 from drake_vs.core.switching import Mode
 from drake_vs.diagram import simulate
@@ -326,7 +326,9 @@ def test_a_flagged_points_prediction_drives_table_i_not_its_measurement(example2
     def mode_of(pixel_of_point_7, seen_7):
         pixels = np.vstack((interior, [pixel_of_point_7]))
         seen = np.array([CONSISTENT] * 7 + [seen_7])
-        command, _ = control(spec, Memory.initial(8), Estimate(pose, 0.2, None, pixels, seen).as_vector(), initial, 0.0)
+        command, _ = control(
+            spec, initial_memory(spec), Estimate(pose, 0.2, None, pixels, seen).as_vector(), initial, 0.0
+        )
         return Command.split(command)[0]
 
     assert mode_of([2.0, 100.0], INCONSISTENT) == Mode.S3  # its estimate pixel is the prediction
@@ -379,14 +381,14 @@ def test_example2_with_5_percent_wrong_matches_settles_within_2_mm():
 
 
 def test_terminal_error_auto_is_on_for_a_noisy_camera_only(example2):
-    assert servo_spec(example2).terminal_error == 0.0  # exact data: the paper's examples stay the paper's
+    assert servo_spec(example2).params.terminal_error == 0.0  # exact data: the paper's examples stay the paper's
     noisy = dataclasses.replace(example2, camera=dataclasses.replace(example2.camera, pixel_noise=0.25))
-    assert servo_spec(noisy).terminal_error == AUTO_TERMINAL_ERROR
+    assert servo_spec(noisy).params.terminal_error == AUTO_TERMINAL_ERROR
     rendered = load_scenario(DIAGRAMS / "example2_rendered.yaml")
     rendered.controller.terminal_error = "auto"
-    assert servo_spec(rendered).terminal_error == AUTO_TERMINAL_ERROR  # the detector's 0.15 px
+    assert servo_spec(rendered).params.terminal_error == AUTO_TERMINAL_ERROR  # the detector's 0.15 px
     explicit = dataclasses.replace(noisy, controller=dataclasses.replace(noisy.controller, terminal_error=0.0))
-    assert servo_spec(explicit).terminal_error == 0.0
+    assert servo_spec(explicit).params.terminal_error == 0.0
 
 
 def test_the_start_check_and_the_summary_count_the_latency_in_assumption_1(example2, tmp_path):

@@ -8,6 +8,7 @@ import pytest
 from conftest import DIAGRAMS, K_PAPER
 
 from drake_vs.core.estimation import EssentialFit, EstimateStatus, RelativePose
+from drake_vs.core.laws.switching import Memory
 from drake_vs.core.rotation import rotation_exp
 from drake_vs.core.servo import (
     CONSISTENT,
@@ -15,7 +16,6 @@ from drake_vs.core.servo import (
     NOT_SEEN,
     Command,
     Estimate,
-    Memory,
     ServoCore,
     control,
     noise_image_error,
@@ -63,7 +63,7 @@ def _run(spec, memory, extra_pixels, **estimate):
 
 def test_the_dwell_holds_a_state_before_a_switch_that_relaxes_it(spec):
     # The point enters A1 (S2R, at once), then goes back deep into A0: S1 only after the dwell.
-    ticks = round(spec.dwell / spec.period)
+    ticks = spec.params.dwell_ticks
     modes, _ = _run(spec, Memory.initial(8), [[7, 100]] + [[40, 100]] * (ticks + 2))
     assert modes[0] == Mode.S2R
     assert modes[1:ticks] == [Mode.S2R] * (ticks - 1)
@@ -75,8 +75,8 @@ def test_the_dwell_never_delays_s3(spec):
     modes, _ = _run(spec, Memory.initial(8), [[7, 100], [4, 100]])
     assert modes == [Mode.S2R, Mode.S3]
     # and S3 is left only after the dwell, and once the point is past the hysteresis
-    ticks = round(spec.dwell / spec.period)
-    modes, _ = _run(spec, Memory.initial(8), [[4, 100]] + [[5.0 + 0.5 * spec.hysteresis, 100]] * (ticks + 3))
+    ticks = spec.params.dwell_ticks
+    modes, _ = _run(spec, Memory.initial(8), [[4, 100]] + [[5.0 + 0.5 * spec.params.hysteresis, 100]] * (ticks + 3))
     assert set(modes) == {Mode.S3}
 
 
@@ -100,10 +100,10 @@ def test_a_retreat_for_a_missing_point_is_bounded(spec):
     memory = _tick(spec, Memory.initial(8), [7, 100])[2]
     visible = [True] * 7 + [False]
     modes = []
-    for _ in range(round(spec.max_retreat / spec.period) + 3):
+    for _ in range(spec.params.retreat_ticks + 3):
         mode, _, memory = _tick(spec, memory, [7, 100], visible=visible, status=EstimateStatus.TOO_FEW_POINTS)
         modes.append(mode)
-    ticks = round(spec.max_retreat / spec.period)
+    ticks = spec.params.retreat_ticks
     assert modes[:ticks] == [Mode.S3] * ticks
     assert modes[-1] == Mode.HOLD  # given up: too few points left, reported as a hold
     assert Memory.from_vector(memory).given_up[7]
@@ -139,7 +139,7 @@ def test_converged_keeps_regulating_at_the_goal(spec):
 
 
 def test_the_terminal_phase_runs_ibvs_inside_a0_only(spec):
-    spec = dataclasses.replace(spec, terminal_error=0.05)
+    spec = dataclasses.replace(spec, params=dataclasses.replace(spec.params, terminal_error=0.05))
     mode, *_ = _tick(spec, Memory.initial(8), [160, 50], error=0.04)
     assert mode == Mode.TERMINAL
     mode, *_ = _tick(spec, Memory.initial(8), [160, 50], error=0.06)

@@ -13,9 +13,11 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.analysis import Simulator
 
 from drake_vs.carriers.free_flying import FreeFlyingCamera
-from drake_vs.core import servo
+from drake_vs.core import barrier, prediction, servo
+from drake_vs.core import switching as switching_math
 from drake_vs.core.camera import normalize, project, split_measurement, stamped
 from drake_vs.core.estimation import EstimateStatus
+from drake_vs.core.laws import switching
 from drake_vs.core.motion import integrate_body_twist
 from drake_vs.core.servo import CONSISTENT, Command, Estimate, ServoCore
 from drake_vs.core.switching import Mode
@@ -78,7 +80,7 @@ def test_a_run_compiles_no_kernel_that_the_start_check_did_not():
     scenario = load_scenario(DIAGRAMS / "example2_cbf.yaml")
     scenario.simulation.duration = 0.5
     assumption_1_warning(scenario)  # the start check of drake-vs-simulate: one step of the core
-    kernels = (servo._estimate, servo._control, servo._view)
+    kernels = (servo._estimate, servo._view, switching_math.pose_twist, barrier.barrier_rows, barrier.shortfall)
     before = [len(kernel.signatures) for kernel in kernels]
     simulate(scenario)
     assert [len(kernel.signatures) for kernel in kernels] == before
@@ -97,7 +99,7 @@ def test_an_arm_run_compiles_no_kernel_once_its_diagram_is_built():
     scenario.controller.max_acceleration = [0.5, 0.25]
     assumption_1_warning(scenario)
     build_diagram(scenario)
-    kernels = (servo._estimate, servo._control, servo._view, motion.rate_limited)
+    kernels = (servo._estimate, switching._step, servo._view, motion.rate_limited)
     kernels += (motion.body_twist, arm_systems.follows, arm_systems.manipulability)
     before = [len(kernel.signatures) for kernel in kernels]
     simulate(scenario)
@@ -105,9 +107,9 @@ def test_an_arm_run_compiles_no_kernel_once_its_diagram_is_built():
 
 
 def test_a_cbf_run_with_the_acceleration_bound_compiles_no_kernel_once_its_diagram_is_built():
-    """The CBF filter's anticipation (servo._ahead, called from Python at every tick with
+    """The CBF filter's anticipation (prediction.ahead, called from Python at every tick with
     the bound) is compiled by the start check, with the types of the run."""
-    from drake_vs.core import barrier, motion
+    from drake_vs.core import motion
     from drake_vs.diagram import build_diagram
 
     scenario = load_scenario(DIAGRAMS / "example2_cbf.yaml")
@@ -115,7 +117,8 @@ def test_a_cbf_run_with_the_acceleration_bound_compiles_no_kernel_once_its_diagr
     scenario.controller.max_acceleration = [0.5, 0.25]
     assumption_1_warning(scenario)
     build_diagram(scenario)
-    kernels = (servo._control, servo._view, servo._ahead, motion.rate_limited, barrier.barrier_rows, barrier.shortfall)
+    kernels = (servo._view, prediction.ahead, switching_math.pose_twist, motion.rate_limited, barrier.barrier_rows)
+    kernels += (barrier.shortfall,)
     before = [len(kernel.signatures) for kernel in kernels]
     simulate(scenario)
     assert [len(kernel.signatures) for kernel in kernels] == before

@@ -45,26 +45,32 @@ def kernel_cache() -> Path | None:
 
 def drop_stale_kernels(cache: Path, folder: Path = SOURCES) -> bool:
     """numba checks a cached kernel against its own source file only, so a kernel whose
-    callee in another file has changed would load stale. When the folder's sources
-    differ from the digest kept in the cache, every cached kernel of the folder is
-    dropped (compiled again on first use). Returns whether they were. A cache that
-    cannot be written keeps its files. The user-wide and private caches hold the
-    folder's kernels in a subfolder of their own."""
-    if cache != folder / "__pycache__":
+    callee in another file has changed would load stale. When the sources of the folder
+    and its subfolders (the laws) differ from the digest kept in the cache, every cached
+    kernel of theirs is dropped (compiled again on first use). Returns whether they were.
+    A cache that cannot be written keeps its files. The user-wide and private caches
+    hold each folder's kernels in a subfolder of their own."""
+    sources = sorted(folder.rglob("*.py"))
+    folders = sorted({path.parent for path in sources} | {folder})
+    if cache == folder / "__pycache__":
+        caches = [f / "__pycache__" for f in folders]
+    else:
         from numba.core.caching import UserProvidedCacheLocator
 
-        cache = cache / UserProvidedCacheLocator.get_suitable_cache_subpath(str(folder / "camera.py"))
-    digest = hashlib.sha256(b"".join(path.read_bytes() for path in sorted(folder.glob("*.py")))).hexdigest()
+        caches = [cache / UserProvidedCacheLocator.get_suitable_cache_subpath(str(f / "camera.py")) for f in folders]
+    parts = (path.relative_to(folder).as_posix().encode() + b"\0" + path.read_bytes() for path in sources)
+    digest = hashlib.sha256(b"".join(parts)).hexdigest()
     try:
-        if (cache / KERNELS_DIGEST).read_text() == digest:
+        if (caches[0] / KERNELS_DIGEST).read_text() == digest:
             return False
     except OSError:
         pass
     try:
-        for path in cache.glob("*.nb[ci]"):
-            path.unlink(missing_ok=True)
-        cache.mkdir(parents=True, exist_ok=True)
-        (cache / KERNELS_DIGEST).write_text(digest)
+        for kernels in caches:
+            for path in kernels.glob("*.nb[ci]"):
+                path.unlink(missing_ok=True)
+        caches[0].mkdir(parents=True, exist_ok=True)
+        (caches[0] / KERNELS_DIGEST).write_text(digest)
     except OSError:
         return False
     return True

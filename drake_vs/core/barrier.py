@@ -29,8 +29,6 @@ from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
 from drake_vs.core import CACHE_KERNELS
 from drake_vs.core.camera import interaction_matrix, normalize_visible, split_measurement
 
-# The CBF laws, each the baseline it filters.
-FILTERED_LAWS = {"cbf": "pbvs", "cbf_ibvs": "ibvs"}
 ROWS_PER_POINT = 8  # 4 sides x the 2 ends of the depth interval
 # A QP solution may miss a row by this much, relative to the rows' scale (1 px/s, or the
 # largest |lower|): OSQP's accuracy should its polishing fail.

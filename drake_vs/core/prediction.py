@@ -131,3 +131,21 @@ def reproject(R_CW: np.ndarray, t: np.ndarray, m_desired: np.ndarray, depths_des
             pixels[i, 0] = K_hat[0, 0] * xn + K_hat[0, 1] * yn + K_hat[0, 2]
             pixels[i, 1] = K_hat[1, 1] * yn + K_hat[1, 2]
     return pixels, depths
+
+
+@numba.njit(cache=CACHE_KERNELS)
+def ahead(pixels, depths, twist, max_acceleration, K_hat, K_hat_inv):
+    """The pixels (n, 2) [px] of points at `pixels` with `depths` (n,) [m] where the
+    camera's twist [omega; v] (frame C), blended to rest at max_acceleration [rad/s^2,
+    m/s^2] (motion.rate_limited), will have carried them: half the blend's time at that
+    twist. The pixels themselves without a bound (infinite) or at rest."""
+    twist = np.ascontiguousarray(twist)
+    blend = max(norm3(twist[:3]) / max_acceleration[0], norm3(twist[3:]) / max_acceleration[1])
+    if blend == 0.0:
+        return pixels
+    return move_points(pixels, depths, camera_motion(twist.reshape(1, 6), 0.5 * blend), K_hat, K_hat_inv)[0]
+
+
+@numba.njit(cache=CACHE_KERNELS)
+def norm3(x) -> float:
+    return math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])

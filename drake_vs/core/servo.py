@@ -1,7 +1,7 @@
 """The servo core: one control tick, from a camera's frame to a commanded twist.
 
-A tick has two halves, each a compiled function of the spec, its own memory and the
-frame, so that the LeafSystems, plain loops and tests all run the same tick:
+A tick has two halves, each a function of the spec, its own memory and the frame, so
+that the LeafSystems, plain loops and tests all run the same tick:
 
 - `estimate`: from the frame that arrived (or none): the relative pose (r, t/|t|,
   parallax, quality), the image error, and each point where it was at the frame's
@@ -9,33 +9,35 @@ frame, so that the LeafSystems, plain loops and tests all run the same tick:
   and the camera's motion since put it, and against the fit; the essential fit of the
   last frame, moved by that motion, is the warm start. Without a new frame, the last
   estimate is carried.
-- `control`: the mode and the twist, from the estimate brought forward to now over the
-  latency (the camera's motion since the exposure: the rotation exactly, the
-  translation at the depths the desired view gives), where the missing points were last
-  seen, and Table I on the points brought forward (and, with an acceleration bound,
-  where the blend to rest will carry them). A frame older than the latency plus the
-  frame timeout is no frame: HOLD. So is a carrier that no longer follows.
+- `control`: the estimate brought forward to now over the latency (the camera's motion
+  since the exposure: the rotation exactly, the translation at the depths the desired
+  view gives) as a laws.View, on which the law (core.laws) steps: its mode, its twist
+  and its memory. Around every law alike: a frame older than the latency plus the frame
+  timeout is no frame (the view is not fresh: the laws HOLD), a carrier that no longer
+  follows is HOLD, the stop threshold is CONVERGED, the CBF filter wraps the twist of
+  the cbf_ laws, and the acceleration bound limits the change of the twist.
 
 The camera's motion is the twists held since, each tick's as the carrier achieved it
 (`with_achieved`; the commanded one for a carrier that does as told). Everything a tick
-carries is a flat vector, the form a Diagram's ports and discrete state hold: the
-measurement (3n + camera.STAMP), the estimate (Estimate.size(n)), the command
-(Command.size(n, history): the twist [omega; v] (frame C) [rad/s; m/s], the mode, the
-estimate it came from, its time and the twists held before it) and the controller's
-memory (3 + 3n). `Estimate`, `Command` and `Memory` name their parts. `ServoCore` steps
-both halves for loops outside a Diagram.
+carries is a flat vector, the form a Diagram's ports and discrete state hold, each
+described once by a layout.Layout: the measurement (3n + camera.STAMP), the estimate
+(ESTIMATE, named by `Estimate`), the command (COMMAND and the twists held before it,
+named by `Command`: the twist [omega; v] (frame C) [rad/s; m/s], the mode, the estimate
+it came from, its time) and the law's memory (its own size). `ServoCore` steps both
+halves for loops outside a Diagram.
 """
 
 import functools
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numba
 import numpy as np
 
 from drake_vs.core import CACHE_KERNELS
-from drake_vs.core.barrier import FILTERED_LAWS, ROWS_PER_POINT, Barrier, SafetyFilter, barrier_rows, shortfall
-from drake_vs.core.camera import STAMP, border_distance, frame_stamp, normalize_visible, split_measurement
+from drake_vs.core.barrier import ROWS_PER_POINT, Barrier, SafetyFilter, barrier_rows, shortfall
+from drake_vs.core.camera import STAMP, frame_stamp, normalize_visible, split_measurement
 from drake_vs.core.estimation import (
     MIN_POINTS,
     MIN_TRACKED_POINTS,
@@ -49,22 +51,18 @@ from drake_vs.core.estimation import (
     relative_pose,
     without_one_outlier,
 )
+from drake_vs.core.laws import Law, View, find_law
+from drake_vs.core.layout import Layout, span
 from drake_vs.core.motion import rate_limited
-from drake_vs.core.prediction import camera_motion, depths_from_pose, forward_pose, move_points, reproject, unit
+from drake_vs.core.prediction import ahead, camera_motion, depths_from_pose, forward_pose, move_points, reproject, unit
 from drake_vs.core.rotation import product_3x3, rotation_exp, rotation_log
 from drake_vs.core.switching import (
-    LAWS,
     S1,
     S3,
     Gains,
     ImageBands,
     Mode,
-    a0_edge,
-    ibvs_twist,
-    point_zones,
     pose_twist,
-    restriction,
-    switching_mode,
 )
 
 # A point's prediction error, on top of the noise, that the gate forgives [px]: the
@@ -82,7 +80,7 @@ FIT_GATE_PX = 4.0
 class ServoSpec:
     """Everything a tick needs besides the measurements, built once from a scenario."""
 
-    law: str  # one of switching.LAWS
+    law: str  # a name laws.find_law knows
     period: float  # control period [s]
     bands: ImageBands
     K_hat: np.ndarray  # (3, 3) the controller's intrinsics estimate
@@ -90,14 +88,10 @@ class ServoSpec:
     m_desired: np.ndarray  # (n, 2) desired normalised points (through K_hat)
     depths_desired: np.ndarray  # (n,) desired depths [m], for IBVS and the depths of a moved point
     gains: Gains
-    rotation_threshold: float  # |r| below which S1 is used with points in A1 [rad]
     stop_threshold: float  # image error below which the servo is at the goal [normalised units]
     squared_error: bool  # eq. (2) as a mean of squared norms
     pixel_noise: float  # measurement noise the estimator assumes [px]
-    hysteresis: float  # band hysteresis of Table I [px]
-    dwell: float  # shortest time in a state of Table I before a switch that restricts no more [s]
-    max_retreat: float  # longest backward motion waiting for missing points [s]
-    terminal_error: float  # image error below which IBVS finishes inside A0; 0: never
+    params: Any  # what the law's step receives (Law.params_of)
     barrier: Barrier | None  # the safety filter of the CBF laws (core.barrier); None for the others
     latency: int = 0  # control periods from a frame's exposure to its arrival, that the controller assumes
     frame_timeout: int = 10  # control periods the controller goes on from its prediction without a frame
@@ -154,24 +148,27 @@ class ServoSpec:
         return (self.period, K_hat, K_hat_inv, m_desired, self.squared_error, self.latency + self.frame_timeout)
 
     @functools.cached_property
-    def _controller_constants(self) -> tuple:
-        """The spec as the compiled control takes it: the view's constants, then the law's.
-        The bands and gains cross as float arrays, which numba takes in at half the cost
-        of named tuples."""
-        bands, gains = np.array(self.bands, dtype=float), np.array(self.gains, dtype=float)
-        thresholds = (self.rotation_threshold, self.stop_threshold, self.hysteresis)
-        ticks = (self.ticks(self.dwell), self.ticks(self.max_retreat))
-        return (
-            *self._view_constants,
-            LAWS.index(FILTERED_LAWS.get(self.law, self.law)),
-            bands,
-            gains,
-            np.ascontiguousarray(self.depths_desired, dtype=float),
-            *map(float, thresholds),
-            *ticks,
-            float(self.terminal_error),
-            np.array(self.max_acceleration or (np.inf, np.inf), dtype=float),
-        )
+    def servo_law(self) -> Law:
+        """The law that spec.law names."""
+        law = find_law(self.law)
+        if law is None:
+            raise ValueError(f"no law named {self.law!r}")
+        return law
+
+    @functools.cached_property
+    def _bands(self) -> np.ndarray:
+        """The bands as the compiled laws take them: a float array, which numba takes in at
+        half the cost of a named tuple (the gains likewise)."""
+        return np.array(self.bands, dtype=float)
+
+    @functools.cached_property
+    def _gains(self) -> np.ndarray:
+        return np.array(self.gains, dtype=float)
+
+    @functools.cached_property
+    def _max_acceleration(self) -> np.ndarray:
+        """[rad/s^2, m/s^2], infinite without a bound."""
+        return np.array(self.max_acceleration or (np.inf, np.inf), dtype=float)
 
     @functools.cached_property
     def _safety_filter(self) -> SafetyFilter:
@@ -194,21 +191,50 @@ def noise_image_error(K_hat_inv: np.ndarray, pixel_noise: float, squared: bool =
     return float(math.sqrt(math.pi / 2.0) * np.mean(np.sqrt(l1 * np.cos(phi) ** 2 + l2 * np.sin(phi) ** 2)))
 
 
-# The estimate vector: the offset at which each part begins, read by Estimate and by the
-# compiled kernels alike (numba cannot read Estimate's fields). After the fixed part,
-# each point: its pixel at the exposure (2n), its depth there (n, nan where unknown),
-# whether it was seen (n: NOT_SEEN, CONSISTENT, or INCONSISTENT: seen, but not where the
-# prediction and the fit put it; its pixel is then the prediction) and the pixel the
-# frame gave it (2n, nan where not seen), which the next frame's gate also tries.
-_STATUS, _R, _T_DIR, _PARALLAX, _RESIDUAL, _IMAGE_ERROR = 0, 1, 4, 7, 8, 9
-_HAS_FIT, _FIT_R, _FIT_T, _FIT_COST = 10, 11, 20, 23
-_EXPOSURE, _STAMP, _FRESH, _T_FULL, _POINTS = 24, 25, 26, 27, 30
+# The estimate vector (Estimate names its parts). After the fixed part, each point: its
+# pixel at the exposure (2n), its depth there (n, nan where unknown), whether it was
+# seen (n: NOT_SEEN, CONSISTENT, or INCONSISTENT: seen, but not where the prediction and
+# the fit put it; its pixel is then the prediction) and the pixel the frame gave it (2n,
+# nan where not seen), which the next frame's gate also tries.
+ESTIMATE = Layout(
+    status=1,
+    r=3,
+    t_dir=3,
+    parallax=1,
+    residual=1,
+    image_error=1,
+    has_fit=1,
+    fit_R=9,
+    fit_t=3,
+    fit_cost=1,
+    exposure=1,
+    stamp=1,
+    fresh=1,
+    t=3,
+    pixels=(0, 2),
+    depths=(0, 1),
+    seen=(0, 1),
+    measured=(0, 2),
+)
+# Where each part begins, as the kernels read them: the fixed part's offsets, and the
+# points' parts (layout.Part, for layout.span).
+_STATUS, _R, _T_DIR, _PARALLAX, _RESIDUAL, _IMAGE_ERROR = (
+    getattr(ESTIMATE, name).fixed for name in ("status", "r", "t_dir", "parallax", "residual", "image_error")
+)
+_HAS_FIT, _FIT_R, _FIT_T, _FIT_COST = (
+    getattr(ESTIMATE, name).fixed for name in ("has_fit", "fit_R", "fit_t", "fit_cost")
+)
+_EXPOSURE, _STAMP, _FRESH, _T_FULL, _POINTS = (
+    getattr(ESTIMATE, name).fixed for name in ("exposure", "stamp", "fresh", "t", "pixels")
+)
+_PIXELS, _DEPTHS, _SEEN, _MEASURED = ESTIMATE.pixels, ESTIMATE.depths, ESTIMATE.seen, ESTIMATE.measured
+_ESTIMATE_SIZE = ESTIMATE.total
 NOT_SEEN, CONSISTENT, INCONSISTENT = 0, 1, 2
 
 
 @numba.njit(cache=CACHE_KERNELS)
 def estimate_size(n: int) -> int:
-    return _POINTS + 6 * n
+    return _ESTIMATE_SIZE.size_fixed + _ESTIMATE_SIZE.size_per_point * n
 
 
 @dataclass(frozen=True)
@@ -287,7 +313,7 @@ class Estimate:
     @staticmethod
     def unpack(rows: np.ndarray) -> dict:
         """The logged vectors (N, size(n)) as named arrays (the Trajectory's fields)."""
-        n = (rows.shape[1] - _POINTS) // 6
+        n = ESTIMATE.points(rows.shape[1])
         return {
             "image_error": rows[:, _IMAGE_ERROR].copy(),
             "estimate_status": rows[:, _STATUS].astype(int),
@@ -297,16 +323,16 @@ class Estimate:
             "parallax": rows[:, _PARALLAX].copy(),
             "frame_exposure": rows[:, _STAMP].copy(),
             "frame_fresh": rows[:, _FRESH] > 0.5,
-            "point_status": rows[:, _POINTS + 3 * n : _POINTS + 4 * n].astype(np.int8),
+            "point_status": rows[:, _SEEN.slice(n)].astype(np.int8),
         }
 
 
 def _points_of_estimate(x: np.ndarray):
     """(pixels (n, 2) [px], depths (n,) [m], seen (n,), measured (n, 2) [px]) of an
     estimate vector: views, not copies."""
-    n = (x.shape[0] - _POINTS) // 6
-    points = x[_POINTS:]
-    return points[: 2 * n].reshape(n, 2), points[2 * n : 3 * n], points[3 * n : 4 * n], points[4 * n :].reshape(n, 2)
+    n = (x.shape[0] - _ESTIMATE_SIZE.size_fixed) // _ESTIMATE_SIZE.size_per_point
+    (a, b), (c, d), (e, f), (g, h) = span(_PIXELS, n), span(_DEPTHS, n), span(_SEEN, n), span(_MEASURED, n)
+    return x[a:b].reshape(n, 2), x[c:d], x[e:f], x[g:h].reshape(n, 2)
 
 
 _estimate_points = numba.njit(cache=CACHE_KERNELS)(_points_of_estimate)  # the same, in the kernels
@@ -319,8 +345,10 @@ def _estimate_vector(n, status, r, t_dir, parallax, residual, error) -> np.ndarr
     x[_STATUS], x[_R : _R + 3], x[_T_DIR : _T_DIR + 3] = status, r, t_dir
     x[_PARALLAX], x[_RESIDUAL], x[_IMAGE_ERROR] = parallax, residual, error
     x[_EXPOSURE] = x[_STAMP] = -np.inf
-    x[_POINTS + 2 * n : _POINTS + 3 * n] = np.nan
-    x[_POINTS + 4 * n :] = np.nan
+    a, b = span(_DEPTHS, n)
+    x[a:b] = np.nan
+    a, b = span(_MEASURED, n)
+    x[a:b] = np.nan
     return x
 
 
@@ -330,13 +358,16 @@ def _set_warm_start(x, R_CW, t_dir, cost) -> None:
 
 
 # The command vector: the twist, the mode, the estimate the twist was computed from, the
-# time it was decided at, then the twists held before it (newest first; as achieved).
-_TWIST, _MODE, _USED = 0, 6, 7
+# time it was decided at, then the twists held before it (newest first; as achieved):
+# COMMAND's parts, then 6 (history - 1) entries.
+COMMAND = Layout(twist=6, mode=1, estimate=(_ESTIMATE_SIZE.size_fixed, _ESTIMATE_SIZE.size_per_point), time=1)
+_TWIST, _MODE, _USED = COMMAND.twist.fixed, COMMAND.mode.fixed, COMMAND.estimate.fixed
+_TIME, _HISTORY = COMMAND.time, COMMAND.total
 
 
 @numba.njit(cache=CACHE_KERNELS)
 def command_size(n: int, history: int) -> int:
-    return _USED + estimate_size(n) + 1 + 6 * (history - 1)
+    return span(_HISTORY, n)[1] + 6 * (history - 1)
 
 
 class Command:
@@ -356,7 +387,7 @@ class Command:
     @staticmethod
     def logged(n: int) -> int:
         """The entries a run logs: the twist, the mode and the estimate."""
-        return _USED + estimate_size(n)
+        return COMMAND.estimate.slice(n).stop
 
     @staticmethod
     def initial(n: int, history: int, period: float) -> np.ndarray:
@@ -364,8 +395,8 @@ class Command:
         warm start), decided a period before time 0."""
         x = np.zeros(command_size(n, history))
         x[_MODE] = S1
-        x[_USED : _USED + estimate_size(n)] = _estimate_vector(n, 0, np.zeros(3), np.zeros(3), 0.0, 0.0, np.inf)
-        x[_USED + estimate_size(n)] = -period
+        x[COMMAND.estimate.slice(n)] = _estimate_vector(n, 0, np.zeros(3), np.zeros(3), 0.0, 0.0, np.inf)
+        x[COMMAND.time.slice(n)] = -period
         return x
 
     @staticmethod
@@ -389,9 +420,9 @@ def _command(mode, twist, estimate, time, previous) -> np.ndarray:
     """The command vector of a mode, a twist, the estimate vector they came from and the
     tick's time [s], its history the previous command's twist and history, shifted."""
     x = np.empty(previous.shape[0])
-    E = estimate.shape[0]
-    x[_TWIST : _TWIST + 6], x[_MODE], x[_USED : _USED + E], x[_USED + E] = twist, mode, estimate, time
-    history = _USED + E + 1
+    n = (estimate.shape[0] - _ESTIMATE_SIZE.size_fixed) // _ESTIMATE_SIZE.size_per_point
+    time_at, history = span(_TIME, n)
+    x[_TWIST : _TWIST + 6], x[_MODE], x[_USED:time_at], x[time_at] = twist, mode, estimate, time
     if x.shape[0] > history:
         x[history : history + 6] = previous[_TWIST : _TWIST + 6]
         x[history + 6 :] = previous[history : x.shape[0] - 6]
@@ -403,9 +434,8 @@ def _twists_since(command, n: int, since: float, until: float, period: float):
     """(known, twists (k, 6)): the twists held from time `since` to `until` [s], oldest
     first, from a command's twist (held from the command's time) and history. Not known
     when `since` is not finite or lies before the history."""
-    E = estimate_size(n)
-    history = _USED + E + 1
-    c = round(command[_USED + E] / period)  # the command's tick
+    time_at, history = span(_TIME, n)
+    c = round(command[time_at] / period)  # the command's tick
     if not (since > -np.inf and since < np.inf):
         return False, np.zeros((0, 6))
     first, last = round(since / period), round(until / period)
@@ -461,7 +491,8 @@ def _estimate(
     latency,
 ):
     n = m_desired_all.shape[0]
-    prior = command[_USED : _USED + estimate_size(n)]
+    time_at = span(_TIME, n)[0]
+    prior = command[_USED:time_at]
     stamp, arrived = frame_stamp(measurement)
     if not arrived:  # no new frame: the last estimate, carried
         x = prior.copy()
@@ -469,7 +500,7 @@ def _estimate(
         return x
     # The frame arrives at this tick, a period after the prior command; the controller
     # takes it to have been exposed the latency it assumes before.
-    exposure = command[_USED + estimate_size(n)] + period - latency * period
+    exposure = command[time_at] + period - latency * period
     pixels, visible = split_measurement(measurement)
     # The camera's motion from the last frame's exposure to this one's, under the twists
     # held: the prior fit and the prior points are moved by it.
@@ -728,74 +759,9 @@ def _fit_consistent(
     return fitted + (consistent,)
 
 
-@numba.njit(cache=CACHE_KERNELS)
-def _ahead(pixels, depths, twist, max_acceleration, K_hat, K_hat_inv):
-    """The pixels (n, 2) [px] of points at `pixels` with `depths` (n,) [m] where the
-    camera's twist [omega; v] (frame C), blended to rest at max_acceleration [rad/s^2,
-    m/s^2] (motion.rate_limited), will have carried them: half the blend's time at that
-    twist. The pixels themselves without a bound (infinite) or at rest."""
-    twist = np.ascontiguousarray(twist)
-    blend = max(_norm3(twist[:3]) / max_acceleration[0], _norm3(twist[3:]) / max_acceleration[1])
-    if blend == 0.0:
-        return pixels
-    return move_points(pixels, depths, camera_motion(twist.reshape(1, 6), 0.5 * blend), K_hat, K_hat_inv)[0]
-
-
-@numba.njit(cache=CACHE_KERNELS)
-def _norm3(x) -> float:
-    return math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
-
-
-@dataclass(frozen=True)
-class Memory:
-    """The controller's memory between ticks, named.
-
-    state: the last state of Table I (S1, S2R, S2T, S3), held for how many ticks before
-    the last; last_margin (n,) [px]: each point's distance to the border when last seen
-    (inf: not seen yet); zones (n,): each point's zone of Table I when last seen
-    (switching.point_zones); given_up (n,): missing points no longer waited for;
-    retreat: ticks spent backing off for missing points. As a vector (3 + 3n):
-    [state, held, retreat, last_margin (n), zones (n), given_up (n)].
-    """
-
-    state: Mode
-    held: int
-    last_margin: np.ndarray
-    zones: np.ndarray
-    given_up: np.ndarray
-    retreat: int
-
-    @staticmethod
-    def initial(n: int) -> np.ndarray:
-        """The memory vector before the first tick."""
-        return Memory(Mode.S1, 0, np.full(n, np.inf), np.zeros(n, int), np.zeros(n, bool), 0).as_vector()
-
-    def as_vector(self) -> np.ndarray:
-        points = (np.asarray(a, dtype=float) for a in (self.last_margin, self.zones, self.given_up))
-        return _memory_vector(int(self.state), int(self.held), int(self.retreat), *points)
-
-    @staticmethod
-    def from_vector(x: np.ndarray) -> "Memory":
-        state, held, retreat, last_margin, zones, given_up = _memory_parts(x)
-        return Memory(Mode(state), held, last_margin.copy(), zones, given_up, retreat)
-
-
-@numba.njit(cache=CACHE_KERNELS)
-def _memory_parts(x: np.ndarray):
-    """(state, held, retreat, last_margin, zones, given_up) of a memory vector (3 + 3n):
-    [state, held, retreat, then n values of each per-point part]."""
-    n = (x.shape[0] - 3) // 3
-    return int(x[0]), int(x[1]), int(x[2]), x[3 : 3 + n], x[3 + n : 3 + 2 * n].astype(np.int64), x[3 + 2 * n :] > 0.5
-
-
-@numba.njit(cache=CACHE_KERNELS)
-def _memory_vector(state, held, retreat, last_margin, zones, given_up) -> np.ndarray:
-    """The memory vector of _memory_parts."""
-    n = last_margin.shape[0]
-    x = np.empty(3 + 3 * n)
-    x[0], x[1], x[2] = state, held, retreat
-    x[3 : 3 + n], x[3 + n : 3 + 2 * n], x[3 + 2 * n :] = last_margin, zones, given_up
-    return x
+def initial_memory(spec: ServoSpec) -> np.ndarray:
+    """The law's memory vector before the first tick."""
+    return spec.servo_law.first_memory(spec.n, spec.params)
 
 
 def control(
@@ -807,25 +773,27 @@ def control(
     achieved: np.ndarray | None = None,
     carrier_follows: bool = True,
 ):
-    """One control decision at `time` [s]: (command, next memory) from the memory vector,
-    the tick's estimate vector and the previous command (its twists, the last one as the
-    carrier `achieved` it: with_achieved); the command (Command) holds the mode, the
-    twist, that estimate, the time and the history. A carrier that no longer follows
-    (carrier_follows False) is told to stay: HOLD and no twist.
+    """One control decision at `time` [s]: (command, next memory) from the law's memory
+    vector, the tick's estimate vector and the previous command (its twists, the last one
+    as the carrier `achieved` it: with_achieved); the command (Command) holds the mode,
+    the twist, that estimate, the time and the history.
 
     The estimate is brought forward from its frame's exposure to `time` (_view): the
     points and the pose move by the twists held since. A frame older than the latency
-    and the frame timeout together, or none at all, is no frame: HOLD.
+    and the frame timeout together, or none at all, is no frame: the view is not fresh,
+    and the laws HOLD. The law (spec.servo_law) steps on that view; a law servoing (S1
+    or TERMINAL) below the stop threshold is CONVERGED. A carrier that no longer follows
+    (carrier_follows False) is told to stay: HOLD and no twist.
 
-    A missing point last seen in the bands is escaping: the switching law backs off (S3,
-    which needs no pose estimate) until it returns, for at most max_retreat seconds, after
-    which it is given up. A missing point last seen inside A0, or given up, is occluded:
-    it is left out, and the servo goes on with the visible points (holding if too few
-    remain for an estimate). The baselines leave every missing point out. A point seen
-    where it was not predicted (a wrong match) counts for Table I where it was predicted,
-    and not for the estimate and the laws.
+    The switching law (laws.switching) treats a missing point last seen in the bands as
+    escaping: it backs off (S3, which needs no pose estimate) until the point returns,
+    for at most max_retreat seconds, after which it is given up. A missing point last
+    seen inside A0, or given up, is occluded: left out, the servo going on with the
+    visible points (holding if too few remain for an estimate). The other laws leave
+    every missing point out. A point seen where it was not predicted (a wrong match)
+    counts for Table I where it was predicted, and not for the estimate and the laws.
 
-    The CBF laws pass their baseline's twist through the safety filter (core.barrier):
+    The CBF laws pass their law's twist through the safety filter (core.barrier):
     FILTERED when it changed the twist (CONVERGED stays), FALLBACK (backward motion, law
     (5)) when its QP has no solution.
 
@@ -835,33 +803,44 @@ def control(
     """
     told = command[_TWIST : _TWIST + 6].copy()
     command = with_achieved(command, achieved)
-    motion = command[_TWIST : _TWIST + 6].copy()  # the camera's present twist, as _control sees it
-    result, memory = _control(memory, estimate, command, time, *spec._controller_constants)
+    view = law_view(spec, estimate, command, time)
+    mode, twist, memory = spec.servo_law.step(spec, spec.params, view, memory)
+    if (mode == _S1 or mode == _TERMINAL) and view.error < spec.stop_threshold:
+        mode = _CONVERGED
     if not carrier_follows:
-        result[_MODE], result[_TWIST : _TWIST + 6] = _HOLD, 0.0
-        return result, memory
-    if spec.barrier is not None:
-        view = _view(estimate, command, time, *spec._view_constants)
-        mode, twist = _filter(spec, int(result[_MODE]), result[_TWIST : _TWIST + 6].copy(), view, motion)
-        result[_MODE], result[_TWIST : _TWIST + 6] = mode, twist
-    if spec.max_acceleration is not None:
-        twist = np.ascontiguousarray(result[_TWIST : _TWIST + 6])
-        result[_TWIST : _TWIST + 6] = rate_limited(twist, told, *spec.max_acceleration, spec.period)
-    return result, memory
+        mode, twist = _HOLD, np.zeros(6)
+    elif spec.barrier is not None:
+        mode, twist = _filter(spec, mode, np.asarray(twist, dtype=float), view)
+    if carrier_follows and spec.max_acceleration is not None:
+        twist = rate_limited(np.ascontiguousarray(twist, dtype=float), told, *spec.max_acceleration, spec.period)
+    return _command(mode, np.asarray(twist, dtype=float), estimate, time, command), memory
+
+
+def law_view(spec: ServoSpec, estimate: np.ndarray, command: np.ndarray, time: float) -> View:
+    """The View a law steps on at `time` [s]: the estimate vector brought forward over the
+    twists of the command (with_achieved) since its frame's exposure."""
+    fresh, pixels, visible, consistent, r, t_dir, t, error, depths = _view(
+        estimate, command, time, *spec._view_constants
+    )
+    status, parallax = int(estimate[_STATUS]), float(estimate[_PARALLAX])
+    motion = command[_TWIST : _TWIST + 6].copy()
+    return View(time, fresh, pixels, visible, consistent, depths, r, t_dir, t, parallax, error, status, motion)
 
 
 @numba.njit(cache=CACHE_KERNELS)
 def _view(estimate, command, time, period, K_hat, K_hat_inv, m_desired, squared, max_age):
-    """The estimate brought forward to `time` [s]: (fresh enough, detections (3n) of the
-    points seen (consistent or not) where they are now, consistent (n,), r, t_dir, image
-    error, depths (n,) [m] now). A frame exposed `age` ticks before is moved by the
-    twists held over those ticks (prediction: the rotation exactly, the translation at
-    each point's estimated depth; the pose by the same motion, its translation scaled by
-    the desired depths). Not fresh enough when there is no frame, or it is older than max_age ticks."""
+    """The estimate brought forward to `time` [s]: (fresh enough, pixels (n, 2) [px] of
+    the points now, seen (n,, consistent or not), consistent (n,), r, t_dir, t [m]
+    (zeros: unknown), image error, depths (n,) [m] now). A frame exposed `age` ticks
+    before is moved by the twists held over those ticks (prediction: the rotation
+    exactly, the translation at each point's estimated depth; the pose by the same
+    motion, its translation scaled by the desired depths). Not fresh enough when there
+    is no frame, or it is older than max_age ticks: nothing seen."""
     n = m_desired.shape[0]
     pixels, depths, seen, _ = _estimate_points(estimate)
     pixels = pixels.copy()
     r, t_dir = estimate[_R : _R + 3].copy(), estimate[_T_DIR : _T_DIR + 3].copy()
+    t_full = estimate[_T_FULL : _T_FULL + 3].copy()
     error = estimate[_IMAGE_ERROR]
     exposure = estimate[_EXPOSURE]
     consistent = seen == CONSISTENT
@@ -869,145 +848,55 @@ def _view(estimate, command, time, period, K_hat, K_hat_inv, m_desired, squared,
     age = round((time - exposure) / period) if exposure > -np.inf else max_age + 1
     known, twists = _twists_since(command, n, exposure, time, period)
     if age > max_age or not known:
-        return False, np.concatenate((pixels.ravel(), np.zeros(n))), consistent, r, t_dir, error, depths
+        return False, pixels, np.zeros(n, np.bool_), consistent, r, t_dir, t_full, error, depths
     if age > 0:
         X = camera_motion(twists, period)
         pixels, depths = move_points(pixels, depths, X, K_hat, K_hat_inv)
-        t_full = estimate[_T_FULL : _T_FULL + 3]
         status = int(estimate[_STATUS])
-        R_now, t_now = forward_pose(rotation_exp(r), t_full if t_full.any() else t_dir, X)
+        scaled = t_full.any()
+        R_now, t_now = forward_pose(rotation_exp(r), t_full if scaled else t_dir, X)
         r = rotation_log(R_now)
+        if scaled:
+            t_full = t_now
         if status == _OK:
-            t_dir = unit(t_now) if t_full.any() else np.ascontiguousarray(X[:, :3].T) @ t_dir
+            t_dir = unit(t_now) if scaled else np.ascontiguousarray(X[:, :3].T) @ t_dir
         m = normalize_visible(pixels, consistent, K_hat_inv)
         error = image_error(m, m_desired[consistent], squared) if m.shape[0] > 0 else np.inf
-    detections = np.empty(3 * n)
-    detections[: 2 * n] = pixels.ravel()
-    detections[2 * n :] = visible
-    return True, detections, consistent, r, t_dir, error, depths
+    return True, pixels, visible, consistent, r, t_dir, t_full, error, depths
 
 
-def _filter(spec: ServoSpec, mode: int, nominal: np.ndarray, view, motion: np.ndarray) -> tuple:
+def _filter(spec: ServoSpec, mode: int, nominal: np.ndarray, view: View) -> tuple:
     """(mode, twist [omega; v] (frame C) [rad/s; m/s]) after the safety filter, from the
-    law's mode and nominal twist (HOLD's zero twist too), the view brought forward
-    (_view) and the camera's present twist `motion`. The nominal ones if the twist meets
-    every row; at the goal (CONVERGED) the mode stays, whatever the filter does.
-    Otherwise FILTERED and the QP's twist, or FALLBACK and law (5), backward motion,
-    which moves every point towards the principal point at any depth. With
-    spec.max_acceleration, the rows are those of the points where the present motion
-    will have carried them once blended to rest, and those where the nominal twist would
-    (_ahead, as Table I sees them): the filter acts early enough for the blend, and keeps
-    acting while the blend toward the nominal twist goes on."""
-    _, detections, _, r, t_dir, error, depths = view
+    law's mode and nominal twist (HOLD's zero twist too) and the tick's view. The nominal
+    ones if the twist meets every row; at the goal (CONVERGED) the mode stays, whatever
+    the filter does. Otherwise FILTERED and the QP's twist, or FALLBACK and law (5),
+    backward motion, which moves every point towards the principal point at any depth.
+    With spec.max_acceleration, the rows are those of the points where the camera's
+    present motion will have carried them once blended to rest, and those where the
+    nominal twist would (prediction.ahead, as Table I sees them): the filter acts early
+    enough for the blend, and keeps acting while the blend toward the nominal twist goes on."""
     rows = (spec.K_hat, spec.K_hat_inv, spec.bands.width, spec.bands.height, spec.barrier)
+    visible = view.visible.astype(np.float64)
     if spec.max_acceleration is None:
-        A, lower = barrier_rows(detections, *rows)
+        A, lower = barrier_rows(np.concatenate((view.pixels.ravel(), visible)), *rows)
     else:
-        pixels, visible = split_measurement(detections)
-        limits = np.asarray(spec.max_acceleration, dtype=float)
         parts = []
-        for twist in (motion, nominal):
-            ahead = _ahead(pixels, depths, twist, limits, spec.K_hat, spec.K_hat_inv)
-            parts.append(barrier_rows(np.concatenate((ahead.ravel(), visible.astype(np.float64))), *rows))
+        for twist in (view.motion, nominal):
+            seen_ahead = ahead(view.pixels, view.depths, twist, spec._max_acceleration, spec.K_hat, spec.K_hat_inv)
+            parts.append(barrier_rows(np.concatenate((seen_ahead.ravel(), visible)), *rows))
         A, lower = np.vstack([a for a, _ in parts]), np.concatenate([b for _, b in parts])
     if shortfall(A, lower, nominal) == 0.0:
         return mode, nominal
     twist = spec._safety_filter.solve(nominal, A, lower)
     if twist is None:
-        return _FALLBACK, pose_twist(S3, r, t_dir, 0.0, error, spec.gains)
+        return _FALLBACK, pose_twist(S3, view.r, view.t_dir, 0.0, view.error, spec.gains)
     return (mode if mode == _CONVERGED else _FILTERED), twist
 
 
-_SWITCHING, _PBVS, _IBVS = (LAWS.index(law) for law in ("switching", "pbvs", "ibvs"))
-_CONVERGED, _HOLD, _TERMINAL = int(Mode.CONVERGED), int(Mode.HOLD), int(Mode.TERMINAL)
+_S1, _CONVERGED, _HOLD, _TERMINAL = int(Mode.S1), int(Mode.CONVERGED), int(Mode.HOLD), int(Mode.TERMINAL)
 _FILTERED, _FALLBACK = int(Mode.FILTERED), int(Mode.FALLBACK)
 _OK, _NO_TRANSLATION = int(EstimateStatus.OK), int(EstimateStatus.NO_TRANSLATION)
 _TOO_FEW_POINTS, _DEGENERATE = int(EstimateStatus.TOO_FEW_POINTS), int(EstimateStatus.DEGENERATE)
-
-
-@numba.njit(cache=CACHE_KERNELS)
-def _control(
-    memory,
-    estimate,
-    previous,
-    time,
-    period,
-    K_hat,
-    K_hat_inv,
-    m_desired,
-    squared,
-    max_age,
-    law,
-    bands,
-    gains,
-    depths_desired,
-    rotation_threshold,
-    stop_threshold,
-    hysteresis,
-    dwell_ticks,
-    retreat_ticks,
-    terminal_error,
-    max_acceleration,
-):
-    bands = ImageBands(bands[0], bands[1], bands[2], bands[3])
-    gains = Gains(gains[0], gains[1], gains[2], gains[3])
-    view = _view(estimate, previous, time, period, K_hat, K_hat_inv, m_desired, squared, max_age)
-    fresh, detections, consistent, r, t_dir, error, depths = view
-    pixels, visible = split_measurement(detections)
-    last_state, held, retreat, last_margin, last_zones, given_up = _memory_parts(memory)
-    status = int(estimate[_STATUS])
-    parallax = estimate[_PARALLAX]
-    # Table I sees each point where the camera's present motion, blended to rest at the
-    # acceleration bound, will have carried it: a switch is decided early enough for the
-    # blend to end inside the band.
-    ahead = _ahead(pixels, depths, previous[_TWIST : _TWIST + 6], max_acceleration, K_hat, K_hat_inv)
-    # A missing point is where the estimate predicts it, else where it was last seen.
-    distances = border_distance(ahead, bands.width, bands.height)
-    margins = np.where(visible | (distances > -np.inf), distances, last_margin)
-    zones = np.where(visible, point_zones(margins, last_zones, bands, hysteresis), last_zones)
-    escaping = ~visible & (last_margin < a0_edge(bands)) & ~given_up
-    given_up = given_up & ~visible
-    if law == _SWITCHING and escaping.any() and retreat >= retreat_ticks:
-        given_up |= escaping
-        escaping[:] = False
-    if not fresh:  # no frame, or too old a one: nothing to act on
-        state, mode, twist = S1, _HOLD, np.zeros(6)
-        escaping[:] = False
-    elif law == _SWITCHING and escaping.any() and visible.any():
-        state = mode = S3
-        twist = pose_twist(S3, r, t_dir, parallax, error, gains)
-    elif status == _TOO_FEW_POINTS or status == _DEGENERATE:
-        state, mode, twist = S1, _HOLD, np.zeros(6)
-    else:
-        m = normalize_visible(pixels, consistent, K_hat_inv)
-        m_desired, depths_desired = m_desired[consistent], depths_desired[consistent]
-        state = mode = S1
-        if law == _IBVS:
-            twist = ibvs_twist(m, m_desired, depths_desired, gains.image)
-        elif law == _PBVS:
-            twist = pose_twist(S1, r, t_dir, parallax, error, gains)
-        else:
-            # Table I, keeping the last state for at least the dwell unless Table I asks
-            # for a more restrictive one (S3 is never delayed). Every point seen counts,
-            # a wrong match where it was predicted.
-            near = zones[visible]
-            m_seen = normalize_visible(ahead, visible, K_hat_inv)
-            state = switching_mode(ahead[visible], m_seen, near, r, t_dir, bands, K_hat, rotation_threshold, hysteresis)
-            relaxes = restriction(state) <= restriction(last_state)
-            if state != last_state and relaxes and held < dwell_ticks:
-                state = last_state
-            mode = state
-            if state == S1 and (near == 0).all() and error < terminal_error:
-                mode = _TERMINAL
-                twist = ibvs_twist(m, m_desired, depths_desired, gains.image)
-            else:
-                twist = pose_twist(state, r, t_dir, parallax, error, gains)
-    retreat = retreat + 1 if escaping.any() else 0
-    held = held + 1 if state == last_state else 0
-    if (mode == S1 or mode == _TERMINAL) and error < stop_threshold:
-        mode = _CONVERGED
-    memory = _memory_vector(state, held, retreat, margins, zones, given_up.astype(np.float64))
-    return _command(mode, twist, estimate, time, previous), memory
 
 
 class ServoCore:
@@ -1018,7 +907,7 @@ class ServoCore:
     def __init__(self, spec: ServoSpec):
         self.spec = spec
         self.command = Command.initial(spec.n, spec.history, spec.period)
-        self.memory = Memory.initial(spec.n)
+        self.memory = initial_memory(spec)
         self.time = 0.0
 
     def advance(

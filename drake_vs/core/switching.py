@@ -1,4 +1,5 @@
-"""The switching law of Chesi et al. (Table I) and the PBVS and IBVS baselines.
+"""The maths of the switching law of Chesi et al. (Table I) and of the PBVS and IBVS
+baselines; the laws themselves are core.laws.
 
 Twists are [omega; v] in the current camera frame C [rad/s; m/s]. Image errors and
 normalised points use the controller's intrinsics estimate K_hat.
@@ -17,9 +18,6 @@ from drake_vs.core.camera import (
     point_velocity_rotation,
     point_velocity_translation,
 )
-
-# The switching law, its baselines, and the baselines through a CBF safety filter (core.barrier).
-LAWS = ("switching", "pbvs", "ibvs", "cbf", "cbf_ibvs")
 
 
 class Mode(enum.IntEnum):

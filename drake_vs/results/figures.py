@@ -122,7 +122,7 @@ def draw_camera_view(ax, trajectory, scenario, title=None, legend=True) -> None:
 
 def law_comparison_grid(count: int) -> tuple[int, int]:
     """(rows, columns) of the panels of draw_law_comparison for `count` laws."""
-    columns = 3 if count > 4 else 2
+    columns = 4 if count > 6 else (3 if count > 4 else 2)
     return -(-count // columns), columns
 
 

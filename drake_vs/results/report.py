@@ -7,8 +7,8 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
-from drake_vs.core.barrier import FILTERED_LAWS
-from drake_vs.core.switching import LAWS, Mode
+from drake_vs.core.laws import find_law, law_order
+from drake_vs.core.switching import Mode
 from drake_vs.results.png import save_png
 from drake_vs.results.table import DIMENSIONS, read_table
 from drake_vs.results.trajectory import STOP_REASONS, CarrierStatus
@@ -41,7 +41,7 @@ def law_statistics(rows: list[dict]) -> dict:
         "position_error": np.median(_numbers(rows, "final_position_error")[success]) if success.any() else np.nan,
         "rotation_error": np.median(_numbers(rows, "final_rotation_error")[success]) if success.any() else np.nan,
         "switches": np.median(_numbers(rows, "switches")),
-        "cbf_acted": np.median(cbf_acted) if rows[0]["law"] in FILTERED_LAWS else np.nan,
+        "cbf_acted": np.median(cbf_acted) if find_law(rows[0]["law"]).filters else np.nan,
         "backed_off": ((_numbers(rows, "ticks_S3") + _numbers(rows, "ticks_FALLBACK")) > 0).mean(),
         "tick_us": np.median(1e6 * _numbers(rows, "wall_time") / np.maximum(ticks, 1)),
     }
@@ -84,9 +84,11 @@ def leaders(rows: list[dict]) -> str:
 
 def _groups(rows: list[dict], dimensions: tuple[str, ...]) -> dict:
     """Rows by the values of `dimensions` (in their numeric order), then by law (in the
-    order of LAWS)."""
+    order of laws.LAWS)."""
     groups = {}
-    for row in sorted(rows, key=lambda row: (*(_sortable(row[d]) for d in dimensions), LAWS.index(row["law"]))):
+    for row in sorted(
+        rows, key=lambda row: (*(_sortable(row[d]) for d in dimensions), law_order(row["law"]), row["law"])
+    ):
         groups.setdefault(tuple(row[d] for d in dimensions), {}).setdefault(row["law"], []).append(row)
     return groups
 
@@ -189,7 +191,7 @@ def markdown_table(rows: list[dict]) -> str:
 def write_report(table: Path, out_dir: Path, command: str) -> Path:
     """Writes out_dir/report.md and out_dir/figures/{outcomes,convergence_times}.png."""
     rows = read_table(Path(table))
-    laws = [law for law in LAWS if any(row["law"] == law for row in rows)]
+    laws = sorted({row["law"] for row in rows}, key=lambda law: (law_order(law), law))
     figures = Path(out_dir) / "figures"
     figures.mkdir(parents=True, exist_ok=True)
     fig = Figure(figsize=(10, 2.6 * len(laws)))

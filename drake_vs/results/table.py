@@ -8,7 +8,8 @@ import re
 import time
 from pathlib import Path
 
-from drake_vs.core.switching import LAWS, Mode
+from drake_vs.core.laws import NAMES
+from drake_vs.core.switching import Mode
 from drake_vs.results.trajectory import CarrierStatus
 from drake_vs.results.writing import write_file_atomically
 from drake_vs.scenario.checks import ScenarioError
@@ -72,8 +73,8 @@ _NUMBER = re.compile(r"-?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][-+]?[0-9]+)?|nan|-?inf"
 def _check_value(name: str, text: str) -> None:
     """Raises ValueError unless text is a valid value of column `name`."""
     if name == "law":
-        if text not in LAWS:
-            raise ValueError(f"law {text!r} is not one of {', '.join(LAWS)}")
+        if text not in NAMES and not text.isidentifier():  # a law of one's own: a name
+            raise ValueError(f"law {text!r} is not one of {', '.join(NAMES)} (cbf_NAME, or a law of one's own)")
     elif name == "robot_status":
         if text not in _ROBOT_STATUSES:
             raise ValueError(f"robot_status {text!r} is not one of {', '.join(_ROBOT_STATUSES[1:])} (or empty)")

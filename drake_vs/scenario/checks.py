@@ -22,11 +22,10 @@ from pydrake.multibody.parsing import AddModel, AddWeld, ModelDirective
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_vs.core.barrier import FILTERED_LAWS
 from drake_vs.core.camera import normalize, project
 from drake_vs.core.estimation import EstimateStatus, estimate_relative_pose
+from drake_vs.core.laws import LAWS
 from drake_vs.core.rotation import rotation_from_exponential
-from drake_vs.core.switching import LAWS
 from drake_vs.scenario.files import (
     ScenarioError,
     check_unquoted_numbers,
@@ -44,6 +43,7 @@ from drake_vs.scenario.schema import (
     RobotConfig,
     Scenario,
 )
+from drake_vs.scenario.spec import scenario_law
 
 MAX_ROTATION = 1e3  # rad: a longer rotation vector has lost its precision (and is a typo)
 MAX_MAGNITUDE = 1e6  # every number of a scenario (m, px, s, gains): beyond this, a typo that overflows
@@ -78,6 +78,8 @@ def load_scenario(path) -> Scenario:
         if scenario.robot is not None:
             _migrate_robot(scenario.robot)
             scenario.robot.packages = [str((path.parent / p).resolve()) for p in scenario.robot.packages]
+        if scenario.controller.law_file is not None:
+            scenario.controller.law_file = str((path.parent / scenario.controller.law_file).resolve())
         check_scenario(scenario)
     except ScenarioError as e:
         raise ScenarioError(f"{path}: {e}") from None
@@ -277,8 +279,7 @@ def check_scenario(s: Scenario) -> None:
     if len(s.initial_camera.rotation) != 3 or len(s.initial_camera.position) != 3:
         raise ScenarioError("initial_camera.rotation and initial_camera.position must have 3 entries")
     _check_rotation("initial_camera.rotation", s.initial_camera.rotation)
-    if ctl.law not in LAWS:
-        raise ScenarioError(f"controller.law must be one of {', '.join(LAWS)}, got {ctl.law!r}")
+    _check_laws(s)
     if ctl.image_error not in IMAGE_ERRORS:
         raise ScenarioError(f"controller.image_error must be one of {', '.join(IMAGE_ERRORS)}")
     for name in ("period", "inner_band", "outer_band", "rotation_threshold", "stop_error"):
@@ -326,6 +327,28 @@ def check_scenario(s: Scenario) -> None:
 MAX_LATENCY_TICKS = 20  # a latency of at most this many control periods (1 s at 50 ms)
 MIN_FRAME_TIMEOUT_TICKS = 1  # the controller waits at least a period for a frame
 MAX_FRAME_TIMEOUT_TICKS = 40  # and goes on from its prediction for at most this many (2 s at 50 ms)
+
+
+def _check_laws(s: Scenario) -> None:
+    """controller.law names a law, and every law's section given (whichever law runs: a
+    sweep may run them all) is one it takes."""
+    try:
+        running = scenario_law(s)
+    except ValueError as e:
+        raise ScenarioError(str(e)) from None
+    for law in (*LAWS.values(), running):
+        section = getattr(s.controller, law.name, None) if law.config and not law.filters else None
+        where = f"controller.{law.name}"
+        if law is running and law.name not in LAWS and law.config is not None:
+            where = "controller.law_parameters"
+            try:
+                section = law.section(s)
+            except TypeError:
+                fields = ", ".join(f.name for f in dataclasses.fields(law.config))
+                raise ScenarioError(f"{where}: the law {law.name} takes {fields or 'none'}") from None
+        problem = law.check(section, s) if section is not None and law.check else None
+        if problem:
+            raise ScenarioError(f"{where}: {problem}")
 
 
 def _check_chain(s: Scenario) -> None:
@@ -585,7 +608,7 @@ def _check_points(s: Scenario) -> None:
         raise ScenarioError("a target point is behind the desired camera (z <= 0)")
     if np.any(bands.distances(desired) < bands.inner + bands.outer):
         raise ScenarioError("the desired view is not inside A0 (assumption 2): a point lies in the bands")
-    if s.controller.law in FILTERED_LAWS and np.any(bands.distances(desired) < s.cbf().margin):
+    if scenario_law(s).filters and np.any(bands.distances(desired) < s.cbf().margin):
         raise ScenarioError(
             "the desired view is not controller.cbf.margin inside the image: the goal breaks the barrier"
         )

@@ -6,7 +6,7 @@ in radians, every image quantity in pixels. Loading and checking a scenario is
 """
 
 import copy
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, make_dataclass
 
 import numpy as np
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
@@ -17,6 +17,7 @@ from pydrake.systems.sensors import CameraConfig as DrakeCameraConfig
 
 from drake_vs.core.camera import project
 from drake_vs.core.detection import DETECTOR_PIXEL_NOISE
+from drake_vs.core.laws import LAWS
 from drake_vs.core.rotation import rotation_from_exponential
 from drake_vs.core.switching import ImageBands
 
@@ -94,8 +95,18 @@ class CbfConfig:
 
 
 @dataclass
-class ControllerConfig:
-    law: str = "switching"  # switching | pbvs | ibvs | cbf (pbvs filtered) | cbf_ibvs (ibvs filtered)
+class ControllerKeys:
+    """The controller's keys common to every law (and the switching law's own, as in the
+    paper's scenarios); ControllerConfig adds a section per law with parameters."""
+
+    # A name of drake_vs.core.laws.LAWS (switching, pbvs, ibvs, cbf: pbvs filtered,
+    # cbf_ibvs, ...), or cbf_NAME: the law NAME through the CBF safety filter.
+    law: str = "switching"
+    # A law of one's own: a Python file (relative to the scenario file) that defines LAW,
+    # a drake_vs.core.laws.Law, which controller.law names; its parameters are
+    # law_parameters, numbers by the names of its config's fields.
+    law_file: str | None = None
+    law_parameters: dict[str, float] = field(default_factory=dict)
     period: float = 0.05  # control period [s]
     inner_band: float = 5.0  # A1 thickness [px]
     outer_band: float = 5.0  # A2 thickness [px]
@@ -125,6 +136,16 @@ class ControllerConfig:
     # [rad/s^2, m/s^2]: the commanded twist's rotation and translation change by at most
     # this much per second, so that a switch blends over a few ticks; default: no bound.
     max_acceleration: list[float] | None = None
+
+
+# controller.<name>: the parameters of each registered law that has some (Law.config);
+# absent: its defaults.
+ControllerConfig = make_dataclass(
+    "ControllerConfig",
+    [(law.name, law.config | None, field(default=None)) for law in LAWS.values() if law.config and not law.filters],
+    bases=(ControllerKeys,),
+)
+ControllerConfig.__module__ = __name__
 
 
 @dataclass

@@ -2,18 +2,38 @@
 
 import numpy as np
 
-from drake_vs.core.barrier import FILTERED_LAWS, Barrier, depth_interval
+from drake_vs.core.barrier import Barrier, depth_interval
 from drake_vs.core.camera import normalize, project
+from drake_vs.core.laws import NAMES, Law, find_law, law_from_file
 from drake_vs.core.motion import integrate_body_twist
 from drake_vs.core.servo import ServoCore, ServoSpec, noise_image_error
-from drake_vs.core.switching import Gains, Mode, ibvs_twist, pose_twist
+from drake_vs.core.switching import Gains, Mode, pose_twist
 from drake_vs.scenario.schema import CbfConfig, Scenario
+
+
+def scenario_law(s: Scenario) -> Law:
+    """The law that controller.law names, a law of one's own loaded from
+    controller.law_file first; raises ValueError naming the problem."""
+    c = s.controller
+    if c.law_file is not None:
+        try:
+            law_from_file(c.law_file)
+        except ValueError as e:
+            raise ValueError(f"controller.law_file: {e}") from None
+    elif c.law_parameters:
+        raise ValueError("controller.law_parameters are a law of one's own's (controller.law_file)")
+    law = find_law(c.law)
+    if law is None:
+        own = " (or the law of controller.law_file)" if c.law_file else ""
+        raise ValueError(f"controller.law must be one of {', '.join(NAMES)}{own}, or cbf_NAME; got {c.law!r}")
+    return law
 
 
 def servo_spec(s: Scenario) -> ServoSpec:
     """The servo core's spec: K_hat inverted and the desired points normalised once."""
     c = s.controller
     g = c.gains
+    law = scenario_law(s)
     K_hat = s.K_hat()
     K_hat_inv = np.linalg.inv(K_hat)
     squared = c.image_error == "mean_squared_norm"
@@ -28,15 +48,11 @@ def servo_spec(s: Scenario) -> ServoSpec:
         m_desired=normalize(s.desired_pixels(), K_hat_inv),
         depths_desired=depths_desired,
         gains=Gains(g.rotation, g.translation, g.backward, g.image),
-        rotation_threshold=c.rotation_threshold,
         stop_threshold=max(c.stop_error, 2.0 * noise_image_error(K_hat_inv, noise, squared)),
         squared_error=squared,
         pixel_noise=noise,
-        hysteresis=c.hysteresis,
-        dwell=c.dwell,
-        max_retreat=c.max_retreat,
-        terminal_error=s.terminal_error(),
-        barrier=barrier(s.cbf(), depths_desired) if c.law in FILTERED_LAWS else None,
+        params=law.params_of(s),
+        barrier=barrier(s.cbf(), depths_desired) if law.filters else None,
         latency=round(s.assumed_latency() / c.period),
         frame_timeout=s.frame_timeout_ticks(),
         max_acceleration=tuple(map(float, c.max_acceleration)) if c.max_acceleration is not None else None,
@@ -70,15 +86,12 @@ def first_tick_shift(s: Scenario) -> float:
     visible = np.ones(len(p_WP), bool)
     _, twist, est = ServoCore(spec).step(pixels, visible)
     twists = [twist]  # a CBF law's is filtered
-    if spec.law in ("switching", "pbvs"):
-        modes = (Mode.S1, Mode.S2R, Mode.S2T, Mode.S3)
-    else:
-        modes = (Mode.S3,) if spec.barrier is not None else ()  # the CBF laws' fallback
-    pose = est.pose
-    twists += [pose_twist(mode, pose.r, pose.t_dir, pose.parallax, est.image_error, spec.gains) for mode in modes]
-    if spec.terminal_error > 0:
-        m = normalize(pixels, spec.K_hat_inv)
-        twists.append(ibvs_twist(m, spec.m_desired, spec.depths_desired, spec.gains.image))
+    law = spec.servo_law
+    if law.start_twists is not None:
+        twists += law.start_twists(spec, spec.params, est)
+    if spec.barrier is not None:  # the CBF laws' fallback
+        pose = est.pose
+        twists.append(pose_twist(Mode.S3, pose.r, pose.t_dir, pose.parallax, est.image_error, spec.gains))
     shifts = [
         np.max(np.linalg.norm(project(p_WP, integrate_body_twist(X_WC, w, span), s.K())[0] - pixels, axis=1))
         for w in twists
@@ -91,6 +104,9 @@ def tick_motion_bound(spec: ServoSpec) -> tuple[str, float]:
     name: the outer band, or for a CBF law its margin [px]."""
     if spec.barrier is not None:
         return "controller.cbf.margin", spec.barrier.margin
+    law = spec.servo_law
+    if law.tick_bound is not None:
+        return law.tick_bound(spec, spec.params)
     return "the outer band", spec.bands.outer
 
 

@@ -12,7 +12,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from drake_vs.core.camera import STAMP, measure, stamped
-from drake_vs.core.servo import Command, Estimate, Memory, ServoSpec, control, estimate
+from drake_vs.core.servo import Command, Estimate, ServoSpec, control, estimate, initial_memory
 from drake_vs.results.trajectory import CarrierStatus
 
 
@@ -101,7 +101,7 @@ class ServoController(LeafSystem):
         self._achieved = self.DeclareVectorInputPort("achieved_twist", 6)
         self._carrier_status = self.DeclareVectorInputPort("carrier_status", 1)
         command = self.DeclareDiscreteState(Command.initial(spec.n, spec.history, spec.period))
-        memory = self.DeclareDiscreteState(Memory.initial(spec.n))
+        memory = self.DeclareDiscreteState(initial_memory(spec))
         self.DeclareStateOutputPort("command", command)
         self.DeclarePeriodicDiscreteUpdateEvent(spec.period, 0.0, self._update)
         # The groups' indices as ints, which pydrake takes fastest.

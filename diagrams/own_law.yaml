@@ -1,0 +1,46 @@
+# A law of one's own (README, "Writing your own law"): saturated_ibvs.py, IBVS with its
+# twist saturated, on the target of Chesi et al.'s examples.
+camera:
+  width: 320                  # px
+  height: 200                 # px
+  K: [[320, 0, 160], [0, 200, 100], [0, 0, 1]]   # true intrinsics (the paper's)
+  pixel_noise: 0.0            # px
+target:
+  # The paper does not list its 8 points. These were drawn (seeded, rounded to cm) in a
+  # 0.4 x 0.4 x 0.3 m box 0.8 m ahead of the desired camera and kept because they are
+  # non-coplanar, in general position (full-rank 8-point system), inside A0 in the
+  # desired view (>= 25 px from the border) and >= 15 px inside both initial views of
+  # Examples 1 and 2.
+  points:
+    - [0.05, -0.09, 0.66]
+    - [-0.19, 0.13, 0.92]
+    - [0.04, 0.09, 0.81]
+    - [0.17, 0.13, 0.65]
+    - [0.14, -0.19, 0.87]
+    - [-0.13, 0.15, 0.81]
+    - [-0.08, -0.03, 0.66]
+    - [-0.15, 0.07, 0.84]
+initial_camera:
+  # A moderate displacement: 30 deg about the optical axis, 20 cm back and 5 cm to the
+  # side, where IBVS keeps every point (on Example 2 it loses them).
+  rotation: [0.0, 0.0, 0.5235987755982988]   # [0, 0, pi/6] rad
+  position: [0.05, 0.0, -0.2]                # m
+controller:
+  law: saturated_ibvs
+  law_file: saturated_ibvs.py  # relative to this file; it defines LAW
+  law_parameters: {max_rotation: 0.02, max_translation: 0.005}   # rad/s, m/s
+  period: 0.05                # s
+  inner_band: 5               # A1 thickness, px
+  outer_band: 5               # A2 thickness, px
+  rotation_threshold: 0.1     # rad
+  # Gains for which assumption 1 holds (the outer band, 5 px, is never less than the
+  # largest per-tick image shift): at the start of Example 2 (|r| = 2.55 rad) a rotation
+  # gain of 0.1 /s turns the camera 0.0128 rad per tick, about 4.1 px at f = 320 px; the
+  # translation and backward gains move the points by less. Measured largest shifts:
+  # 0.86 px in Example 1, 4.15 px in Example 2, 4.67 px in Example 2 with K_estimate.
+  gains: {rotation: 0.1, translation: 0.15, backward: 0.2, image: 0.1}
+  image_error: mean_norm      # eq. (2) without the square: exponential convergence
+  stop_error: 0.001           # normalised units, about 0.3 px of mean image error
+simulation:
+  duration: 120               # s
+  seed: 0

@@ -1,0 +1,22 @@
+"""Image-based visual servoing: -lambda L^+ (m - m*), the interaction matrix at the
+current points and the desired depths, on the consistent points."""
+
+import numpy as np
+
+from drake_vs.core.camera import normalize_visible
+from drake_vs.core.laws.law import Law, View
+from drake_vs.core.laws.pbvs import held
+from drake_vs.core.switching import S1, Mode, ibvs_twist
+
+_HOLD = int(Mode.HOLD)
+
+
+def step(spec, _params, view: View, memory: np.ndarray):
+    if held(view):
+        return _HOLD, np.zeros(6), memory
+    c = view.consistent
+    m = normalize_visible(view.pixels, c, spec.K_hat_inv)
+    return S1, ibvs_twist(m, spec.m_desired[c], spec.depths_desired[c], spec.gains.image), memory
+
+
+LAW = Law("ibvs", step)

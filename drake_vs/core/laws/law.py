@@ -1,0 +1,100 @@
+"""What a servo law is: its name, its parameters, its memory and its step.
+
+A law is one module that builds a `Law` and is registered in `drake_vs.core.laws` with
+one line. At every control tick the servo core (core.servo) brings the estimate forward
+to now and hands the law a `View`; the law answers (mode, twist, memory). Everything
+around it is the core's, the same for every law: a frame too old to act on, the stop
+threshold (CONVERGED), a carrier that no longer follows (HOLD), the CBF safety filter
+that wraps any law (`cbf_NAME`), and the acceleration bound.
+
+Twists are [omega; v] in the current camera frame C [rad/s; m/s]; pixels use the true
+image, normalised points the controller's intrinsics estimate K_hat.
+"""
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+
+
+class View(NamedTuple):
+    """What a law sees at a tick: the last estimate brought forward to the tick's time
+    over the camera's motion since its frame's exposure (servo._view)."""
+
+    time: float  # the tick's time [s]
+    fresh: bool  # a frame recent enough to act on; without one, laws HOLD
+    pixels: np.ndarray  # (n, 2) [px] each point now: brought forward where it was seen, else where last estimated
+    visible: np.ndarray  # (n,) bool: seen in the frame (all False when not fresh)
+    consistent: np.ndarray  # (n,) bool: seen where the prediction and the fit put it
+    depths: np.ndarray  # (n,) [m] each point's depth now; nan where unknown
+    r: np.ndarray  # (3,) [rad] exponential coordinates of R_CW, current C to desired W
+    t_dir: np.ndarray  # (3,) unit vector along p_CW in C; zero unless status is OK
+    t: np.ndarray  # (3,) [m] p_CW in C at the scale the desired depths give; zeros: unknown
+    parallax: float  # [rad] the part of the image error due to translation
+    error: float  # eq. (2) over the consistent points now [normalised units]; inf if none
+    status: int  # the estimate's EstimateStatus
+    motion: np.ndarray  # (6,) the camera's present twist [omega; v] (C), as the carrier achieved it
+
+
+def no_memory(n: int, params) -> int:
+    return 0
+
+
+@dataclass(frozen=True)
+class Law:
+    """A servo law.
+
+    step(spec, params, view, memory) -> (mode, twist, memory): the mode (a Mode, as an
+    int), the twist [omega; v] (6,) (C) [rad/s; m/s] and the next memory vector, from
+    the ServoSpec, the law's params, the tick's View and the memory vector (size
+    memory_size(n, params), initial_memory(n, params) before the first tick). A law that is servoing
+    reports S1 (or TERMINAL): the core marks it CONVERGED below the stop threshold.
+
+    config: the dataclass of its scenario section `controller.<name>` (None: no
+    section); params(scenario, config) -> what step receives, built once per scenario
+    (default: the config itself, its defaults where the section is absent);
+    check(config, scenario) -> a problem with the section in one line, or None.
+
+    start_twists(spec, params, estimate) -> the twists it may command at the start
+    beside its first step's, from the first frame's servo.Estimate: assumption 1
+    bounds the image motion of each (None: the first step's alone).
+    tick_bound(spec, params) -> (what, px): the image motion of a point in one tick that
+    its guarantee rests on, and its name (assumption 1; None: the outer band, as Table
+    I's; a CBF law's is its filter's margin).
+    filters: set by laws.with_safety_filter, the name of the law it filters (whose
+    section it reads).
+    """
+
+    name: str
+    step: Callable[[Any, Any, View, np.ndarray], tuple[int, np.ndarray, np.ndarray]]
+    config: type | None = None
+    params: Callable[[Any, Any], Any] | None = None
+    check: Callable[[Any, Any], str | None] | None = None
+    memory_size: Callable[[int, Any], int] = no_memory
+    initial_memory: Callable[[int, Any], np.ndarray] | None = None
+    start_twists: Callable[[Any, Any, Any], list[np.ndarray]] | None = None
+    tick_bound: Callable[[Any, Any], tuple[str, float]] | None = None
+    filters: str | None = None  # the law this one passes through the CBF safety filter; None: unfiltered
+
+    def first_memory(self, n: int, params) -> np.ndarray:
+        """The memory vector before the first tick, for n points."""
+        if self.initial_memory is not None:
+            return self.initial_memory(n, params)
+        return np.zeros(self.memory_size(n, params))
+
+    def section(self, scenario) -> Any:
+        """The law's configuration in a scenario: its `controller.<name>` section (a law
+        of one's own: controller.law_parameters), its defaults where absent; None for a
+        law without one. Raises TypeError for a parameter it does not have."""
+        if self.config is None:
+            return None
+        section = getattr(scenario.controller, self.filters or self.name, None)
+        if section is None:
+            section = self.config(**scenario.controller.law_parameters)
+        return section
+
+    def params_of(self, scenario) -> Any:
+        """What step receives, from a scenario."""
+        section = self.section(scenario)
+        return section if self.params is None else self.params(scenario, section)

@@ -1,0 +1,235 @@
+"""The switching law of Chesi et al. (T-RO 2004): Table I on where the points are and
+where the camera's motion carries them, with the band hysteresis, the dwell, the backward
+motion for a point that left the image and the optional terminal phase.
+
+Its parameters are the controller's own keys (rotation_threshold, hysteresis, dwell,
+max_retreat, terminal_error), as in the paper's scenarios; the gains are the
+controller's.
+"""
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from drake_vs.core import CACHE_KERNELS
+from drake_vs.core.camera import border_distance, normalize_visible
+from drake_vs.core.estimation import EstimateStatus
+from drake_vs.core.laws.law import Law, View
+from drake_vs.core.prediction import ahead
+from drake_vs.core.switching import (
+    S1,
+    S2R,
+    S2T,
+    S3,
+    Gains,
+    ImageBands,
+    Mode,
+    a0_edge,
+    ibvs_twist,
+    point_zones,
+    pose_twist,
+    restriction,
+    switching_mode,
+)
+
+_HOLD, _TERMINAL = int(Mode.HOLD), int(Mode.TERMINAL)
+_TOO_FEW_POINTS, _DEGENERATE = int(EstimateStatus.TOO_FEW_POINTS), int(EstimateStatus.DEGENERATE)
+
+
+@dataclass(frozen=True)
+class SwitchingParams:
+    """Table I's constants, from the controller's keys."""
+
+    rotation_threshold: float  # |r| below which S1 is used with points in A1 [rad]
+    hysteresis: float  # a state is left once the points are this far past a band edge [px]
+    dwell_ticks: int  # shortest stay in a state before a switch that restricts no more [ticks]
+    retreat_ticks: int  # longest backward motion waiting for a missing point [ticks]
+    terminal_error: float  # image error below which IBVS finishes inside A0; 0: never
+
+
+def params(scenario, _section) -> SwitchingParams:
+    c = scenario.controller
+    return SwitchingParams(
+        float(c.rotation_threshold),
+        float(c.hysteresis),
+        round(c.dwell / c.period),
+        round(c.max_retreat / c.period),
+        float(scenario.terminal_error()),
+    )
+
+
+@dataclass(frozen=True)
+class Memory:
+    """The law's memory between ticks, named.
+
+    state: the last state of Table I (S1, S2R, S2T, S3), held for how many ticks before
+    the last; last_margin (n,) [px]: each point's distance to the border when last seen
+    (inf: not seen yet); zones (n,): each point's zone of Table I when last seen
+    (switching.point_zones); given_up (n,): missing points no longer waited for;
+    retreat: ticks spent backing off for missing points. As a vector (3 + 3n):
+    [state, held, retreat, last_margin (n), zones (n), given_up (n)].
+    """
+
+    state: Mode
+    held: int
+    last_margin: np.ndarray
+    zones: np.ndarray
+    given_up: np.ndarray
+    retreat: int
+
+    @staticmethod
+    def size(n: int) -> int:
+        return 3 + 3 * n
+
+    @staticmethod
+    def initial(n: int) -> np.ndarray:
+        """The memory vector before the first tick."""
+        return Memory(Mode.S1, 0, np.full(n, np.inf), np.zeros(n, int), np.zeros(n, bool), 0).as_vector()
+
+    def as_vector(self) -> np.ndarray:
+        points = (np.asarray(a, dtype=float) for a in (self.last_margin, self.zones, self.given_up))
+        return _memory_vector(int(self.state), int(self.held), int(self.retreat), *points)
+
+    @staticmethod
+    def from_vector(x: np.ndarray) -> "Memory":
+        state, held, retreat, last_margin, zones, given_up = _memory_parts(x)
+        return Memory(Mode(state), held, last_margin.copy(), zones, given_up, retreat)
+
+
+@numba.njit(cache=CACHE_KERNELS)
+def _memory_parts(x: np.ndarray):
+    """(state, held, retreat, last_margin, zones, given_up) of a memory vector."""
+    n = (x.shape[0] - 3) // 3
+    return int(x[0]), int(x[1]), int(x[2]), x[3 : 3 + n], x[3 + n : 3 + 2 * n].astype(np.int64), x[3 + 2 * n :] > 0.5
+
+
+@numba.njit(cache=CACHE_KERNELS)
+def _memory_vector(state, held, retreat, last_margin, zones, given_up) -> np.ndarray:
+    """The memory vector of _memory_parts."""
+    n = last_margin.shape[0]
+    x = np.empty(3 + 3 * n)
+    x[0], x[1], x[2] = state, held, retreat
+    x[3 : 3 + n], x[3 + n : 3 + 2 * n], x[3 + 2 * n :] = last_margin, zones, given_up
+    return x
+
+
+def step(spec, p: SwitchingParams, view: View, memory: np.ndarray):
+    """Table I's state and twist (servo.control describes the missing points' rules)."""
+    constants = (spec.K_hat, spec.K_hat_inv, spec.m_desired, spec.depths_desired, spec._bands, spec._gains)
+    return _step(
+        memory,
+        view.fresh,
+        view.pixels,
+        view.visible,
+        view.consistent,
+        view.depths,
+        view.r,
+        view.t_dir,
+        view.parallax,
+        view.error,
+        view.status,
+        view.motion,
+        *constants,
+        spec._max_acceleration,
+        p.rotation_threshold,
+        p.hysteresis,
+        p.dwell_ticks,
+        p.retreat_ticks,
+        p.terminal_error,
+    )
+
+
+@numba.njit(cache=CACHE_KERNELS)
+def _step(
+    memory,
+    fresh,
+    pixels,
+    visible,
+    consistent,
+    depths,
+    r,
+    t_dir,
+    parallax,
+    error,
+    status,
+    motion,
+    K_hat,
+    K_hat_inv,
+    m_desired,
+    depths_desired,
+    bands,
+    gains,
+    max_acceleration,
+    rotation_threshold,
+    hysteresis,
+    dwell_ticks,
+    retreat_ticks,
+    terminal_error,
+):
+    bands = ImageBands(bands[0], bands[1], bands[2], bands[3])
+    gains = Gains(gains[0], gains[1], gains[2], gains[3])
+    last_state, held, retreat, last_margin, last_zones, given_up = _memory_parts(memory)
+    # Table I sees each point where the camera's present motion, blended to rest at the
+    # acceleration bound, will have carried it: a switch is decided early enough for the
+    # blend to end inside the band.
+    seen_ahead = ahead(pixels, depths, motion, max_acceleration, K_hat, K_hat_inv)
+    # A missing point is where the estimate predicts it, else where it was last seen.
+    distances = border_distance(seen_ahead, bands.width, bands.height)
+    margins = np.where(visible | (distances > -np.inf), distances, last_margin)
+    zones = np.where(visible, point_zones(margins, last_zones, bands, hysteresis), last_zones)
+    escaping = ~visible & (last_margin < a0_edge(bands)) & ~given_up
+    given_up = given_up & ~visible
+    if escaping.any() and retreat >= retreat_ticks:
+        given_up |= escaping
+        escaping[:] = False
+    if not fresh:  # no frame, or too old a one: nothing to act on
+        state, mode, twist = S1, _HOLD, np.zeros(6)
+        escaping[:] = False
+    elif escaping.any() and visible.any():
+        state = mode = S3
+        twist = pose_twist(S3, r, t_dir, parallax, error, gains)
+    elif status == _TOO_FEW_POINTS or status == _DEGENERATE:
+        state, mode, twist = S1, _HOLD, np.zeros(6)
+    else:
+        # Table I, keeping the last state for at least the dwell unless Table I asks for
+        # a more restrictive one (S3 is never delayed). Every point seen counts, a wrong
+        # match where it was predicted.
+        near = zones[visible]
+        m_seen = normalize_visible(seen_ahead, visible, K_hat_inv)
+        state = switching_mode(
+            seen_ahead[visible], m_seen, near, r, t_dir, bands, K_hat, rotation_threshold, hysteresis
+        )
+        relaxes = restriction(state) <= restriction(last_state)
+        if state != last_state and relaxes and held < dwell_ticks:
+            state = last_state
+        mode = state
+        if state == S1 and (near == 0).all() and error < terminal_error:
+            mode = _TERMINAL
+            m = normalize_visible(pixels, consistent, K_hat_inv)
+            twist = ibvs_twist(m, m_desired[consistent], depths_desired[consistent], gains.image)
+        else:
+            twist = pose_twist(state, r, t_dir, parallax, error, gains)
+    retreat = retreat + 1 if escaping.any() else 0
+    held = held + 1 if state == last_state else 0
+    return mode, twist, _memory_vector(state, held, retreat, margins, zones, given_up.astype(np.float64))
+
+
+def start_twists(spec, p: SwitchingParams, estimate) -> list[np.ndarray]:
+    """Every state's twist on the first frame, and the terminal phase's (IBVS) if on."""
+    pose, error = estimate.pose, estimate.image_error
+    twists = [pose_twist(mode, pose.r, pose.t_dir, pose.parallax, error, spec.gains) for mode in (S1, S2R, S2T, S3)]
+    if p.terminal_error > 0:
+        m = normalize_visible(estimate.pixels, estimate.seen > 0, spec.K_hat_inv)
+        twists.append(ibvs_twist(m, spec.m_desired, spec.depths_desired, spec.gains.image))
+    return twists
+
+
+LAW = Law(
+    "switching",
+    step,
+    params=params,
+    memory_size=lambda n, _params: Memory.size(n),
+    initial_memory=lambda n, _params: Memory.initial(n),
+    start_twists=start_twists,
+)

@@ -4,7 +4,7 @@
 base: example2.yaml           # camera, target, controller (gains, bands) of Example 2
 trials: 1000
 seed: 0
-laws: [switching, pbvs, ibvs, cbf, cbf_ibvs, two_half_d, partitioned]
+laws: [switching, pbvs, ibvs, cbf, cbf_ibvs, two_half_d, partitioned, vpc]
 duration: 300                 # s per trial at most
 # A trial has converged once its image error stays below 2e-4 (about 0.06 px) for
 # settle_time: a rotation about the optical axis shows least in the image, and moves these

@@ -13,7 +13,7 @@ import importlib.util
 import sys
 from pathlib import Path
 
-from drake_vs.core.laws import ibvs, partitioned, pbvs, switching, two_half_d
+from drake_vs.core.laws import ibvs, partitioned, pbvs, switching, two_half_d, vpc
 from drake_vs.core.laws.law import Law, View
 
 FILTER_PREFIX = "cbf_"
@@ -32,6 +32,7 @@ REGISTERED = (
     with_safety_filter("cbf_ibvs", ibvs.LAW),
     two_half_d.LAW,
     partitioned.LAW,
+    vpc.LAW,
 )
 LAWS: dict[str, Law] = {law.name: law for law in REGISTERED}  # in the order sweeps and reports list them
 

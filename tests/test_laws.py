@@ -171,7 +171,7 @@ def test_bad_law_parameters_get_one_line_and_exit_2(tmp_path, text, expected):
 def test_a_two_half_d_run_compiles_no_kernel_that_the_start_check_did_not():
     from drake_vs.core import layout, servo
 
-    kernels = (servo._estimate, servo._view, layout.span, two_half_d.reference, two_half_d.two_half_d_twist)
+    kernels = (servo._estimate, servo.brought_forward, layout.span, two_half_d.reference, two_half_d.two_half_d_twist)
     compiles_nothing_more(_scenario(law="two_half_d"), kernels)
 
 
@@ -207,3 +207,29 @@ def test_partitioned_ibvs_turns_160_degrees_about_the_optical_axis_without_the_r
     start = float(np.linalg.norm(s.points().mean(axis=0)))
     assert part["max_distance_to_target"] < start + 0.1  # no retreat: it stays where it started
     assert ibvs["max_distance_to_target"] > start + 0.5 or not ibvs["converged"]
+
+
+def test_the_switching_laws_compiled_tick_is_its_step():
+    """The switching law's tick (one kernel) and the core's view, step and command give
+    the same vectors, tick for tick, on Example 2 under noise (Table I, the dwell and the
+    terminal phase all met), with an occluded point for 2 s."""
+    s = load_scenario(DIAGRAMS / "example2_noise.yaml")
+    fast = servo_spec(s)
+    slow = dataclasses.replace(fast)
+    slow.__dict__["servo_law"] = dataclasses.replace(fast.servo_law, tick=None)  # the cached property, set
+    cores = [ServoCore(fast), ServoCore(slow)]
+    X, rng = s.X_WC_initial(), np.random.default_rng(0)
+    modes = set()
+    for k in range(2400):
+        pixels, _ = project(s.points(), X, s.K())
+        pixels += rng.normal(scale=0.25, size=pixels.shape)
+        visible = np.ones(len(pixels), bool)
+        visible[3] = not 400 <= k < 440
+        for core in cores:
+            core.advance(pixels, visible)
+        np.testing.assert_array_equal(cores[0].command, cores[1].command)
+        np.testing.assert_array_equal(cores[0].memory, cores[1].memory)
+        mode, twist = Command.split(cores[0].command)
+        modes.add(mode)
+        X = integrate_body_twist(X, twist, fast.period)
+    assert {Mode.S1, Mode.S2R, Mode.S3, Mode.TERMINAL, Mode.CONVERGED} <= modes

@@ -80,7 +80,8 @@ def test_a_run_compiles_no_kernel_that_the_start_check_did_not():
     scenario = load_scenario(DIAGRAMS / "example2_cbf.yaml")
     scenario.simulation.duration = 0.5
     assumption_1_warning(scenario)  # the start check of drake-vs-simulate: one step of the core
-    kernels = (servo._estimate, servo._view, switching_math.pose_twist, barrier.barrier_rows, barrier.shortfall)
+    kernels = (servo._estimate, servo.brought_forward, switching_math.pose_twist, barrier.barrier_rows)
+    kernels += (barrier.shortfall,)
     before = [len(kernel.signatures) for kernel in kernels]
     simulate(scenario)
     assert [len(kernel.signatures) for kernel in kernels] == before
@@ -99,7 +100,7 @@ def test_an_arm_run_compiles_no_kernel_once_its_diagram_is_built():
     scenario.controller.max_acceleration = [0.5, 0.25]
     assumption_1_warning(scenario)
     build_diagram(scenario)
-    kernels = (servo._estimate, switching._step, servo._view, motion.rate_limited)
+    kernels = (servo._estimate, switching._tick, servo.brought_forward, motion.rate_limited)
     kernels += (motion.body_twist, arm_systems.follows, arm_systems.manipulability)
     before = [len(kernel.signatures) for kernel in kernels]
     simulate(scenario)
@@ -117,8 +118,8 @@ def test_a_cbf_run_with_the_acceleration_bound_compiles_no_kernel_once_its_diagr
     scenario.controller.max_acceleration = [0.5, 0.25]
     assumption_1_warning(scenario)
     build_diagram(scenario)
-    kernels = (servo._view, prediction.ahead, switching_math.pose_twist, motion.rate_limited, barrier.barrier_rows)
-    kernels += (barrier.shortfall,)
+    kernels = (servo.brought_forward, prediction.ahead, switching_math.pose_twist, motion.rate_limited)
+    kernels += (barrier.barrier_rows, barrier.shortfall)
     before = [len(kernel.signatures) for kernel in kernels]
     simulate(scenario)
     assert [len(kernel.signatures) for kernel in kernels] == before

@@ -106,5 +106,5 @@ def test_bad_vpc_parameters_get_one_line_and_exit_2(tmp_path, text, expected):
 def test_a_vpc_run_compiles_no_kernel_that_the_start_check_did_not():
     from drake_vs.core import layout, servo
 
-    kernels = (servo._estimate, servo._view, layout.span, vpc.predict, vpc._terms, vpc.linearised, vpc.bounds)
+    kernels = (servo._estimate, servo.brought_forward, layout.span, vpc.predict, vpc._terms, vpc.linearised, vpc.bounds)
     compiles_nothing_more(_scenario(law="vpc"), kernels)

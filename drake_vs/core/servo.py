@@ -51,7 +51,7 @@ from drake_vs.core.estimation import (
     relative_pose,
     without_one_outlier,
 )
-from drake_vs.core.laws import Law, View, find_law
+from drake_vs.core.law import Law, View, find_law
 from drake_vs.core.layout import Layout, span
 from drake_vs.core.motion import rate_limited
 from drake_vs.core.prediction import ahead, camera_motion, depths_from_pose, forward_pose, move_points, reproject, unit
@@ -149,7 +149,7 @@ class ServoSpec:
 
     @functools.cached_property
     def servo_law(self) -> Law:
-        """The law that spec.law names."""
+        """The law that spec.law names (core.laws registers them)."""
         law = find_law(self.law)
         if law is None:
             raise ValueError(f"no law named {self.law!r}")
@@ -416,7 +416,7 @@ class Command:
 
 
 @numba.njit(cache=CACHE_KERNELS)
-def _command(mode, twist, estimate, time, previous) -> np.ndarray:
+def command_vector(mode, twist, estimate, time, previous) -> np.ndarray:
     """The command vector of a mode, a twist, the estimate vector they came from and the
     tick's time [s], its history the previous command's twist and history, shifted."""
     x = np.empty(previous.shape[0])
@@ -778,7 +778,7 @@ def control(
     as the carrier `achieved` it: with_achieved); the command (Command) holds the mode,
     the twist, that estimate, the time and the history.
 
-    The estimate is brought forward from its frame's exposure to `time` (_view): the
+    The estimate is brought forward from its frame's exposure to `time` (brought_forward): the
     points and the pose move by the twists held since. A frame older than the latency
     and the frame timeout together, or none at all, is no frame: the view is not fresh,
     and the laws HOLD. The law (spec.servo_law) steps on that view; a law servoing (S1
@@ -803,23 +803,35 @@ def control(
     """
     told = command[_TWIST : _TWIST + 6].copy()
     command = with_achieved(command, achieved)
-    view = law_view(spec, estimate, command, time)
-    mode, twist, memory = spec.servo_law.step(spec, spec.params, view, memory)
-    if (mode == _S1 or mode == _TERMINAL) and view.error < spec.stop_threshold:
-        mode = _CONVERGED
+    law = spec.servo_law
+    if law.tick is not None and spec.barrier is None:  # the same, compiled in one kernel
+        result, memory = law.tick(spec, spec.params, memory, estimate, command, time)
+    else:
+        view = law_view(spec, estimate, command, time)
+        mode, twist, memory = law.step(spec, spec.params, view, memory)
+        mode = settled(mode, view.error, spec.stop_threshold)
+        if spec.barrier is not None and carrier_follows:
+            mode, twist = _filter(spec, mode, np.asarray(twist, dtype=float), view)
+        result = command_vector(mode, np.asarray(twist, dtype=float), estimate, time, command)
     if not carrier_follows:
-        mode, twist = _HOLD, np.zeros(6)
-    elif spec.barrier is not None:
-        mode, twist = _filter(spec, mode, np.asarray(twist, dtype=float), view)
-    if carrier_follows and spec.max_acceleration is not None:
-        twist = rate_limited(np.ascontiguousarray(twist, dtype=float), told, *spec.max_acceleration, spec.period)
-    return _command(mode, np.asarray(twist, dtype=float), estimate, time, command), memory
+        result[_MODE], result[_TWIST : _TWIST + 6] = _HOLD, 0.0
+    elif spec.max_acceleration is not None:
+        twist = np.ascontiguousarray(result[_TWIST : _TWIST + 6])
+        result[_TWIST : _TWIST + 6] = rate_limited(twist, told, *spec.max_acceleration, spec.period)
+    return result, memory
+
+
+@numba.njit(cache=CACHE_KERNELS)
+def settled(mode: int, error: float, stop_threshold: float) -> int:
+    """The mode of a law at the tick: CONVERGED for a law servoing (S1 or TERMINAL) whose
+    image error [normalised units] is below the stop threshold, else its own."""
+    return _CONVERGED if (mode == _S1 or mode == _TERMINAL) and error < stop_threshold else mode
 
 
 def law_view(spec: ServoSpec, estimate: np.ndarray, command: np.ndarray, time: float) -> View:
     """The View a law steps on at `time` [s]: the estimate vector brought forward over the
     twists of the command (with_achieved) since its frame's exposure."""
-    fresh, pixels, visible, consistent, r, t_dir, t, error, depths = _view(
+    fresh, pixels, visible, consistent, r, t_dir, t, error, depths = brought_forward(
         estimate, command, time, *spec._view_constants
     )
     status, parallax = int(estimate[_STATUS]), float(estimate[_PARALLAX])
@@ -828,7 +840,7 @@ def law_view(spec: ServoSpec, estimate: np.ndarray, command: np.ndarray, time: f
 
 
 @numba.njit(cache=CACHE_KERNELS)
-def _view(estimate, command, time, period, K_hat, K_hat_inv, m_desired, squared, max_age):
+def brought_forward(estimate, command, time, period, K_hat, K_hat_inv, m_desired, squared, max_age):
     """The estimate brought forward to `time` [s]: (fresh enough, pixels (n, 2) [px] of
     the points now, seen (n,, consistent or not), consistent (n,), r, t_dir, t [m]
     (zeros: unknown), image error, depths (n,) [m] now). A frame exposed `age` ticks

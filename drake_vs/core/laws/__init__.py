@@ -1,28 +1,19 @@
 """The servo laws: one module each, registered here with one line.
 
-A law is a `Law` (core.laws.law): its name, its parameters (`controller.<name>` in a
+A law is a `Law` (core.law): its name, its parameters (`controller.<name>` in a
 scenario), its memory and its step. `cbf_NAME` is any registered law NAME through the
 CBF safety filter (core.barrier); `cbf` and `cbf_ibvs` are listed beside the others,
 `cbf` being PBVS filtered. A law of one's own is a Python file that defines LAW, named
 by a scenario's controller.law_file (law_from_file).
 """
 
-import dataclasses
 import hashlib
 import importlib.util
 import sys
 from pathlib import Path
 
+from drake_vs.core.law import FILTER_PREFIX, KNOWN, Law, View, find_law, with_safety_filter
 from drake_vs.core.laws import ibvs, partitioned, pbvs, switching, two_half_d, vpc
-from drake_vs.core.laws.law import Law, View
-
-FILTER_PREFIX = "cbf_"
-
-
-def with_safety_filter(name: str, law: Law) -> Law:
-    """The law through the CBF safety filter, under `name`; its parameters are the law's."""
-    return dataclasses.replace(law, name=name, filters=law.name)
-
 
 REGISTERED = (
     switching.LAW,
@@ -35,20 +26,8 @@ REGISTERED = (
     vpc.LAW,
 )
 LAWS: dict[str, Law] = {law.name: law for law in REGISTERED}  # in the order sweeps and reports list them
-
-
+KNOWN.update(LAWS)
 _OWN: dict[str, Law] = {}  # the laws of one's own loaded in this process, by file
-LOADED: dict[str, Law] = {}  # the same, by name
-
-
-def find_law(name: str) -> Law | None:
-    """The law of a scenario's controller.law, or None: a registered name (or that of a
-    law loaded from a file), or cbf_NAME for such a law NAME that is not itself filtered."""
-    known = {**LAWS, **LOADED}
-    if name in known:
-        return known[name]
-    base = known.get(name.removeprefix(FILTER_PREFIX)) if name.startswith(FILTER_PREFIX) else None
-    return with_safety_filter(name, base) if base is not None and base.filters is None else None
 
 
 def law_from_file(path: str) -> Law:
@@ -74,9 +53,9 @@ def law_from_file(path: str) -> Law:
         raise ValueError(f"{path} defines no LAW (a drake_vs.core.laws.Law)")
     if not law.name.isidentifier() or law.name.startswith(FILTER_PREFIX):
         raise ValueError(f"{path}: its law's name must be an identifier not starting {FILTER_PREFIX}, got {law.name!r}")
-    if find_law(law.name) is not None and LOADED.get(law.name) is not law:
+    if find_law(law.name) is not None and KNOWN.get(law.name) is not law:
         raise ValueError(f"{path}: its law's name {law.name!r} is taken; give it another")
-    _OWN[key] = LOADED[law.name] = law
+    _OWN[key] = KNOWN[law.name] = law
     return law
 
 

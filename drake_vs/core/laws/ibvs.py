@@ -4,7 +4,7 @@ current points and the desired depths, on the consistent points."""
 import numpy as np
 
 from drake_vs.core.camera import normalize_visible
-from drake_vs.core.laws.law import Law, View
+from drake_vs.core.law import Law, View
 from drake_vs.core.laws.pbvs import held
 from drake_vs.core.switching import S1, Mode, ibvs_twist
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from drake_vs.core.camera import interaction_matrix, normalize_visible
-from drake_vs.core.laws.law import Law, View
+from drake_vs.core.law import Law, View
 from drake_vs.core.laws.pbvs import held
 from drake_vs.core.switching import S1, Mode
 

@@ -4,7 +4,7 @@ blind to the image border."""
 import numpy as np
 
 from drake_vs.core.estimation import EstimateStatus
-from drake_vs.core.laws.law import Law, View
+from drake_vs.core.law import Law, View
 from drake_vs.core.switching import S1, Mode, pose_twist
 
 _HOLD = int(Mode.HOLD)

@@ -15,8 +15,9 @@ import numpy as np
 from drake_vs.core import CACHE_KERNELS
 from drake_vs.core.camera import border_distance, normalize_visible
 from drake_vs.core.estimation import EstimateStatus
-from drake_vs.core.laws.law import Law, View
+from drake_vs.core.law import Law, View
 from drake_vs.core.prediction import ahead
+from drake_vs.core.servo import COMMAND, ESTIMATE, brought_forward, command_vector, settled
 from drake_vs.core.switching import (
     S1,
     S2R,
@@ -34,6 +35,7 @@ from drake_vs.core.switching import (
 )
 
 _HOLD, _TERMINAL = int(Mode.HOLD), int(Mode.TERMINAL)
+_STATUS, _PARALLAX, _TWIST = ESTIMATE.status.fixed, ESTIMATE.parallax.fixed, COMMAND.twist.fixed
 _TOO_FEW_POINTS, _DEGENERATE = int(EstimateStatus.TOO_FEW_POINTS), int(EstimateStatus.DEGENERATE)
 
 
@@ -225,6 +227,68 @@ def start_twists(spec, p: SwitchingParams, estimate) -> list[np.ndarray]:
     return twists
 
 
+def tick(spec, p: SwitchingParams, memory, estimate, command, time):
+    """servo.control's view, step, settled and command vector in one kernel: the same
+    values (a test replays both)."""
+    constants = (spec.K_hat, spec.K_hat_inv, spec.m_desired, spec.depths_desired, spec._bands, spec._gains)
+    law = (spec._max_acceleration, p.rotation_threshold, p.hysteresis, p.dwell_ticks, p.retreat_ticks, p.terminal_error)
+    return _tick(memory, estimate, command, time, spec._view_constants, *constants, *law, spec.stop_threshold)
+
+
+@numba.njit(cache=CACHE_KERNELS)
+def _tick(
+    memory,
+    estimate,
+    command,
+    time,
+    view_constants,
+    K_hat,
+    K_hat_inv,
+    m_desired,
+    depths_desired,
+    bands,
+    gains,
+    max_acceleration,
+    rotation_threshold,
+    hysteresis,
+    dwell_ticks,
+    retreat_ticks,
+    terminal_error,
+    stop_threshold,
+):
+    fresh, pixels, visible, consistent, r, t_dir, _, error, depths = brought_forward(
+        estimate, command, time, *view_constants
+    )
+    status, parallax, motion = int(estimate[_STATUS]), estimate[_PARALLAX], command[_TWIST : _TWIST + 6].copy()
+    mode, twist, memory = _step(
+        memory,
+        fresh,
+        pixels,
+        visible,
+        consistent,
+        depths,
+        r,
+        t_dir,
+        parallax,
+        error,
+        status,
+        motion,
+        K_hat,
+        K_hat_inv,
+        m_desired,
+        depths_desired,
+        bands,
+        gains,
+        max_acceleration,
+        rotation_threshold,
+        hysteresis,
+        dwell_ticks,
+        retreat_ticks,
+        terminal_error,
+    )
+    return command_vector(settled(mode, error, stop_threshold), twist, estimate, time, command), memory
+
+
 LAW = Law(
     "switching",
     step,
@@ -232,4 +296,5 @@ LAW = Law(
     memory_size=lambda n, _params: Memory.size(n),
     initial_memory=lambda n, _params: Memory.initial(n),
     start_twists=start_twists,
+    tick=tick,
 )

@@ -29,7 +29,7 @@ import numpy as np
 
 from drake_vs.core import CACHE_KERNELS
 from drake_vs.core.camera import normalize
-from drake_vs.core.laws.law import Law, View
+from drake_vs.core.law import Law, View
 from drake_vs.core.laws.pbvs import held
 from drake_vs.core.switching import S1, Mode
 

@@ -47,7 +47,7 @@ from pydrake.solvers import MathematicalProgram, OsqpSolver, SnoptSolver, Solver
 
 from drake_vs.core import CACHE_KERNELS
 from drake_vs.core.camera import normalize
-from drake_vs.core.laws.law import Law, View
+from drake_vs.core.law import Law, View
 from drake_vs.core.laws.pbvs import held
 from drake_vs.core.layout import Layout
 from drake_vs.core.motion import moved_matrix34

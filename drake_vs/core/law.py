@@ -11,6 +11,7 @@ Twists are [omega; v] in the current camera frame C [rad/s; m/s]; pixels use the
 image, normalised points the controller's intrinsics estimate K_hat.
 """
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -20,7 +21,7 @@ import numpy as np
 
 class View(NamedTuple):
     """What a law sees at a tick: the last estimate brought forward to the tick's time
-    over the camera's motion since its frame's exposure (servo._view)."""
+    over the camera's motion since its frame's exposure (servo.brought_forward)."""
 
     time: float  # the tick's time [s]
     fresh: bool  # a frame recent enough to act on; without one, laws HOLD
@@ -62,6 +63,9 @@ class Law:
     tick_bound(spec, params) -> (what, px): the image motion of a point in one tick that
     its guarantee rests on, and its name (assumption 1; None: the outer band, as Table
     I's; a CBF law's is its filter's margin).
+    tick(spec, params, memory, estimate, command, time) -> (command vector, memory): the
+    same as the core's view, step, settled and command_vector (servo.control), compiled
+    as one kernel for speed; the core calls it when no filter wraps the law (None: step).
     filters: set by laws.with_safety_filter, the name of the law it filters (whose
     section it reads).
     """
@@ -75,6 +79,7 @@ class Law:
     initial_memory: Callable[[int, Any], np.ndarray] | None = None
     start_twists: Callable[[Any, Any, Any], list[np.ndarray]] | None = None
     tick_bound: Callable[[Any, Any], tuple[str, float]] | None = None
+    tick: Callable[[Any, Any, np.ndarray, np.ndarray, np.ndarray, float], tuple] | None = None
     filters: str | None = None  # the law this one passes through the CBF safety filter; None: unfiltered
 
     def first_memory(self, n: int, params) -> np.ndarray:
@@ -98,3 +103,23 @@ class Law:
         """What step receives, from a scenario."""
         section = self.section(scenario)
         return section if self.params is None else self.params(scenario, section)
+
+
+FILTER_PREFIX = "cbf_"
+# Every law this process knows, by name: the registered ones (core.laws fills it) and
+# those loaded from a file of one's own (laws.law_from_file).
+KNOWN: dict[str, Law] = {}
+
+
+def with_safety_filter(name: str, law: Law) -> Law:
+    """The law through the CBF safety filter, under `name`; its parameters are the law's."""
+    return dataclasses.replace(law, name=name, filters=law.name)
+
+
+def find_law(name: str) -> Law | None:
+    """The law of a scenario's controller.law, or None: a known name, or cbf_NAME for a
+    known law NAME that is not itself filtered."""
+    if name in KNOWN:
+        return KNOWN[name]
+    base = KNOWN.get(name.removeprefix(FILTER_PREFIX)) if name.startswith(FILTER_PREFIX) else None
+    return with_safety_filter(name, base) if base is not None and base.filters is None else None

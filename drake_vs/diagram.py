@@ -223,13 +223,19 @@ CHECK_EVERY = 50  # ticks: the most simulated between two checks (those past the
 
 
 def simulate(
-    scenario: Scenario, should_stop=None, meshcat: Meshcat | None = None, realtime_rate=0.0, until_settled=False
+    scenario: Scenario,
+    should_stop=None,
+    meshcat: Meshcat | None = None,
+    realtime_rate=0.0,
+    until_settled=False,
+    built=None,
 ) -> Trajectory:
     """Runs the scenario's diagram for its duration, or until should_stop() returns True
     or the carrier stops following. With a meshcat, the run is drawn there, paced at
     realtime_rate times real time (0: as fast as possible). until_settled: the run also
     ends once the servo has been converged, or holding with no occlusion to come, for the
-    scenario's controller.settle_time.
+    scenario's controller.settle_time. built, if given, is called with the ServoDiagram
+    once it is built, before the run.
 
     The simulator runs a few ticks at a time (at most CHECK_EVERY, and no more than
     WALL_PER_CHECK of wall time), with no Python callback between ticks; after each
@@ -240,6 +246,8 @@ def simulate(
         simulator = Simulator(servo.diagram)
     except RuntimeError as e:  # a setting Drake refuses only once the systems are made
         raise ScenarioError(f"the diagram could not be built: {drake_message(e)}") from None
+    if built is not None:
+        built(servo)
     simulator.set_target_realtime_rate(realtime_rate)
     context = simulator.get_context()
     stop = should_stop or (lambda: False)

@@ -25,10 +25,12 @@ from pydrake.math import RigidTransform, RotationMatrix
 from drake_vs.carriers.renderer import check_renderer
 from drake_vs.core.camera import project
 from drake_vs.core.laws import NAMES
+from drake_vs.core.rotation import rotation_from_exponential
 from drake_vs.diagram import simulate
+from drake_vs.policy import POLICY, load_policy, policy_reference, run_policy
 from drake_vs.results.report import write_report
 from drake_vs.results.summary import summarize
-from drake_vs.results.table import DIMENSIONS, GrowingTable, read_table, row_key
+from drake_vs.results.table import DIMENSIONS, MOTION_COLUMNS, GrowingTable, read_table, row_key
 from drake_vs.results.writing import write_file_atomically
 from drake_vs.scenario.checks import (
     MAX_HAND_EYE_ROTATION,
@@ -42,6 +44,7 @@ from drake_vs.scenario.checks import (
 from drake_vs.scenario.files import check_unquoted_numbers, parse_yaml, read_text, regular_file
 from drake_vs.scenario.schema import (
     HandEyeErrorConfig,
+    InitialCameraConfig,
     OcclusionConfig,
     Scenario,
     hand_eye_transform,
@@ -75,6 +78,13 @@ class SweepConfig:
     stop_error: float | None = None  # override the base scenario's
     settle_time: float = 2.0  # overrides controller.settle_time: a trial ends once converged this long [s]
     start: StartConfig = field(default_factory=StartConfig)
+    # Fixed starts in place of random ones: start k is starts[k] (X_WC: rotation as
+    # exponential coordinates [rad], position [m]), and trials must be their number. Each
+    # is checked as a random draw is (in view, reached by the robot with room).
+    starts: list[InitialCameraConfig] | None = None
+    # A policy scored as the law named `policy` (drake_vs.policy): "module:callable", or
+    # "file.py:callable" relative to the sweep file; it maps an observation to a camera twist.
+    policy: str = ""
     # Sweep dimensions: every combination of these values is run for every start and law.
     # Every other setting of the base scenario is kept: a dimension left out is the base's.
     # The dimensions (results.table.DIMENSIONS), in the order of the table's columns.
@@ -122,13 +132,14 @@ class Trial:
         return (self.index, self.law, *(getattr(self, name) for name in DIMENSIONS))
 
 
-def load_sweep(path) -> tuple[SweepConfig, dict[str, Scenario]]:
-    """Reads a sweep file and its base scenario; raises ScenarioError naming the problem.
+def load_sweep(path, text: str | None = None) -> tuple[SweepConfig, dict[str, Scenario]]:
+    """Reads a sweep file (or its text, as it would be at path) and its base scenario;
+    raises ScenarioError naming the problem.
     The sweep is returned with every dimension given (a dimension it leaves out holds
     the base's value), as it is run and recorded, and its bases: {robot: the base
     scenario with that robot} for each of sweep.robots, or {"": the base}."""
     path = Path(path)
-    text = read_text(path, "sweep file")
+    text = read_text(path, "sweep file") if text is None else text
     check_unquoted_numbers(path, SweepConfig, parse_yaml(path, text))
     try:
         sweep = yaml_load_typed(schema=SweepConfig, data=text)
@@ -140,6 +151,8 @@ def load_sweep(path) -> tuple[SweepConfig, dict[str, Scenario]]:
         _check_sweep_values(dataclasses.replace(sweep, **{name: getattr(sweep, name) or [0.0] for name in FROM_BASE}))
     except ScenarioError as e:
         raise ScenarioError(f"{path}: {e}") from None
+    if sweep.policy or POLICY in sweep.laws:
+        _check_policy(path, sweep)
     base = load_scenario(path.parent / sweep.base)
     with_base_values(sweep, base)
     bases = {"": base} if sweep.robots is None else {name: _with_robot(path, base, name) for name in sweep.robots}
@@ -152,6 +165,12 @@ def load_sweep(path) -> tuple[SweepConfig, dict[str, Scenario]]:
             raise ScenarioError(f"{path}: the base scenario: {e}") from None
     if max(sweep.lost_points) > len(base.points()):
         raise ScenarioError(f"{path}: lost_points exceeds the number of target points")
+    for index in range(len(sweep.starts or ())):  # every fixed start, before any worker starts
+        for name, base_of_robot in bases.items():
+            try:
+                sample_start(base_of_robot, sweep, index)
+            except ScenarioError as e:
+                raise ScenarioError(f"{path}: {e}{' on ' + name if name else ''}") from None
     # Every law and dimension value on the first start: what the overrides make of the
     # base scenario is checked here, before any worker starts.
     for trial in trials(sweep, limit=1):
@@ -161,6 +180,18 @@ def load_sweep(path) -> tuple[SweepConfig, dict[str, Scenario]]:
         except ScenarioError as e:
             raise ScenarioError(f"{path}: trial {trial.index} ({trial.law}): {e}") from None
     return sweep, bases
+
+
+def _check_policy(path: Path, sweep: SweepConfig) -> None:
+    """A sweep's policy and its law named policy go together, and the policy loads; its
+    file (file.py:callable) is made absolute, so that a worker finds it."""
+    if not sweep.policy or POLICY not in sweep.laws:
+        raise ScenarioError(f"{path}: a policy is scored as the law {POLICY!r}: give both policy and that law")
+    sweep.policy = policy_reference(sweep.policy, path.parent)
+    try:
+        load_policy(sweep.policy)
+    except ValueError as e:
+        raise ScenarioError(f"{path}: policy: {e}") from None
 
 
 def _with_robot(path: Path, base: Scenario, name: str) -> Scenario:
@@ -192,6 +223,11 @@ def _check_sweep_values(sweep: SweepConfig) -> None:
             raise ScenarioError(f"{name} lists a value twice: {values}")
         if name != "laws" and min(values) < 0:
             raise ScenarioError(f"{name} must be non-negative (perturbations), got {values}")
+    if sweep.starts is not None and len(sweep.starts) != sweep.trials:
+        raise ScenarioError(f"trials must be the number of starts ({len(sweep.starts)}), got {sweep.trials}")
+    for k, start in enumerate(sweep.starts or ()):
+        if len(start.rotation) != 3 or len(start.position) != 3:
+            raise ScenarioError(f"starts[{k}] needs a rotation and a position of 3 numbers each")
     if len(sweep.start.distance) != 2:
         raise ScenarioError("start.distance must be [low, high]")
     low, high = sweep.start.distance
@@ -244,16 +280,25 @@ def with_base_values(sweep: SweepConfig, base: Scenario) -> SweepConfig:
 
 
 def sample_start(base: Scenario, sweep: SweepConfig, index: int) -> RigidTransform:
-    """The start X_WC of trial `index`: a random rotation and distance, accepted only when
-    every point is in front of the camera and inside the image (the true camera's too,
-    at each of the sweep's hand-eye errors), and, with a robot, when the robot reaches
-    it with room to move (MAX_REACH_DRAWS of them at most)."""
+    """The start X_WC of trial `index`: the sweep's fixed start, or a random rotation and
+    distance, accepted only when every point is in front of the camera and inside the
+    image (the true camera's too, at each of the sweep's hand-eye errors), and, with a
+    robot, when the robot reaches it with room to move (MAX_REACH_DRAWS of them at
+    most). A fixed start that is not so is a ScenarioError."""
     rng = np.random.default_rng([sweep.seed, index])
     p_WP, K = base.points(), base.K()
     centroid = p_WP.mean(axis=0)
     bands = base.bands()
     mounts = [hand_eye_transform(_hand_eye(sweep, index, size)) for size in sweep.hand_eye_error]
-    reaches = _reach_check(base) if base.robot is not None else None
+    reaches = reach_check(base) if base.robot is not None else None
+    if sweep.starts is not None:
+        start = sweep.starts[index]
+        X_WC = RigidTransform(rotation_from_exponential(start.rotation), start.position)
+        if not all(_in_view(p_WP, X_WC @ X_CT, K, bands) for X_CT in mounts):
+            raise ScenarioError(f"start {index}: a point is outside the image or behind the camera")
+        if reaches is not None and not reaches(X_WC):
+            raise ScenarioError(f"start {index}: the robot does not reach it with room to move")
+        return X_WC
     tried = 0
     for _ in range(MAX_DRAWS):
         axis = rng.normal(size=3)
@@ -281,7 +326,7 @@ def _in_view(p_WP: np.ndarray, X_WC: RigidTransform, K: np.ndarray, bands) -> bo
     return bool(np.all(depths > 0) and np.all(bands.distances(pixels) >= 0))
 
 
-def _reach_check(base: Scenario):
+def reach_check(base: Scenario):
     """reaches(X_WC): whether the base's robot places its camera at X_WC with room to move
     (carriers.arm.reaches_with_room)."""
     from drake_vs.carriers.arm import make_arm_plant, reaches_with_room
@@ -352,8 +397,13 @@ def trial_scenario(base: Scenario, sweep: SweepConfig, trial: Trial) -> Scenario
 def run_trial(base: Scenario, sweep: SweepConfig, trial: Trial) -> dict:
     """Simulates one trial and returns its row (see COLUMNS)."""
     scenario = trial_scenario(base, sweep, trial)
-    summary = summarize(simulate(scenario, until_settled=True), scenario)
+    if trial.law == POLICY:
+        trajectory = run_policy(scenario, load_policy(sweep.policy))
+    else:
+        trajectory = simulate(scenario, until_settled=True)
+    summary = summarize(trajectory, scenario)
     centroid = scenario.points().mean(axis=0)
+    straight = summary["straight_line_length"]
     return {
         "trial": trial.index,
         "law": trial.law,
@@ -364,7 +414,7 @@ def run_trial(base: Scenario, sweep: SweepConfig, trial: Trial) -> dict:
         "converged": summary["converged"],
         "time_to_converge": summary["time_to_converge"],
         "min_margin_px": summary["min_margin_px"],
-        "path_ratio": summary["path_length"] / summary["straight_line_length"],
+        "path_ratio": summary["path_length"] / straight if straight > 0 else math.nan,  # a pure rotation has none
         "max_distance_to_target": summary["max_distance_to_target"],
         "final_position_error": summary["final_position_error"],
         "final_rotation_error": summary["final_rotation_error"],
@@ -377,6 +427,7 @@ def run_trial(base: Scenario, sweep: SweepConfig, trial: Trial) -> dict:
         "peak_joint_speed": summary["peak_joint_speed"],
         "peak_joint_acceleration": summary["peak_joint_acceleration"],
         "path_room": summary["path_room"],
+        **{name: summary[name] for name in MOTION_COLUMNS},
         "wall_time": summary["wall_time"],
     }
 
@@ -409,12 +460,12 @@ def _same_sweep(recorded: bytes, resolved_text: str) -> bool:
     return resolved_sweep_text(with_base_values(sweep, base), {"": base}) == resolved_text
 
 
-def check_sweep(sweep_path, out_dir) -> tuple[SweepConfig, dict[str, Scenario]]:
+def check_sweep(sweep_path, out_dir, text: str | None = None) -> tuple[SweepConfig, dict[str, Scenario]]:
     """Every check of a sweep into out_dir that can fail before a trial runs: the sweep
-    file and the scenario of every law and dimension value (load_sweep), the output
+    file (or its text) and the scenario of every law and dimension value (load_sweep), the output
     folder (check_sweep_folder) and its table (read strictly), and that the table is this
     sweep's. Raises ScenarioError naming the problem."""
-    sweep, bases = load_sweep(sweep_path)
+    sweep, bases = load_sweep(sweep_path, text)
     out_dir = Path(out_dir)
     resolved_text = resolved_sweep_text(sweep, bases)
     check_sweep_folder(out_dir, resolved_text)

@@ -32,6 +32,14 @@ def parse_args(argv):
     parser.add_argument("sweep", help="sweep YAML, or the name of a shipped one (e.g. sweep_global)")
     parser.add_argument("--out", required=True, help="output folder: results.csv, report.md, figures/")
     parser.add_argument("--trials", type=positive(int), help="run only the first N starts (a quick look)")
+    add_worker_arguments(parser)
+    args = parser.parse_args(argv)
+    args.out_path = output_path(args.out)
+    return args
+
+
+def add_worker_arguments(parser) -> None:
+    """--workers, or --scheduler and its timeouts: where the runs go."""
     parser.add_argument(
         "--workers", type=positive(int, at_most=MAX_WORKERS), default=2, help="local worker processes (default 2)"
     )
@@ -46,11 +54,8 @@ def parse_args(argv):
         "--worker-timeout",
         type=positive(at_most=86400.0),
         default=60.0,
-        help="seconds the sweep waits while the scheduler has no worker, at the start or later (default 60)",
+        help="seconds the command waits while the scheduler has no worker, at the start or later (default 60)",
     )
-    args = parser.parse_args(argv)
-    args.out_path = output_path(args.out)
-    return args
 
 
 def _ignore_stop_signals():
@@ -161,8 +166,13 @@ def _close_client(client) -> None:
         pass
 
 
-def main(argv=None) -> int:
-    args = parse_args(argv)
+def run_on_workers(prog: str, args, check, job, kept: Path, noun: str = "trials"):
+    """(exit status, result) of a command that runs on workers: check() makes the checks
+    that can fail before any worker starts and returns what job takes; job(checked,
+    executor, progress, health) runs, on local processes (--workers) or a Dask cluster
+    (--scheduler), with a progress bar of runs. Bad input, a lost cluster or a failed
+    run: one line, status 2; Ctrl-C or SIGTERM: one line, 130 or 143. Either way the
+    finished runs (`noun`) are kept, in `kept` (which the line names once any has run)."""
     stops = StopRequest()
     previous = {signum: signal.signal(signum, stops.handle) for signum in STOP_SIGNALS}
     pool = client_close = None
@@ -170,11 +180,7 @@ def main(argv=None) -> int:
     try:
         from tqdm import tqdm
 
-        from drake_vs.scenario.shipped import resolve
-        from drake_vs.sweep import check_sweep, run_sweep
-
-        sweep = str(resolve(args.sweep))
-        check_sweep(sweep, args.out_path)  # bad input fails here, before any worker starts
+        checked = check()  # bad input fails here, before any worker starts
         if args.scheduler:
             executor, client_close, health = _dask_executor(args.scheduler, args.scheduler_timeout, args.worker_timeout)
         else:
@@ -183,15 +189,12 @@ def main(argv=None) -> int:
 
         def progress(done, total):
             if not bars:  # made at the first row; erased when closed, so that an error stays one line
-                bars.append(tqdm(unit="trial", desc="trials", file=sys.stderr, leave=False))
+                bars.append(tqdm(unit=noun.removesuffix("s"), desc=noun, file=sys.stderr, leave=False))
             bars[0].total = total
             bars[0].n = done
             bars[0].refresh()
 
-        command = " ".join(["drake-vs-sweep", *(argv if argv is not None else sys.argv[1:])])
-        table = run_sweep(
-            sweep, args.out_path, executor, limit=args.trials, progress=progress, command=command, health=health
-        )
+        result = job(checked, executor, progress, health)
         finished = True
     except (ScenarioError, OSError, Interrupted) as e:
         stops.silence()
@@ -199,14 +202,14 @@ def main(argv=None) -> int:
             bar.close()
         if isinstance(e, Interrupted):
             what, status = STOP_SIGNALS[stops.received[0]]
-            print(one_line(f"{PROG}: {what}; finished trials are in {Path(args.out) / 'results.csv'}"), file=sys.stderr)
-            return status
+            print(one_line(f"{prog}: {what}; finished {noun} are in {kept}"), file=sys.stderr)
+            return status, None
         if isinstance(e, ScenarioError):
-            kept = f"; finished trials are in {Path(args.out) / 'results.csv'}" if bars else ""
-            print(one_line(f"{PROG}: error: {e}{kept}"), file=sys.stderr)
+            where = f"; finished {noun} are in {kept}" if bars else ""
+            print(one_line(f"{prog}: error: {e}{where}"), file=sys.stderr)
         else:
-            print(one_line(f"{PROG}: error: {args.out}: {e.strerror or e}"), file=sys.stderr)
-        return 2
+            print(one_line(f"{prog}: error: {args.out}: {e.strerror or e}"), file=sys.stderr)
+        return 2, None
     finally:
         stops.silence()
         for bar in bars:
@@ -216,6 +219,31 @@ def main(argv=None) -> int:
         if client_close is not None:
             client_close()
         restore_signals(stops, previous)
+    return 0, result
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    command = " ".join(["drake-vs-sweep", *(argv if argv is not None else sys.argv[1:])])
+
+    def check():
+        from drake_vs.scenario.shipped import resolve
+        from drake_vs.sweep import check_sweep
+
+        sweep = str(resolve(args.sweep))
+        check_sweep(sweep, args.out_path)
+        return sweep
+
+    def job(sweep, executor, progress, health):
+        from drake_vs.sweep import run_sweep
+
+        return run_sweep(
+            sweep, args.out_path, executor, limit=args.trials, progress=progress, command=command, health=health
+        )
+
+    status, table = run_on_workers(PROG, args, check, job, kept=Path(args.out) / "results.csv")
+    if status:
+        return status
     report = Path(args.out) / "report.md"
     print(f"{table}\n{report}")
     print(report.read_text().split("\n\n")[2])

@@ -15,6 +15,7 @@ def test_the_wheel_runs_the_main_command_from_a_fresh_venv(tmp_path):
     (wheel,) = wheels.glob("drake_vs-*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
     assert {"drake_vs/diagrams/example2.yaml", "drake_vs/diagrams/sweep_global.yaml"} <= names
+    assert "drake_vs/diagrams/benchmark.yaml" in names
     models = ("pa10/pa10.urdf", "arm7/arm7.urdf", "marker/icosphere.obj")
     assert {f"drake_vs/carriers/models/{m}" for m in models} <= names
     venv = tmp_path / "venv"

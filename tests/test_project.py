@@ -32,7 +32,8 @@ def test_results_and_reports_import_no_simulator():
     neither the builder, nor the systems or carriers, nor Drake's Simulator. (Drake's
     framework itself comes in with MultibodyPlantConfig, which the schema nests.)"""
     code = (
-        "import sys; import drake_vs.results.report, drake_vs.results.summary, drake_vs.results.writing; "
+        "import sys; import drake_vs.results.report, drake_vs.results.summary, drake_vs.results.writing, "
+        "drake_vs.results.benchmark_report; "
         "print(sorted(m for m in sys.modules if m.startswith(('drake_vs.diagram', 'drake_vs.systems', "
         "'drake_vs.carriers', 'pydrake.systems.analysis'))))"
     )

@@ -34,7 +34,7 @@ def small_sweep(tmp_path):
 
 
 def _without_wall_time(rows):
-    return [{k: v for k, v in row.items() if k != "wall_time"} for row in rows]
+    return [{k: v for k, v in row.items() if k not in ("wall_time", "wall_time_per_tick")} for row in rows]
 
 
 def test_sampled_starts_are_feasible_and_reproducible():
@@ -193,6 +193,7 @@ def test_a_table_with_other_columns_is_refused_and_left_untouched(small_sweep, t
     "earlier",
     EARLIER_COLUMNS,
     ids=[
+        "before the benchmark's figures",
         "before the arm's previewed room",
         "before the arm's columns",
         "before the camera's chain",
@@ -219,6 +220,8 @@ def test_a_table_of_earlier_columns_is_resumed_and_migrated(small_sweep, tmp_pat
     assert (out / "results.csv").read_text().splitlines()[0].split(",") == COLUMNS
     kept = [{name: row[name] for name in earlier if name != "wall_time"} for row in resumed[:7]]
     assert kept == [{name: row[name] for name in earlier if name != "wall_time"} for row in reference[:7]]
+    if "image_path_px" not in earlier:
+        assert all(row["image_path_px"] == row["time_to_5_percent"] == "" for row in resumed[:7])  # not measured
     if "max_frame_age" not in earlier:
         assert all(row["max_frame_age"] == "" for row in resumed[:7])  # not measured by the earlier version
     assert all(row["robot"] == row["robot_status"] == "" for row in resumed[:7])  # the base's free-flying camera

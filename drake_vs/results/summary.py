@@ -48,14 +48,17 @@ def summarize(trajectory: Trajectory, scenario: Scenario) -> dict:
     last_second = tr.time >= duration - 1.0
     pixel_error = np.linalg.norm(tr.image_points - s.desired_pixels(), axis=2).mean(axis=1)
     switches = count_switches(tr.state)
+    speeds = {name: _largest_norm(twist) for name, twist in (("rotation", tr.omega), ("translation", tr.v))}
     return {
         "law": s.controller.law,
         "converged": since is not None,
         "time_to_converge": float(tr.time[since]) if since is not None else None,
+        "time_to_5_percent": time_to_fraction(tr.time, pixel_error, 0.05),
         "stop_threshold": spec.stop_threshold,
         "fov_kept": bool(np.all(margins >= 0)),
         "min_margin_px": float(margins.min()),
         "max_tick_shift_px": max_shift,
+        "image_path_px": float(shifts.sum(axis=0).mean()) if shifts.size else 0.0,
         "max_latency_shift_px": float(spans.max()) if spans.size else 0.0,
         "assumption_1_held": bool((spans.max() if spans.size else 0.0) <= tick_motion_bound(spec)[1]),
         "ticks": {mode.name: int(np.count_nonzero(tr.state == mode)) for mode in Mode},
@@ -69,6 +72,8 @@ def summarize(trajectory: Trajectory, scenario: Scenario) -> dict:
         "final_rotation_error": float(rotation_angles(tr.camera_rotation[-1])),
         "settled_image_error_px": float(pixel_error[last_second].mean()),
         **camera_chain_figures(tr, s, spec.period),
+        "peak_rotation_speed": speeds["rotation"],
+        "peak_translation_speed": speeds["translation"],
         **command_figures(tr, spec.period),
         "simulated_time": duration,
         "robot_status": CarrierStatus(tr.arm.robot_status).name.lower() if tr.arm else None,
@@ -76,7 +81,15 @@ def summarize(trajectory: Trajectory, scenario: Scenario) -> dict:
         **arm_figures(tr, spec.period),
         "wall_time": tr.wall_time,
         "realtime_factor": duration / tr.wall_time if tr.wall_time > 0 else None,
+        "wall_time_per_tick": tr.wall_time / len(tr.time) if len(tr.time) else 0.0,
     }
+
+
+def time_to_fraction(time: np.ndarray, error: np.ndarray, fraction: float) -> float | None:
+    """The first time [s] at which the error is at most `fraction` of its first value (of
+    the true mean pixel error: the image's own measure of progress); None if never."""
+    reached = np.flatnonzero(error <= fraction * error[0]) if len(error) else ()
+    return float(time[reached[0]]) if len(reached) else None
 
 
 def command_figures(tr: Trajectory, period: float) -> dict:

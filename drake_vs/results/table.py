@@ -29,23 +29,38 @@ CHAIN_DIMENSIONS = ("latency", "frame_drop", "outliers")  # the camera's chain: 
 CHAIN_COLUMNS = ("wrong_matches_accepted", "max_frame_age")
 ARM_DIMENSIONS = ("robot", "hand_eye_error")  # the arm: added with its columns
 ARM_COLUMNS = ("robot_status", "peak_joint_speed", "peak_joint_acceleration", "path_room")
+# The benchmark's figures of a run (results.summary): added with their columns.
+MOTION_COLUMNS = (
+    "time_to_5_percent",
+    "image_path_px",
+    "peak_rotation_speed",
+    "peak_translation_speed",
+    "peak_commanded_acceleration_rotation",
+    "peak_commanded_acceleration_translation",
+    "peak_commanded_jerk_rotation",
+    "peak_commanded_jerk_translation",
+    "wall_time_per_tick",
+)
 COLUMNS = (
     ["trial", "law", *DIMENSIONS, "start_angle_deg", "start_distance"]
     + ["fov_kept", "converged", "time_to_converge", "min_margin_px", "path_ratio", "max_distance_to_target"]
     + ["final_position_error", "final_rotation_error", "settled_image_error_px", "switches", *CHAIN_COLUMNS]
     + [f"ticks_{mode.name}" for mode in Mode]
-    + [*ARM_COLUMNS, "wall_time"]
+    + [*ARM_COLUMNS, *MOTION_COLUMNS, "wall_time"]
 )
 # The columns of earlier tables, each read with 0 in the columns it lacks (its sweep had
 # no such modes, a perfect camera's chain: no latency, loss or wrong match, and the base's
 # carrier, calibrated) and written back with this version's columns when a sweep resumes
-# it: before the arm's previewed room (empty: not measured), before the arm's columns,
-# before the camera's chain too, and before the CBF laws' modes too.
+# it: before the benchmark's figures of a run and the arm's previewed room (both empty:
+# not measured), before the arm's columns, before the camera's chain too, and before
+# the CBF laws' modes too.
 ADDED_MODES = (Mode.FILTERED, Mode.FALLBACK)
-_BEFORE_PATH_ROOM = [name for name in COLUMNS if name != "path_room"]
+_BEFORE_MOTION = [name for name in COLUMNS if name not in MOTION_COLUMNS]
+_BEFORE_PATH_ROOM = [name for name in _BEFORE_MOTION if name != "path_room"]
 _BEFORE_ARM = [name for name in COLUMNS if name not in (*ARM_DIMENSIONS, *ARM_COLUMNS)]
 _BEFORE_CHAIN = [name for name in _BEFORE_ARM if name not in (*CHAIN_DIMENSIONS, *CHAIN_COLUMNS)]
 EARLIER_COLUMNS = (
+    _BEFORE_MOTION,
     _BEFORE_PATH_ROOM,
     _BEFORE_ARM,
     _BEFORE_CHAIN,
@@ -54,8 +69,10 @@ EARLIER_COLUMNS = (
 MAX_LINE = 4096  # characters: a row is a few hundred
 _INTEGERS = {"trial", "lost_points", "switches", "wrong_matches_accepted", *(f"ticks_{mode.name}" for mode in Mode)}
 _BOOLEANS = {"fov_kept", "converged"}
-# Empty when the trial did not converge, had no frame, or no arm.
+# Empty when the trial did not converge (or reach 5 % of its first image error), had no
+# frame, or no arm, or for a trial run before its column was.
 _OPTIONAL = {"time_to_converge", "max_frame_age", "peak_joint_speed", "peak_joint_acceleration", "path_room"}
+_OPTIONAL |= set(MOTION_COLUMNS)
 _ROBOT_STATUSES = ("", *(status.name.lower() for status in CarrierStatus))  # empty: no arm
 _ROBOT_NAME = re.compile(r"[^\x00-\x1f,\"]*")  # a scenario file's name as the sweep lists it; empty: the base's
 _UNBOUNDED = {"path_ratio", "min_margin_px"}  # nan (no straight line) or -inf (behind the camera) can be true

@@ -15,16 +15,19 @@ from drake_vs.scenario.schema import Scenario
 
 class MarkerDetector(LeafSystem):
     """Input ``color_image`` (ImageRgba8U); output ``detections`` (3n): the n markers
-    found in it (core.detection.detect_markers), one Python callback per image."""
+    found in it (core.detection.detect_markers), one Python callback per image. `image`
+    is the last image it looked at (the simulation's own, valid until the next one)."""
 
     def __init__(self, n: int):
         super().__init__()
         self._n = n
         self._image = self.DeclareAbstractInputPort("color_image", AbstractValue.Make(ImageRgba8U()))
         self.DeclareVectorOutputPort("detections", 3 * n, self._detect)
+        self.image: ImageRgba8U | None = None
 
     def _detect(self, context, output):
-        output.SetFromVector(detect_markers(self._image.Eval(context).data, self._n))
+        self.image = self._image.Eval(context)
+        output.SetFromVector(detect_markers(self.image.data, self._n))
 
 
 class FrameKeeper(LeafSystem):

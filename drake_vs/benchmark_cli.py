@@ -1,0 +1,82 @@
+"""The benchmark command: drake-vs-benchmark [BENCHMARK.yaml] --out DIR [--quick]
+[--laws A,B] [--policy module:callable] [--workers N | --scheduler ADDRESS]."""
+
+import sys
+from pathlib import Path
+
+from drake_vs.command_line import OneLineParser, output_path
+from drake_vs.sweep_cli import add_worker_arguments, run_on_workers
+
+PROG = "drake-vs-benchmark"
+
+
+def parse_args(argv):
+    parser = OneLineParser(
+        prog=PROG,
+        description=(
+            "Run the field-of-view servoing benchmark: every law on canonical tasks (rotations about and across "
+            "the optical axis, translations, the paper's examples), on random starts and on perturbed variants. "
+            "Writes BENCHMARK.md (a table per family of tasks, laws as columns, the best in bold), benchmark.csv "
+            "(every run) and heatmap.png; a run that is stopped resumes where it was with the same command."
+        ),
+    )
+    parser.add_argument(
+        "benchmark", nargs="?", default="benchmark", help="benchmark YAML, or a shipped one's name (default: benchmark)"
+    )
+    parser.add_argument("--out", required=True, help="output folder: BENCHMARK.md, benchmark.csv, heatmap.png, sweeps/")
+    parser.add_argument("--quick", action="store_true", help="the file's quick selection: a few tasks, in minutes")
+    parser.add_argument("--laws", type=_names, help="comma-separated laws in place of the file's (e.g. switching,ibvs)")
+    parser.add_argument(
+        "--policy",
+        metavar="MODULE:CALLABLE",
+        default="",
+        help=(
+            "also score a policy, as the law named 'policy': a callable that maps an observation (a dict of the "
+            "points' pixels and visibility, the desired view and K_hat; see drake_vs.policy) to a camera twist "
+            "[omega; v] (rad/s, m/s), as the Gymnasium environment drake_vs.gym steps it; MODULE is importable, "
+            "or a file.py"
+        ),
+    )
+    add_worker_arguments(parser)
+    args = parser.parse_args(argv)
+    args.out_path = output_path(args.out)
+    return args
+
+
+def _names(text: str) -> list[str]:
+    names = [name.strip() for name in text.split(",")]
+    if not all(names):
+        raise ValueError(text)
+    return names
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    command = " ".join([PROG, *(argv if argv is not None else sys.argv[1:])])
+
+    def check():
+        from drake_vs.benchmark import check_benchmark
+        from drake_vs.policy import policy_reference
+        from drake_vs.scenario.shipped import resolve
+
+        path = resolve(args.benchmark)
+        policy = policy_reference(args.policy, Path.cwd()) if args.policy else ""
+        check_benchmark(path, args.out_path, args.quick, args.laws, policy)
+        return path, policy
+
+    def job(checked, executor, progress, health):
+        from drake_vs.benchmark import run_benchmark
+
+        path, policy = checked
+        return run_benchmark(path, args.out_path, executor, args.quick, args.laws, policy, progress, health, command)
+
+    status, _ = run_on_workers(PROG, args, check, job, kept=Path(args.out) / "sweeps", noun="runs")
+    if status:
+        return status
+    out = Path(args.out)
+    print(f"{out / 'BENCHMARK.md'}\n{out / 'benchmark.csv'}\n{out / 'heatmap.png'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,4 +1,4 @@
-# A law of one's own (README, "Writing your own law"): saturated_ibvs.py, IBVS with its
+# A law of one's own (docs/laws.md, "Writing your own law"): saturated_ibvs.py, IBVS with its
 # twist saturated, on the target of Chesi et al.'s examples.
 camera:
   width: 320                  # px

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Simulates a scenario file: python diagrams/simulate.py [SCENARIO.yaml] [--out DIR] [--law LAW] [--duration S].
 
-Writes DIR/trajectory.npz, DIR/summary.json and DIR/figures/*.png (see README).
+Writes DIR/trajectory.npz, DIR/summary.json and DIR/figures/*.png (see docs/simulating.md).
 """
 
 import sys

@@ -4,7 +4,7 @@
 python diagrams/sweep.py SWEEP.yaml --out DIR [--trials N] [--workers N] [--scheduler ADDRESS]
 
 Writes DIR/results.csv (one row per trial, appended as trials finish; an interrupted
-sweep resumes), DIR/report.md and DIR/figures/*.png (see README).
+sweep resumes), DIR/report.md and DIR/figures/*.png (see docs/sweeps.md).
 """
 
 import sys

@@ -57,20 +57,20 @@ class TaskConfig:
 class RandomStartsConfig:
     """General motion: random starts drawn as the global sweep draws them."""
 
-    family: str = "general motion"
-    base: str = "example2.yaml"
-    starts: int = 300
-    start: StartConfig = field(default_factory=StartConfig)
+    family: str = "general motion"  # the table they are reported in
+    base: str = "example2.yaml"  # scenario (relative to the benchmark file)
+    starts: int = 300  # how many
+    start: StartConfig = field(default_factory=StartConfig)  # how they are drawn, as a sweep draws them
 
 
 @dataclass
 class VariantConfig:
     """The fixed tasks run again with one perturbation (None: the base's value)."""
 
-    name: str = ""
-    pixel_noise: float | None = None  # px
+    name: str = ""  # a name of letters, digits and _ (unique; not nominal)
+    pixel_noise: float | None = None  # [px]
     intrinsics_error: float = 0.0  # K_hat off by up to +-this fraction, drawn per task
-    latency: float | None = None  # s
+    latency: float | None = None  # [s]
     frame_drop: float | None = None  # fraction of frames lost
     outliers: float | None = None  # fraction of wrong matches
     # Another scene in place of a task's base (an arm's: its target scaled, its robot):
@@ -82,22 +82,24 @@ class VariantConfig:
 class QuickConfig:
     """What --quick runs: a few tasks, the first random starts, some variants."""
 
-    tasks: list[str] = field(default_factory=list)
+    tasks: list[str] = field(default_factory=list)  # the tasks' names
     random_starts: int = 10  # the first of random.starts (at most all of them)
-    variants: list[str] = field(default_factory=list)
+    variants: list[str] = field(default_factory=list)  # the variants' names
 
 
 @dataclass
 class BenchmarkConfig:
-    laws: list[str] = field(default_factory=lambda: ["switching"])
-    seed: int = 0
-    duration: float = 300.0  # s per run at most
-    stop_error: float = 2e-4  # normalised units: converged below this (in place of each base's)
-    settle_time: float = 2.0  # s: converged this long ends a run
-    tasks: list[TaskConfig] = field(default_factory=list)
-    random: RandomStartsConfig = field(default_factory=RandomStartsConfig)
-    variants: list[VariantConfig] = field(default_factory=list)
-    quick: QuickConfig = field(default_factory=QuickConfig)
+    """A benchmark file: what drake-vs-benchmark runs."""
+
+    laws: list[str] = field(default_factory=lambda: ["switching"])  # each runs every task: names, cbf_NAME
+    seed: int = 0  # of the random starts and the perturbations
+    duration: float = 300.0  # a run's longest [s]
+    stop_error: float = 2e-4  # converged below this image error, in place of each base's [normalised units]
+    settle_time: float = 2.0  # converged this long ends a run [s]
+    tasks: list[TaskConfig] = field(default_factory=list)  # the fixed starts
+    random: RandomStartsConfig = field(default_factory=RandomStartsConfig)  # general motion
+    variants: list[VariantConfig] = field(default_factory=list)  # the fixed tasks again, perturbed
+    quick: QuickConfig = field(default_factory=QuickConfig)  # what --quick runs
 
 
 NOMINAL = "nominal"  # the variant name of the tasks as given

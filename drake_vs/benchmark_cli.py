@@ -21,9 +21,13 @@ def parse_args(argv):
         ),
     )
     parser.add_argument(
-        "benchmark", nargs="?", default="benchmark", help="benchmark YAML, or a shipped one's name (default: benchmark)"
+        "benchmark",
+        nargs="?",
+        default="benchmark",
+        help="benchmark YAML, or a shipped one's name (default: benchmark; --list)",
     )
-    parser.add_argument("--out", required=True, help="output folder: BENCHMARK.md, benchmark.csv, heatmap.png, sweeps/")
+    parser.add_argument("--list", action="store_true", help="list the shipped benchmarks, one line each, and exit")
+    parser.add_argument("--out", help="output folder: BENCHMARK.md, benchmark.csv, heatmap.png, sweeps/ (required)")
     parser.add_argument("--quick", action="store_true", help="the file's quick selection: a few tasks, in minutes")
     parser.add_argument("--laws", type=_names, help="comma-separated laws in place of the file's (e.g. switching,ibvs)")
     parser.add_argument(
@@ -39,7 +43,9 @@ def parse_args(argv):
     )
     add_worker_arguments(parser)
     args = parser.parse_args(argv)
-    args.out_path = output_path(args.out)
+    if not args.list and not args.out:
+        parser.error("--out is required (or --list)")
+    args.out_path = output_path(args.out) if args.out else None
     return args
 
 
@@ -52,6 +58,11 @@ def _names(text: str) -> list[str]:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
+    if args.list:
+        from drake_vs.scenario.shipped import listing
+
+        print(listing("benchmark"))
+        return 0
     command = " ".join([PROG, *(argv if argv is not None else sys.argv[1:])])
 
     def check():
@@ -59,7 +70,7 @@ def main(argv=None) -> int:
         from drake_vs.policy import policy_reference
         from drake_vs.scenario.shipped import resolve
 
-        path = resolve(args.benchmark)
+        path = resolve(args.benchmark, "benchmark")
         policy = policy_reference(args.policy, Path.cwd()) if args.policy else ""
         check_benchmark(path, args.out_path, args.quick, args.laws, policy)
         return path, policy

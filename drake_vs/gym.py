@@ -92,7 +92,7 @@ def _benchmark_episodes(path) -> list:
     from drake_vs.scenario.shipped import resolve
     from drake_vs.sweep import trial_scenario, trials, with_base_values
 
-    path = Path(path) if path is not None else resolve("benchmark")
+    path = Path(path) if path is not None else resolve("benchmark", "benchmark")
     episodes = []
     for part in parts(load_benchmark(path), path.parent, laws=[POLICY]):
         base = load_scenario(part.sweep.base)

@@ -21,13 +21,21 @@ PROG = "drake-vs-simulate"
 
 
 def parse_args(argv, laws):
-    parser = OneLineParser(prog=PROG, description="Simulate the switching visual servo on a scenario file.")
+    parser = OneLineParser(
+        prog=PROG,
+        description=(
+            "Simulate a visual servo law on a scenario file (the camera, the target points, the controller and "
+            "the robot) and write trajectory.npz, summary.json and the figures to the output folder. The default "
+            "law, switching, keeps every point in the image (Chesi et al., T-RO 2004)."
+        ),
+    )
     parser.add_argument(
         "scenario",
         nargs="?",
         default=DEFAULT_SCENARIO,
-        help="scenario YAML, or the name of a shipped one (default: example2, the paper's Example 2)",
+        help="scenario YAML, or the name of a shipped one (default: example2, the paper's Example 2; see --list)",
     )
+    parser.add_argument("--list", action="store_true", help="list the shipped scenarios, one line each, and exit")
     parser.add_argument("--out", default="results", help="output folder (default: results)")
     parser.add_argument(
         "--law", choices=laws, help="override controller.law (cbf_NAME: the law NAME through the CBF filter)"
@@ -39,7 +47,12 @@ def parse_args(argv, laws):
     )
     parser.add_argument("--record", metavar="FILE.html", help="save the run as a self-contained Meshcat replay")
     parser.add_argument(
-        "--allow-long", action="store_true", help="allow a run beyond the tick and trajectory-size limits (README)"
+        "--allow-long",
+        action="store_true",
+        help=(
+            "allow a run beyond the limits on its control ticks, its trajectory's size and an arm's plant steps, "
+            "which keep a mistyped duration from filling the disk (a run beyond them is refused, naming them)"
+        ),
     )
     args = parser.parse_args(argv)
     args.out_path = output_path(args.out)
@@ -117,10 +130,13 @@ def _run(argv, stops: StopRequest) -> int:
         from drake_vs.results.writing import check_out_dir, commit_file, write_results
         from drake_vs.scenario import ScenarioError, assumption_1_warning, load_scenario
         from drake_vs.scenario.checks import check_run_length, with_overrides
-        from drake_vs.scenario.shipped import resolve
+        from drake_vs.scenario.shipped import listing, resolve
         from drake_vs.scenario.spec import latency_ticks, servo_spec, tick_motion_bound
 
     args = parse_args(argv, NAMES)
+    if args.list:
+        print(listing("scenario"))
+        return 0
     compile_notice(PROG)  # the checks step the servo core once, which compiles it on a first run
     try:
         scenario_path = resolve(args.scenario)

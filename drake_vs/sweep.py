@@ -57,6 +57,8 @@ MAX_TRIALS = 1_000_000  # random starts in one sweep
 
 @dataclass
 class StartConfig:
+    """How a random start is drawn."""
+
     max_angle_deg: float = 180.0  # rotation angle of R_WC, uniform in [0, max] about a uniform axis [deg]
     distance: list[float] = field(default_factory=lambda: [0.5, 2.0])  # camera to target centroid [m], uniform
     lateral: float = 0.1  # optical axis passes within lateral * distance of the centroid
@@ -64,20 +66,22 @@ class StartConfig:
 
 @dataclass
 class FeatureLossConfig:
-    start: float = 5.0  # s
-    duration: float = 3.0  # s
+    """When the lost_points are hidden."""
+
+    start: float = 5.0  # from [s]
+    duration: float = 3.0  # for [s]
 
 
 @dataclass
 class SweepConfig:
     base: str = "example2.yaml"  # base scenario, relative to the sweep file
     trials: int = 100  # random starts
-    seed: int = 0
-    laws: list[str] = field(default_factory=lambda: list(NAMES))
+    seed: int = 0  # of the starts and the perturbations: trial k of seed s is the same on any worker
+    laws: list[str] = field(default_factory=lambda: list(NAMES))  # run on every start: names, cbf_NAME, one's own
     duration: float | None = None  # override the base scenario's [s]
     stop_error: float | None = None  # override the base scenario's
     settle_time: float = 2.0  # overrides controller.settle_time: a trial ends once converged this long [s]
-    start: StartConfig = field(default_factory=StartConfig)
+    start: StartConfig = field(default_factory=StartConfig)  # how a random start is drawn
     # Fixed starts in place of random ones: start k is starts[k] (X_WC: rotation as
     # exponential coordinates [rad], position [m]), and trials must be their number. Each
     # is checked as a random draw is (in view, reached by the robot with room).
@@ -103,7 +107,7 @@ class SweepConfig:
     # direction, off the robot's model (robot.hand_eye_error); each start draws its own.
     hand_eye_error: list[float] = field(default_factory=lambda: [0.0])
     hand_eye_translation_per_deg: float = 0.005  # m per degree: 1 deg with 5 mm, 3 deg with 15 mm
-    feature_loss: FeatureLossConfig = field(default_factory=FeatureLossConfig)
+    feature_loss: FeatureLossConfig = field(default_factory=FeatureLossConfig)  # when lost_points are hidden
 
 
 # The dimensions a sweep leaves out hold the base scenario's value: camera.NAME.

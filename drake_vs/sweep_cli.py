@@ -28,13 +28,23 @@ WORKER_GRACE = 5.0  # s for a stopped worker process to exit
 
 
 def parse_args(argv):
-    parser = OneLineParser(prog=PROG, description="Run a Monte Carlo sweep of the servo laws over random starts.")
-    parser.add_argument("sweep", help="sweep YAML, or the name of a shipped one (e.g. sweep_global)")
-    parser.add_argument("--out", required=True, help="output folder: results.csv, report.md, figures/")
+    parser = OneLineParser(
+        prog=PROG,
+        description=(
+            "Run a Monte Carlo sweep: every law of the sweep file on its random (or fixed) starts and perturbations, "
+            "each trial a simulated run measured on the true camera. Writes results.csv (a row per trial, appended "
+            "as it finishes), report.md and figures/; stopped, it resumes with the same command."
+        ),
+    )
+    parser.add_argument("sweep", nargs="?", help="sweep YAML, or the name of a shipped one (e.g. sweep_global; --list)")
+    parser.add_argument("--list", action="store_true", help="list the shipped sweeps, one line each, and exit")
+    parser.add_argument("--out", help="output folder: results.csv, report.md, figures/ (required)")
     parser.add_argument("--trials", type=positive(int), help="run only the first N starts (a quick look)")
     add_worker_arguments(parser)
     args = parser.parse_args(argv)
-    args.out_path = output_path(args.out)
+    if not args.list and not (args.sweep and args.out):
+        parser.error("a sweep and --out are required (or --list)")
+    args.out_path = output_path(args.out) if args.out else None
     return args
 
 
@@ -224,13 +234,18 @@ def run_on_workers(prog: str, args, check, job, kept: Path, noun: str = "trials"
 
 def main(argv=None) -> int:
     args = parse_args(argv)
+    if args.list:
+        from drake_vs.scenario.shipped import listing
+
+        print(listing("sweep"))
+        return 0
     command = " ".join(["drake-vs-sweep", *(argv if argv is not None else sys.argv[1:])])
 
     def check():
         from drake_vs.scenario.shipped import resolve
         from drake_vs.sweep import check_sweep
 
-        sweep = str(resolve(args.sweep))
+        sweep = str(resolve(args.sweep, "sweep"))
         check_sweep(sweep, args.out_path)
         return sweep
 

@@ -199,7 +199,7 @@ for label, (scenario, trajectory) in noisy.items():
 # inside the image, for every depth in an interval (`drake_vs/core/barrier.py`). The laws
 # `cbf` (PBVS filtered) and `cbf_ibvs` (IBVS filtered) run here from Example 2's start
 # beside the switching law, the unfiltered baselines and every other registered law
-# (`drake_vs.core.laws.LAWS`, README: *Every law side by side*), with the settings of
+# (`drake_vs.core.laws.LAWS`, docs/laws.md: *Every law side by side*), with the settings of
 # `diagrams/example2_cbf.yaml` (Example 2's gains; a 5 px margin, the outer band's width).
 # FILTERED marks the ticks at which the filter changed the nominal twist.
 

@@ -177,7 +177,7 @@ def test_a_two_half_d_run_compiles_no_kernel_that_the_start_check_did_not():
 
 def test_the_readmes_worked_law_is_the_file_the_test_runs():
     law = (DIAGRAMS / "saturated_ibvs.py").read_text().rstrip("\n")
-    assert f"```python\n{law}\n```" in (ROOT / "README.md").read_text()
+    assert f"```python\n{law}\n```" in (ROOT / "docs" / "laws.md").read_text()
     assert 40 <= len(law.splitlines()) <= 80
 
 

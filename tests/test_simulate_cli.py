@@ -334,3 +334,50 @@ def test_lasting_imports_freeze_what_they_make_and_leave_the_collector_on_even_i
         assert gc.get_freeze_count() >= frozen + len(kept)
     finally:
         gc.unfreeze()
+
+
+def test_list_names_each_shipped_file_of_its_kind_on_one_line():
+    scenarios = {path.stem for path in DIAGRAMS.glob("*.yaml") if not path.stem.startswith(("sweep_", "benchmark"))}
+    for command, kind, expected in (
+        ("drake_vs.simulate_cli", "scenario", scenarios),
+        ("drake_vs.sweep_cli", "sweep", {path.stem for path in DIAGRAMS.glob("sweep_*.yaml")}),
+        ("drake_vs.benchmark_cli", "benchmark", {"benchmark"}),
+    ):
+        result = subprocess.run([sys.executable, "-m", command, "--list"], capture_output=True, text=True, timeout=120)
+        assert result.returncode == 0, result.stderr
+        lines = result.stdout.splitlines()
+        assert {line.split()[0] for line in lines} == expected, kind
+        assert all(len(line.split(maxsplit=1)) == 2 and len(line) <= 120 for line in lines)  # a name, then what it is
+    example2 = next(line for line in lines_of("drake_vs.simulate_cli") if line.startswith("example2 "))
+    assert "Example 2 of Chesi et al." in example2
+
+
+def lines_of(command):
+    return subprocess.run([sys.executable, "-m", command, "--list"], capture_output=True, text=True).stdout.splitlines()
+
+
+@pytest.mark.parametrize(
+    "command, name, nearest",
+    [
+        ("drake_vs.simulate_cli", "exampel2", "example2"),
+        ("drake_vs.simulate_cli", "arm7_exmple2.yaml", "arm7_example2"),
+        ("drake_vs.sweep_cli", "sweep_glbal", "sweep_global"),
+        ("drake_vs.benchmark_cli", "benchmarc", "benchmark"),
+    ],
+)
+def test_an_unknown_name_suggests_the_nearest_shipped_file(tmp_path, command, name, nearest):
+    result = subprocess.run(
+        [sys.executable, "-m", command, name, "--out", str(tmp_path / "out")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 2
+    assert len(result.stderr.strip().splitlines()) == 1 and f"did you mean {nearest}?" in result.stderr, result.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_help_texts_stand_alone():
+    for command in ("drake_vs.simulate_cli", "drake_vs.sweep_cli", "drake_vs.benchmark_cli", "drake_vs.compare_cli"):
+        result = subprocess.run([sys.executable, "-m", command, "--help"], capture_output=True, text=True, timeout=60)
+        assert result.returncode == 0 and "README" not in result.stdout, result.stdout

@@ -5,10 +5,10 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
-from matplotlib.ticker import MaxNLocator
 
 from drake_vs.core.laws import find_law, law_order
 from drake_vs.core.switching import Mode
+from drake_vs.results.figures import law_color
 from drake_vs.results.png import save_png
 from drake_vs.results.table import DIMENSIONS, read_table
 from drake_vs.results.trajectory import STOP_REASONS, CarrierStatus
@@ -194,7 +194,7 @@ def write_report(table: Path, out_dir: Path, command: str) -> Path:
     laws = sorted({row["law"] for row in rows}, key=lambda law: (law_order(law), law))
     figures = Path(out_dir) / "figures"
     figures.mkdir(parents=True, exist_ok=True)
-    fig = Figure(figsize=(10, 2.6 * len(laws)))
+    fig = Figure(figsize=(10, 0.4 + 2.4 * len(laws)), layout="constrained")
     axes = fig.subplots(len(laws), 2, squeeze=False)
     for (ax_angle, ax_distance), law in zip(axes, laws, strict=True):
         group = [row for row in rows if row["law"] == law]
@@ -206,12 +206,11 @@ def write_report(table: Path, out_dir: Path, command: str) -> Path:
         ):
             x = _numbers(group, name)
             y = np.random.default_rng(0).uniform(-0.3, 0.3, len(group))  # jitter, for visibility only
-            ax.scatter(x[success], y[success] + 2, s=6, color="tab:green", label="converged, all kept")
-            ax.scatter(
-                x[~success & ~lost], y[~success & ~lost] + 1, s=6, color="tab:orange", label="kept, not converged"
-            )
-            ax.scatter(x[lost], y[lost], s=6, color="tab:red", label="a point lost")
-            ax.set_yticks([0, 1, 2], ["a point lost", "kept, not converged", "success"])
+            outcomes = ((lost, "a point lost", "tab:red"), (~success & ~lost, "kept, not converged", "tab:orange"))
+            outcomes += ((success, "success", "tab:green"),)
+            for row, (which, _, colour) in enumerate(outcomes):
+                ax.scatter(x[which], y[which] + row, s=4, alpha=0.5, lw=0, color=colour)  # one dot a trial
+            ax.set_yticks(range(3), [f"{what} ({np.count_nonzero(which)})" for which, what, _ in outcomes])
             ax.set_ylim(-0.6, 2.6)
             ax.set_xlabel(label)
             ax.set_title(f"{law}: outcome against the {label.split(' [')[0]}", fontsize="small")
@@ -221,19 +220,23 @@ def write_report(table: Path, out_dir: Path, command: str) -> Path:
         fontsize="small",
     )
     _save(fig, figures / "outcomes.png")
-    fig = Figure(figsize=(7, 3.5))
+    fig = Figure(figsize=(7, 1.2 + 0.45 * len(laws)), layout="constrained")
     ax = fig.subplots()
+    times = []
     for law in laws:
         group = [row for row in rows if row["law"] == law]
-        times = _numbers(group, "time_to_converge")[_truth(group, "converged") & _truth(group, "fov_kept")]
-        if len(times):
-            ax.hist(times, bins=30, histtype="step", label=f"{law} ({len(times)})")
-    ax.set_xlabel("time to converge [s] (successful trials)")
-    ax.set_ylabel("trials")
-    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_title("convergence times, per law (successful trials in brackets)", fontsize="small")
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize="small")
+        times.append(_numbers(group, "time_to_converge")[_truth(group, "converged") & _truth(group, "fov_kept")])
+    for k, t in enumerate(times):
+        if len(t):
+            low, q1, median, q3, high = np.percentile(t, (5, 25, 50, 75, 95))
+            ax.hlines(k, low, high, color="0.3", lw=1)  # 5th to 95th percentile
+            ax.barh(k, q3 - q1, left=q1, height=0.6, color=law_color(laws[k]), alpha=0.7)  # the quartiles
+            ax.vlines(median, k - 0.3, k + 0.3, color="k", lw=2)
+    ax.set_yticks(range(len(laws)), [f"{law} ({len(t)})" for law, t in zip(laws, times, strict=True)])
+    ax.set_ylim(len(laws) - 0.5, -0.5)
+    ax.set_xlabel("time to converge [s]: median (tick), quartiles (box), 5th to 95th percentile (line)")
+    ax.set_title("time to converge of each law's successful trials (their number in brackets)", fontsize="small")
+    ax.grid(alpha=0.3, axis="x")
     _save(fig, figures / "convergence_times.png")
     report = Path(out_dir) / "report.md"
     text = (
@@ -257,5 +260,4 @@ def write_report(table: Path, out_dir: Path, command: str) -> Path:
 
 
 def _save(fig, path: Path) -> None:
-    fig.tight_layout()
     write_file_atomically(path, lambda f: save_png(fig, f, dpi=110), binary=True)

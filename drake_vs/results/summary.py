@@ -32,7 +32,7 @@ def count_switches(state: np.ndarray) -> int:
 
 
 def summarize(trajectory: Trajectory, scenario: Scenario) -> dict:
-    """The figures of summary.json (see README): convergence, field of view, path, all
+    """The figures of summary.json (docs/simulating.md): convergence, field of view, path, all
     from the true poses and projections, beside what the controller measured."""
     tr, s, spec = trajectory, scenario, servo_spec(scenario)
     margins = spec.bands.distances(tr.image_points.reshape(-1, 2))

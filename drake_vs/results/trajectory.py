@@ -51,7 +51,7 @@ class ArmRecord:
 
 @dataclass
 class Trajectory:
-    """One row per control tick; see README for the units and frames."""
+    """One row per control tick; docs/simulating.md gives the units and frames."""
 
     time: np.ndarray  # (N,) [s]
     camera_position: np.ndarray  # (N, 3) p_WC [m]

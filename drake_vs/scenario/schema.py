@@ -32,17 +32,21 @@ PAPER_K = [[320.0, 0.0, 160.0], [0.0, 200.0, 100.0], [0.0, 0.0, 1.0]]
 
 @dataclass
 class OcclusionConfig:
-    start: float = 0.0  # s
-    end: float = 0.0  # s
+    """Points hidden from the measurement over [start, end)."""
+
+    start: float = 0.0  # when they vanish [s]
+    end: float = 0.0  # when they return [s]
     points: list[int] = field(default_factory=list)  # indices of the target points hidden over [start, end)
 
 
 @dataclass
 class CameraConfig:
+    """The camera: its image, its true intrinsics, its noise and its chain to the controller."""
+
     width: int = 320  # image width [px]
     height: int = 200  # image height [px]
-    K: list[list[float]] = field(default_factory=lambda: [row[:] for row in PAPER_K])  # true intrinsics
-    K_estimate: list[list[float]] | None = None  # what the controller believes; default K
+    K: list[list[float]] = field(default_factory=lambda: [row[:] for row in PAPER_K])  # true intrinsics [px]
+    K_estimate: list[list[float]] | None = None  # the intrinsics the controller believes, K_hat [px]; default K
     pixel_noise: float = 0.0  # standard deviation of Gaussian pixel noise [px] (analytic only)
     occlusions: list[OcclusionConfig] = field(default_factory=list)  # points missing from the measurement (analytic)
     # analytic: the exact projection of the points; rendered: the points found, as
@@ -63,17 +67,23 @@ class CameraConfig:
 
 @dataclass
 class TargetConfig:
+    """The target: the points the camera sees."""
+
     points: list[list[float]] = field(default_factory=list)  # (n, 3) [m], desired camera frame
 
 
 @dataclass
 class InitialCameraConfig:
+    """The camera's start X_WC."""
+
     rotation: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # exp. coords of R_WC [rad]
     position: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # p_WC [m]
 
 
 @dataclass
 class GainsConfig:
+    """The laws' gains."""
+
     rotation: float = 0.1  # lambda_r [1/s]
     translation: float = 0.1  # lambda_t [m/s per unit image error]
     backward: float = 0.1  # lambda_b [m/s per unit image error]
@@ -106,7 +116,7 @@ class ControllerKeys:
     # a drake_vs.core.laws.Law, which controller.law names; its parameters are
     # law_parameters, numbers by the names of its config's fields.
     law_file: str | None = None
-    law_parameters: dict[str, float] = field(default_factory=dict)
+    law_parameters: dict[str, float] = field(default_factory=dict)  # the parameters of a law of one's own, by name
     period: float = 0.05  # control period [s]
     inner_band: float = 5.0  # A1 thickness [px]
     outer_band: float = 5.0  # A2 thickness [px]
@@ -146,10 +156,13 @@ ControllerConfig = make_dataclass(
     bases=(ControllerKeys,),
 )
 ControllerConfig.__module__ = __name__
+ControllerConfig.__doc__ = "The controller: its law, period, Table I's bands and thresholds, gains, each law's section."
 
 
 @dataclass
 class SimulationConfig:
+    """The run: how long, and its seed."""
+
     duration: float = 120.0  # simulated time [s]
     seed: int = 0  # seed of the pixel noise
 
@@ -195,12 +208,12 @@ class RobotConfig:
     (``camera``, or scoped, ``pa10::camera``), or one that add_frame mounts on it.
     """
 
-    directives: list[ModelDirective] = field(default_factory=list)
+    directives: list[ModelDirective] = field(default_factory=list)  # the scene: add_model, add_weld, add_frame...
     # package.xml files (paths relative to the scenario file) for the package:// URLs of
     # one's own models; package://drake_vs_models/ holds the shipped ones.
     packages: list[str] = field(default_factory=list)
     model_instance: str | None = None  # default: the one model that add_model adds
-    camera_frame: str = "camera"
+    camera_frame: str = "camera"  # the camera's frame C on the model, as above
     gravity: list[float] = field(default_factory=lambda: list(DEFAULT_GRAVITY))  # in W [m/s^2]
     initial_joints: list[float] | None = None  # q [rad], placing the camera at initial_camera; default: IK
     plant: MultibodyPlantConfig = field(default_factory=default_plant_config)  # Drake's plant config
@@ -212,19 +225,21 @@ class RobotConfig:
     # The earlier form, which checks.load_scenario turns into directives: the PA10-like
     # arm with its base B at p_WB [m] and R_WB (exponential coordinates [rad]), +z up;
     # and robot.time_step, now robot.plant.time_step.
-    base_position: list[float] | None = None
-    base_rotation: list[float] | None = None
-    time_step: float | None = None
+    base_position: list[float] | None = None  # p_WB [m] of the earlier form
+    base_rotation: list[float] | None = None  # R_WB of the earlier form, exponential coordinates [rad]
+    time_step: float | None = None  # the earlier robot.time_step [s]
 
 
 @dataclass
 class Scenario:
-    camera: CameraConfig = field(default_factory=CameraConfig)
-    target: TargetConfig = field(default_factory=TargetConfig)
-    initial_camera: InitialCameraConfig = field(default_factory=InitialCameraConfig)
-    controller: ControllerConfig = field(default_factory=ControllerConfig)
-    simulation: SimulationConfig = field(default_factory=SimulationConfig)
-    robot: RobotConfig | None = None
+    """A scenario file: what drake-vs-simulate runs."""
+
+    camera: CameraConfig = field(default_factory=CameraConfig)  # the camera
+    target: TargetConfig = field(default_factory=TargetConfig)  # the target's points
+    initial_camera: InitialCameraConfig = field(default_factory=InitialCameraConfig)  # the start X_WC
+    controller: ControllerConfig = field(default_factory=ControllerConfig)  # the servo
+    simulation: SimulationConfig = field(default_factory=SimulationConfig)  # the run
+    robot: RobotConfig | None = None  # the arm that carries the camera; absent: a free-flying camera
 
     def __reduce__(self):
         """Pickled (for process pools and Dask) and copied as its YAML: Drake's configs

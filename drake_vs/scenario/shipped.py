@@ -1,7 +1,14 @@
-"""The scenario and sweep files shipped with the package (the repository's diagrams/)."""
+"""The scenario, sweep and benchmark files shipped with the package (the repository's
+diagrams/): finding one by name, and listing them."""
 
+import difflib
+import re
 from importlib.resources import files
 from pathlib import Path
+
+from drake_vs.scenario.files import ScenarioError
+
+KINDS = ("scenario", "sweep", "benchmark")
 
 
 def shipped_files() -> Path:
@@ -9,14 +16,59 @@ def shipped_files() -> Path:
     return Path(str(files("drake_vs.diagrams")))
 
 
-def resolve(name: str) -> Path:
-    """A scenario or sweep file: `name` as a path when it exists, else the shipped file
-    of that name (".yaml" optional), else `name` as given (for the loader to report)."""
+def kind_of(text: str) -> str:
+    """What a shipped file is, from its top-level keys: a benchmark (tasks), a sweep (base), or a scenario."""
+    if re.search(r"^tasks:", text, re.MULTILINE):
+        return "benchmark"
+    return "sweep" if re.search(r"^base:", text, re.MULTILINE) else "scenario"
+
+
+def summary_line(text: str, width: int = 76) -> str:
+    """The first sentence of a file's opening comment, cut to `width` characters."""
+    lines = []
+    for line in text.splitlines():
+        if not line.startswith("#"):
+            break
+        lines.append(line.lstrip("#").strip())
+    said = " ".join(lines)
+    sentence = re.split(r"(?<!\bal)(?<!\be\.g)(?<!\bi\.e)\.\s+(?=[A-Z(])", said, maxsplit=1)[0].rstrip(".")
+    return sentence if len(sentence) <= width else sentence[: width - 1].rstrip() + "…"
+
+
+def shipped(kind: str) -> list[tuple[str, str]]:
+    """(name, its summary line) of each shipped file of `kind`, by name."""
+    found = []
+    for path in sorted(shipped_files().glob("*.yaml")):
+        text = path.read_text()
+        if kind_of(text) == kind:
+            found.append((path.stem, summary_line(text)))
+    return found
+
+
+def listing(kind: str) -> str:
+    """The shipped files of `kind`, one line each: the name, then what it is."""
+    names = shipped(kind)
+    width = max(len(name) for name, _ in names)
+    return "\n".join(f"{name:<{width}}  {what}" for name, what in names)
+
+
+def resolve(name: str, kind: str = "scenario") -> Path:
+    """A scenario, sweep or benchmark file: `name` as a path when it exists, else the
+    shipped file of that name (".yaml" optional), else, for a name with a folder, `name`
+    as given (for the loader to report). A bare name that is neither is a ScenarioError
+    naming the nearest shipped file of that kind."""
     path = Path(name)
     if path.exists():
         return path
     for candidate in (name, f"{name}.yaml"):
-        shipped = shipped_files() / candidate
-        if path.parent == Path(".") and shipped.is_file():
-            return shipped
-    return path
+        shipped_file = shipped_files() / candidate
+        if path.parent == Path(".") and shipped_file.is_file():
+            return shipped_file
+    if path.parent != Path(".") or not name:
+        return path
+    names = [shipped_name for shipped_name, _ in shipped(kind)]
+    nearest = difflib.get_close_matches(path.stem, names, n=1, cutoff=0.5)
+    hint = f"did you mean {nearest[0]}? " if nearest else ""
+    raise ScenarioError(
+        f"{name}: cannot read {kind} file: no such file, nor a shipped {kind} of that name ({hint}--list names them)"
+    )

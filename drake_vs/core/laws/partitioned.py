@@ -31,6 +31,8 @@ XY, Z = [0, 1, 3, 4], [2, 5]  # the columns of [omega; v]: the four of L_xy, the
 
 @dataclass
 class PartitionedConfig:
+    """controller.partitioned: the gains of the partitioned law's own axes."""
+
     rotation_gain: float = 0.1  # gamma of omega_z [1/s]
     depth_gain: float = 0.1  # gamma of v_z [m/s per unit of ln(sigma* / sigma)]
 

@@ -38,6 +38,8 @@ _HOLD = int(Mode.HOLD)
 
 @dataclass
 class TwoHalfDConfig:
+    """controller.two_half_d: the point whose image and depth ratio the translation servos."""
+
     # The reference point: -1, the centroid of the consistent points (a virtual point);
     # i >= 0, target point i.
     reference_point: int = -1

@@ -65,12 +65,16 @@ _GLOBAL = 0
 
 @dataclass
 class VpcWeights:
+    """The weights of the predicted cost."""
+
     image: float = 1.0  # on the squared image error, per point and predicted tick [1/normalised units^2]
     twist: float = 1e-3  # on each free twist's |omega|^2 + |v|^2 / Zs^2 [s^2]
 
 
 @dataclass
 class VpcConfig:
+    """controller.vpc: the horizon, the constraints, the cost and the solver."""
+
     horizon: int = 10  # N_p: ticks predicted
     control_horizon: int = 2  # N_c: free twists, the last held to the horizon's end
     margin: float = 5.0  # every seen point kept this far inside the image over the horizon [px]

@@ -76,3 +76,20 @@ def test_each_law_has_a_colour_of_its_own():
     colours = [law_color(name) for name in LAWS]
     assert len(set(colours)) == len(colours)
     assert law_color("a_law_of_ones_own") == "#7f7f7f"
+
+
+def test_an_arm_run_draws_the_arm_at_its_start_and_at_its_end():
+    from matplotlib.figure import Figure
+
+    from drake_vs.results.figures import draw_path_3d
+
+    scenario = load_scenario(DIAGRAMS / "arm7_example2.yaml")
+    scenario.simulation.duration = 1.0
+    trajectory = simulate(scenario)
+    links = trajectory.arm.link_positions
+    assert links.shape[0] == 2 and links.shape[2] == 3
+    assert links[0, 0] == pytest.approx(trajectory.arm.base_position)  # the chain starts at the welded base
+    assert links[0, -1] == pytest.approx(trajectory.camera_position[0], abs=0.06)  # and ends at the camera's mount
+    ax = Figure().add_subplot(projection="3d")
+    draw_path_3d(ax, trajectory, scenario)
+    assert {"the arm at the start", "the arm at the end"} <= set(ax.get_legend_handles_labels()[1])

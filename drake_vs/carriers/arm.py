@@ -22,6 +22,7 @@ from drake_vs.carriers import Carrier, upright
 from drake_vs.carriers.arm_systems import (
     ArmCamera,
     CameraTwistToJoints,
+    body_origins,
     camera_jacobian,
     half_ranges,
     joint_middle,
@@ -276,6 +277,9 @@ def arm_carrier(scenario: Scenario, *, period: float) -> Carrier:
             omega_achieved=rows["achieved_twist"][:, :3].copy(),
             v_achieved=rows["achieved_twist"][:, 3:].copy(),
             manipulability=manipulabilities(control_plant, control_robot.camera, q),
+            link_positions=body_origins(control_plant, control_robot.model, q[[0, -1]])
+            if len(q)
+            else np.zeros((0, 0, 3)),
             limit_distance=limit_distances(control_plant, q),
             path_room=room_along,
             robot_status=status,

@@ -75,6 +75,18 @@ def manipulabilities(plant, camera_frame, q: np.ndarray) -> np.ndarray:
     return values
 
 
+def body_origins(plant, model, q: np.ndarray) -> np.ndarray:
+    """p_WB (N, nb, 3) [m]: the origin of each body of the model instance (in index
+    order) at each configuration q (N, nq) [rad] of the plant."""
+    context = plant.CreateDefaultContext()
+    bodies = [plant.get_body(index) for index in plant.GetBodyIndices(model)]
+    origins = np.empty((len(q), len(bodies), 3))
+    for k, q_k in enumerate(q):
+        plant.SetPositions(context, q_k)
+        origins[k] = [body.EvalPoseInWorld(context).translation() for body in bodies]
+    return origins
+
+
 def limit_distances(plant, q: np.ndarray) -> np.ndarray:
     """The smallest distance [rad] of any joint to its limit at each configuration q (N, nq)."""
     lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()

@@ -190,6 +190,9 @@ def draw_path_3d(ax, trajectory, scenario) -> None:
     ax.plot(p[:, 0], p[:, 1], p[:, 2], color="k", lw=1.2, label="camera centre")
     points = scenario.points()
     ax.scatter(*points.T, color="C3", edgecolor="k", linewidth=0.5, s=30, depthshade=False, label="target points")
+    arm = tr.arm.link_positions if tr.arm is not None else np.zeros((0, 0, 3))
+    for links, shade, label in zip(arm, ("0.65", "0.25"), ("the arm at the start", "the arm at the end"), strict=False):
+        ax.plot(*links.T, "o-", color=shade, lw=3, ms=4, alpha=0.8, label=label)
     scale = 0.15 * max(np.ptp(np.vstack((p, points)), axis=0).max(), 1e-3)
     for R, origin, label in ((tr.camera_rotation[0], p[0], "initial"), (np.eye(3), np.zeros(3), "desired")):
         for axis, color in zip(range(3), ("r", "g", "b"), strict=True):
@@ -202,7 +205,7 @@ def draw_path_3d(ax, trajectory, scenario) -> None:
         )
     # True proportions, except that no axis is drawn shorter than 0.7 of the longest
     # (where the box would be a narrow tower, its ticks and label run together).
-    extent = np.maximum(np.ptp(np.vstack((p, points, np.zeros((1, 3)))), axis=0), 1e-3)
+    extent = np.maximum(np.ptp(np.vstack((p, points, np.zeros((1, 3)), *arm)), axis=0), 1e-3)
     ax.set_box_aspect(np.maximum(extent, 0.7 * extent.max()))
     for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
         axis.set_major_locator(MaxNLocator(4))

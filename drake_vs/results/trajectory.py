@@ -47,6 +47,9 @@ class ArmRecord:
     joint_names: np.ndarray  # (nq,) str, the joints of q in order
     base_position: np.ndarray  # (3,) p_WB [m], B the robot model's body welded to the world
     base_rotation: np.ndarray  # (3, 3) R_WB
+    # (2, nb, 3) p_WL [m]: the origin of each body L of the robot's model (index order) at
+    # the first row and at the last, for drawing the arm
+    link_positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3)))
 
 
 @dataclass

@@ -34,6 +34,14 @@ from drake_vs.core.servo import Command, ServoCore
 from drake_vs.core.switching import Mode
 from drake_vs.diagram import add_camera, simulate
 from drake_vs.scenario import load_scenario, servo_spec
+from drake_vs.scenario.quantities import (
+    cbf_config,
+    image_bands,
+    initial_pose,
+    intrinsics_estimate,
+    target_points,
+    true_intrinsics,
+)
 from drake_vs.scenario.shipped import shipped_files
 from drake_vs.scenario.spec import barrier
 
@@ -59,14 +67,14 @@ def tick_case(n: int, seed: int = 0):
     points p_WP (m), the true K, a start X_WC from which every point is inside the image,
     and REPLAY_TICKS draws of 0.25 px pixel noise."""
     scenario = load_scenario(EXAMPLE2)
-    K = scenario.K()
+    K = true_intrinsics(scenario)
     rng = np.random.default_rng(seed)
     X_WC = RigidTransform(rotation_from_exponential([0.1, -0.25, 0.05]), [0.08, -0.04, -0.1])
     p_WP = rng.uniform([-0.2, -0.15, 0.65], [0.2, 0.15, 0.95], (n, 3))
     desired = project(p_WP, RigidTransform(), K)[0]
     spec = dataclasses.replace(
         servo_spec(scenario),
-        m_desired=normalize(desired, np.linalg.inv(scenario.K_hat())),
+        m_desired=normalize(desired, np.linalg.inv(intrinsics_estimate(scenario))),
         depths_desired=p_WP[:, 2].copy(),
         pixel_noise=0.25,
     )
@@ -113,7 +121,7 @@ def cbf_tick(n: int, repeats: int) -> dict:
     the first frame's rows and the switching law's twist there, which breaks them}."""
     spec, p_WP, K, X_WC, noise = tick_case(n)
     nearest = float(spec.bands.distances(project(p_WP, X_WC, K)[0]).min())
-    cbf = dataclasses.replace(load_scenario(DIAGRAMS / "example2_cbf.yaml").cbf(), margin=nearest + 10.0)
+    cbf = dataclasses.replace(cbf_config(load_scenario(DIAGRAMS / "example2_cbf.yaml")), margin=nearest + 10.0)
     filtered_spec = dataclasses.replace(spec, law="cbf", barrier=barrier(cbf, spec.depths_desired))
     frames, modes = closed_loop(filtered_spec, p_WP, K, X_WC, noise)
     pixels, visible = frames[0]
@@ -165,11 +173,11 @@ def plain_loop_factor(name: str, repeats: int) -> float:
     without the Simulator: the true projection, one core step and the exact motion of the
     free-flying camera per tick. The floor that the Diagram's figure is measured against."""
     scenario = load_scenario(DIAGRAMS / name)
-    spec, p_WP, K = servo_spec(scenario), scenario.points(), scenario.K()
+    spec, p_WP, K = servo_spec(scenario), target_points(scenario), true_intrinsics(scenario)
     ticks = spec.ticks(scenario.simulation.duration)
     factors = []
     for _ in range(repeats):
-        core, X_WC = ServoCore(spec), scenario.X_WC_initial()
+        core, X_WC = ServoCore(spec), initial_pose(scenario)
         start = timeit.default_timer()
         for _ in range(ticks):
             pixels, depths = project(p_WP, X_WC, K)
@@ -221,7 +229,7 @@ def detector_accuracy(name: str = "example2.yaml", every: int = 10) -> dict:
     body.GetInputPort("twist").FixValue(body.GetMyContextFromRoot(context), np.zeros(6))
     camera = carrier.diagram.GetSubsystemByName("camera")
     camera_context = camera.GetMyContextFromRoot(context)
-    K, p_WP, bands = scenario.K(), scenario.points(), scenario.bands()
+    K, p_WP, bands = true_intrinsics(scenario), target_points(scenario), image_bands(scenario)
     errors, inside_seen, times = [], [], []
     for R_WC, p_WC in zip(run.camera_rotation[::every], run.camera_position[::every], strict=True):
         X_WC = np.hstack((R_WC, p_WC[:, None]))

@@ -32,6 +32,7 @@ from drake_vs.results.table import read_table
 from drake_vs.results.writing import write_file_atomically
 from drake_vs.scenario.checks import ScenarioError, check_magnitudes, load_scenario
 from drake_vs.scenario.files import check_unquoted_numbers, parse_yaml, read_text
+from drake_vs.scenario.quantities import initial_pose, target_points
 from drake_vs.scenario.schema import InitialCameraConfig, Scenario
 from drake_vs.sweep import StartConfig, SweepConfig, check_sweep, reach_check, run_sweep, sweep_lock
 
@@ -173,8 +174,8 @@ def task_start(task: TaskConfig, base: Scenario) -> RigidTransform:
     the axis through the camera's centre or the target's centroid, then moved by
     translation times the goal's distance to that centroid; or the base's own start."""
     if task.from_base:
-        return base.X_WC_initial()
-    centroid = base.points().mean(axis=0)
+        return initial_pose(base)
+    centroid = target_points(base).mean(axis=0)
     axis = np.asarray(task.axis, dtype=float) / np.linalg.norm(task.axis)
     R_WC = RotationMatrix(AngleAxis(math.radians(task.rotation_deg), axis))
     pivot = centroid if task.about == "target" else np.zeros(3)

@@ -17,6 +17,7 @@ from drake_vs.core.servo import Command, ServoSpec
 from drake_vs.core.switching import Mode
 from drake_vs.results.trajectory import CarrierStatus, Trajectory
 from drake_vs.scenario.checks import ScenarioError
+from drake_vs.scenario.quantities import initial_pose, target_points, true_intrinsics
 from drake_vs.scenario.schema import Scenario
 from drake_vs.scenario.spec import servo_spec
 from drake_vs.systems.camera_chain import add_camera_chain
@@ -88,7 +89,13 @@ def add_camera(builder: DiagramBuilder, scenario: Scenario, carrier: Carrier, bo
     else:
         occlusions = [(o.start, o.end, o.points) for o in s.camera.occlusions]
         projection = CameraProjection(
-            s.points(), s.K(), s.camera.width, s.camera.height, s.camera.pixel_noise, s.simulation.seed, occlusions
+            target_points(s),
+            true_intrinsics(s),
+            s.camera.width,
+            s.camera.height,
+            s.camera.pixel_noise,
+            s.simulation.seed,
+            occlusions,
         )
         projection = builder.AddNamedSystem("projection", projection)
         builder.Connect(body.GetOutputPort("pose"), projection.GetInputPort("pose"))
@@ -157,11 +164,11 @@ def _add_view(builder, scenario: Scenario, meshcat: Meshcat, carrier: Carrier, b
     X_UW = carrier.X_UW
     meshcat.SetTransform("/drake", X_UW)
     # Look at the target and both camera poses from the side, a few scene sizes away.
-    p_W = np.vstack((scenario.points(), scenario.X_WC_initial().translation(), np.zeros(3)))
+    p_W = np.vstack((target_points(scenario), initial_pose(scenario).translation(), np.zeros(3)))
     center = p_W.mean(axis=0)
     size = np.linalg.norm(p_W - center, axis=1).max()
     meshcat.SetCameraPose(X_UW @ (center + size * np.array([-2.0, -1.0, -1.0])), X_UW @ center)
-    image_depth = 0.5 * float(scenario.points()[:, 2].min())
+    image_depth = 0.5 * float(target_points(scenario)[:, 2].min())
     view = ServoView(meshcat, scenario, image_depth, not has_geometry, period, measurement.size())
     view = builder.AddNamedSystem("servo_view", view)
     builder.Connect(body.GetOutputPort("X_WC"), view.GetInputPort("X_WC"))
@@ -278,7 +285,7 @@ def simulate(
     rows = {key: data[1:] if key == "command" else data[:-1] for key, data in rows.items()}
     pose = rows["pose"].reshape(-1, 3, 4)  # [R_WC | p_WC]
     rotations, positions = pose[:, :, :3].copy(), pose[:, :, 3].copy()
-    image_points, depth = project_poses(scenario.points(), rotations, positions, scenario.K())
+    image_points, depth = project_poses(target_points(scenario), rotations, positions, true_intrinsics(scenario))
     faults = rows.get("faults", np.zeros((len(positions), 1 + servo.spec.n)))  # none without a chain
     return Trajectory(
         time=log.sample_times()[kept][:-1],

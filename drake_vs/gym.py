@@ -17,6 +17,7 @@ import numpy as np
 from gymnasium import spaces
 
 from drake_vs.policy import POLICY, PolicyRun, checked_twist, with_policy
+from drake_vs.scenario.quantities import target_points
 from drake_vs.scenario.schema import Scenario
 
 
@@ -44,7 +45,7 @@ class ServoEnv(gymnasium.Env):
         first = self._episodes[0][2]()
         self._image = image
         PolicyRun(first, image)  # checks that the scenario can give what is asked
-        n = len(first.points())
+        n = len(target_points(first))
         box = lambda *shape: spaces.Box(-np.inf, np.inf, shape, np.float64)  # noqa: E731
         frame = (first.camera.height, first.camera.width, 3)
         self.observation_space = spaces.Dict(

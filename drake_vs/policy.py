@@ -38,6 +38,7 @@ from drake_vs.core.law import KNOWN, Law, View
 from drake_vs.core.switching import S1, Mode, ibvs_twist
 from drake_vs.diagram import simulate
 from drake_vs.scenario.checks import ScenarioError
+from drake_vs.scenario.quantities import desired_view
 from drake_vs.scenario.schema import Scenario
 
 POLICY = "policy"  # the law name of a policy
@@ -121,7 +122,7 @@ class PolicyRun:
         obs = {
             "pixels": view.pixels.copy(),
             "visible": view.consistent.astype(np.int8),
-            "desired": self.scenario.desired_pixels(),
+            "desired": desired_view(self.scenario),
             "desired_depths": spec.depths_desired.copy(),
             "K": spec.K_hat.copy(),
         }

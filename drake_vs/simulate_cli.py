@@ -38,6 +38,14 @@ def parse_args(argv, laws):
     parser.add_argument("--list", action="store_true", help="list the shipped scenarios, one line each, and exit")
     parser.add_argument("--out", default="results", help="output folder (default: results)")
     parser.add_argument(
+        "--set",
+        metavar="YAML",
+        help=(
+            "scenario keys over the file's, as YAML, e.g. --set '{controller: {gains: {rotation: 0.2}}, "
+            "simulation: {duration: 30}}' (the file, then these, then --law and --duration)"
+        ),
+    )
+    parser.add_argument(
         "--law", choices=laws, help="override controller.law (cbf_NAME: the law NAME through the CBF filter)"
     )
     parser.add_argument("--duration", type=positive(), help="override simulation.duration [s]")
@@ -140,7 +148,7 @@ def _run(argv, stops: StopRequest) -> int:
     compile_notice(PROG)  # the checks step the servo core once, which compiles it on a first run
     try:
         scenario_path = resolve(args.scenario)
-        scenario = with_overrides(load_scenario(scenario_path), law=args.law, duration=args.duration)
+        scenario = with_overrides(load_scenario(scenario_path, args.set), law=args.law, duration=args.duration)
         if not args.allow_long:
             check_run_length(scenario)
         check_out_dir(args.out_path)

@@ -42,12 +42,12 @@ from drake_vs.scenario.checks import (
     load_scenario,
 )
 from drake_vs.scenario.files import check_unquoted_numbers, parse_yaml, read_text, regular_file
+from drake_vs.scenario.quantities import hand_eye_transform, image_bands, target_points, true_intrinsics
 from drake_vs.scenario.schema import (
     HandEyeErrorConfig,
     InitialCameraConfig,
     OcclusionConfig,
     Scenario,
-    hand_eye_transform,
     scenario_from_yaml,
 )
 
@@ -167,7 +167,7 @@ def load_sweep(path, text: str | None = None) -> tuple[SweepConfig, dict[str, Sc
             check_renderer(base)  # once here, not in every worker
         except ScenarioError as e:
             raise ScenarioError(f"{path}: the base scenario: {e}") from None
-    if max(sweep.lost_points) > len(base.points()):
+    if max(sweep.lost_points) > len(target_points(base)):
         raise ScenarioError(f"{path}: lost_points exceeds the number of target points")
     for index in range(len(sweep.starts or ())):  # every fixed start, before any worker starts
         for name, base_of_robot in bases.items():
@@ -290,9 +290,9 @@ def sample_start(base: Scenario, sweep: SweepConfig, index: int) -> RigidTransfo
     robot, when the robot reaches it with room to move (MAX_REACH_DRAWS of them at
     most). A fixed start that is not so is a ScenarioError."""
     rng = np.random.default_rng([sweep.seed, index])
-    p_WP, K = base.points(), base.K()
+    p_WP, K = target_points(base), true_intrinsics(base)
     centroid = p_WP.mean(axis=0)
-    bands = base.bands()
+    bands = image_bands(base)
     mounts = [hand_eye_transform(_hand_eye(sweep, index, size)) for size in sweep.hand_eye_error]
     reaches = reach_check(base) if base.robot is not None else None
     if sweep.starts is not None:
@@ -357,9 +357,9 @@ def trial_scenario(base: Scenario, sweep: SweepConfig, trial: Trial) -> Scenario
     rng = np.random.default_rng([sweep.seed, trial.index, 1])  # the perturbations' own stream
     X_WC = sample_start(base, sweep, trial.index)
     angle_axis = X_WC.rotation().ToAngleAxis()
-    K_hat = base.K().copy()
+    K_hat = true_intrinsics(base).copy()
     K_hat[[0, 1, 0, 1], [0, 1, 2, 2]] *= 1.0 + trial.intrinsics_error * rng.uniform(-1, 1, 4)
-    lost = rng.choice(len(base.points()), size=trial.lost_points, replace=False).tolist()
+    lost = rng.choice(len(target_points(base)), size=trial.lost_points, replace=False).tolist()
     loss = sweep.feature_loss
     camera = dataclasses.replace(
         base.camera,
@@ -406,7 +406,7 @@ def run_trial(base: Scenario, sweep: SweepConfig, trial: Trial) -> dict:
     else:
         trajectory = simulate(scenario, until_settled=True)
     summary = summarize(trajectory, scenario)
-    centroid = scenario.points().mean(axis=0)
+    centroid = target_points(scenario).mean(axis=0)
     straight = summary["straight_line_length"]
     return {
         "trial": trial.index,

@@ -16,6 +16,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_vs.core.camera import normalize, project
+from drake_vs.scenario.quantities import initial_pose, target_points
 
 ROOT = Path(__file__).resolve().parent.parent
 DIAGRAMS = ROOT / "diagrams"
@@ -54,7 +55,7 @@ def joint_limit_start(scenario) -> list:
     from drake_vs.carriers.arm import ik_solutions, make_arm_plant
 
     plant, _, robot = make_arm_plant(scenario)
-    q = next(q for q in ik_solutions(plant, robot, scenario.X_WC_initial(), scenario.simulation.seed) if q[5] > 2.0)
+    q = next(q for q in ik_solutions(plant, robot, initial_pose(scenario), scenario.simulation.seed) if q[5] > 2.0)
     q[5] -= 2 * np.pi
     return q.tolist()
 
@@ -110,7 +111,7 @@ def example2_points():
     """The 8 target points of the shipped examples, p_WP (8, 3) [m]."""
     from drake_vs.scenario import load_scenario
 
-    return load_scenario(DIAGRAMS / "example2.yaml").points()
+    return target_points(load_scenario(DIAGRAMS / "example2.yaml"))
 
 
 from browser import chromium_fixture  # noqa: E402, F401  (the `chromium` fixture, for every test module)

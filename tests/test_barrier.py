@@ -21,6 +21,7 @@ from drake_vs.core.switching import Mode
 from drake_vs.diagram import simulate
 from drake_vs.results.summary import summarize
 from drake_vs.scenario import load_scenario, servo_spec
+from drake_vs.scenario.quantities import cbf_config
 
 K_INV = np.linalg.inv(K_PAPER)
 WIDTH, HEIGHT = 320.0, 200.0
@@ -34,7 +35,7 @@ def _measurement(pixels):
 
 def _cbf_spec(**cbf):
     scenario = load_scenario(DIAGRAMS / "example2_cbf.yaml")
-    scenario.controller.cbf = dataclasses.replace(scenario.cbf(), **cbf)
+    scenario.controller.cbf = dataclasses.replace(cbf_config(scenario), **cbf)
     return servo_spec(scenario)
 
 
@@ -170,7 +171,7 @@ def test_the_cbf_laws_keep_every_point_in_view_on_example_2(law):
     assert summary["fov_kept"]
     assert summary["ticks"]["FILTERED"] > 0 and summary["ticks"]["FALLBACK"] == 0
     # The true projections stay near the margin: beyond it by less than a pixel at worst.
-    assert summary["min_margin_px"] >= scenario.cbf().margin - 1.0
+    assert summary["min_margin_px"] >= cbf_config(scenario).margin - 1.0
     if law == "cbf":
         assert summary["converged"] and summary["final_position_error"] < 1e-3
     else:  # IBVS backs the camera away from the target first (3 m), and is still closing in at 150 s

@@ -24,6 +24,7 @@ from drake_vs.results.benchmark_report import README_BEGIN, README_END, readme_t
 from drake_vs.results.summary import summarize, time_to_fraction
 from drake_vs.results.table import read_table
 from drake_vs.scenario.checks import load_scenario
+from drake_vs.scenario.quantities import image_bands, initial_pose, target_points, true_intrinsics
 from drake_vs.sweep import load_sweep, with_base_values
 
 BENCHMARK = DIAGRAMS / "benchmark.yaml"
@@ -36,7 +37,7 @@ def _tasks():
 def test_each_task_starts_where_it_claims():
     tasks = _tasks()
     base = load_scenario(DIAGRAMS / "example2.yaml")
-    centroid = base.points().mean(axis=0)
+    centroid = target_points(base).mean(axis=0)
     distance = np.linalg.norm(centroid)  # of the goal camera to the target's centroid
     for name, angle in (("optical_axis_30", 30), ("optical_axis_90", 90), ("optical_axis_160", 160)):
         X = task_start(tasks[name], base)
@@ -61,7 +62,7 @@ def test_each_task_starts_where_it_claims():
         assert X.inverse() @ np.array([0, 0, distance]) == pytest.approx([0, 0, factor * distance], abs=1e-12)
     lateral = task_start(tasks["lateral"], base).translation()
     assert lateral == pytest.approx([0.25 * distance, 0, 0])
-    assert task_start(tasks["example2"], base).IsExactlyEqualTo(base.X_WC_initial())
+    assert task_start(tasks["example2"], base).IsExactlyEqualTo(initial_pose(base))
 
 
 def test_every_start_of_the_shipped_benchmark_keeps_the_points_in_view():
@@ -74,8 +75,8 @@ def test_every_start_of_the_shipped_benchmark_keeps_the_points_in_view():
             start = part.sweep.starts[k]
             X = task_start(part.tasks[k], base)
             assert X.translation() == pytest.approx(start.position, abs=1e-12)
-            pixels, depths = project(base.points(), X, base.K())
-            assert np.all(depths > 0) and np.all(base.bands().distances(pixels) >= 0), part.tasks[k].name
+            pixels, depths = project(target_points(base), X, true_intrinsics(base))
+            assert np.all(depths > 0) and np.all(image_bands(base).distances(pixels) >= 0), part.tasks[k].name
 
 
 def test_time_to_a_fraction_of_the_first_error():
@@ -99,8 +100,8 @@ def test_the_figures_of_a_rotation_about_the_optical_axis_against_its_closed_for
     tr = simulate(scenario)
     s = summarize(tr, scenario)
     theta = np.array([np.arctan2(R[1, 0], R[0, 0]) for R in tr.camera_rotation])
-    m_desired = base.points()[:, :2] / base.points()[:, 2:]
-    K = base.K()
+    m_desired = target_points(base)[:, :2] / target_points(base)[:, 2:]
+    K = true_intrinsics(base)
 
     def pixels(angle):
         c, s_ = np.cos(-angle), np.sin(-angle)

@@ -32,6 +32,7 @@ from drake_vs.core.switching import Mode
 from drake_vs.diagram import simulate
 from drake_vs.results.summary import summarize
 from drake_vs.scenario import load_scenario, servo_spec
+from drake_vs.scenario.quantities import desired_view, initial_pose, target_points, true_intrinsics
 from drake_vs.scenario.schema import AUTO_TERMINAL_ERROR
 from drake_vs.systems.camera_chain import add_camera_chain
 
@@ -155,8 +156,8 @@ def test_points_brought_forward_land_where_the_camera_sees_them_later(example2):
     """A point seen at its depth and moved by the twists held since is where the camera
     sees it then: exactly, as the rotation; and at the depths the desired view and the
     rotation give (depths_from_pose), to rounding."""
-    p_WP, K = example2.points(), example2.K()
-    X_WC = example2.X_WC_initial()
+    p_WP, K = target_points(example2), true_intrinsics(example2)
+    X_WC = initial_pose(example2)
     twists = np.array(
         [[0.1, -0.2, 0.05, 0.02, -0.01, 0.03], [0.05, 0.1, -0.1, -0.02, 0.0, 0.01], [0.0, 0.3, 0, 0, 0, 0]]
     )
@@ -170,7 +171,7 @@ def test_points_brought_forward_land_where_the_camera_sees_them_later(example2):
     np.testing.assert_allclose(moved, expected, atol=1e-9)
     np.testing.assert_allclose(moved_depths, expected_depths, rtol=1e-9)
     # the depths, from the desired view and the true rotation alone
-    m, m_desired = normalize(pixels, np.linalg.inv(K)), normalize(example2.desired_pixels(), np.linalg.inv(K))
+    m, m_desired = normalize(pixels, np.linalg.inv(K)), normalize(desired_view(example2), np.linalg.inv(K))
     R_CW = X_WC.rotation().inverse().matrix()
     t, estimated = depths_from_pose(m, m_desired, p_WP[:, 2].copy(), R_CW)
     np.testing.assert_allclose(estimated, depths, rtol=1e-9)
@@ -260,7 +261,7 @@ def _servo_near_the_goal(wrong_from, wrong_to, seed, point=3):
     point's status at each tick), over 80 ticks. Point 3 is the one whose absence
     the fit of the others feels most here (11 degrees against 2.6 with it, seed 0)."""
     scenario = load_scenario(DIAGRAMS / "example2_noise.yaml")
-    spec, p_WP, K = servo_spec(scenario), scenario.points(), scenario.K()
+    spec, p_WP, K = servo_spec(scenario), target_points(scenario), true_intrinsics(scenario)
     X_WC = RigidTransform(RotationMatrix(rotation_exp(np.array([0.1, 0.2, -0.05]))), [0.1, -0.1, 0.05])
     rng = np.random.default_rng(seed)
     core, errors, status, wrong = ServoCore(spec), [], [], np.zeros(2)
@@ -338,7 +339,7 @@ def test_a_flagged_points_prediction_drives_table_i_not_its_measurement(example2
 def test_without_frames_the_servo_goes_on_from_its_prediction_then_holds(example2):
     spec = servo_spec(example2)
     core = ServoCore(spec)
-    pixels, _ = project(example2.points(), example2.X_WC_initial(), example2.K())
+    pixels, _ = project(target_points(example2), initial_pose(example2), true_intrinsics(example2))
     mode, twist, _ = core.step(pixels, np.ones(8, bool))
     modes, twists = [], []
     for _ in range(spec.frame_timeout + 3):

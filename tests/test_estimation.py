@@ -22,6 +22,7 @@ from drake_vs.core.estimation import (
 )
 from drake_vs.core.rotation import nearest_rotation, rotation_exp, rotation_log
 from drake_vs.scenario import servo_spec
+from drake_vs.scenario.quantities import initial_pose, target_points, true_intrinsics
 
 K_INV = np.linalg.inv(K_PAPER)
 
@@ -350,8 +351,8 @@ def test_with_a_wrong_k_hat_the_estimate_stays_physical():
     base = bases[""]
     scenario = trial_scenario(base, sweep, Trial(13, "switching", 0.2, 0.0, 0))
     spec = servo_spec(scenario)
-    X_WC = scenario.X_WC_initial()
-    m = normalize(project(scenario.points(), X_WC, scenario.K())[0], spec.K_hat_inv)
+    X_WC = initial_pose(scenario)
+    m = normalize(project(target_points(scenario), X_WC, true_intrinsics(scenario))[0], spec.K_hat_inv)
     pose = estimate_relative_pose(m, spec.m_desired, spec.K_hat)
     assert pose.status == EstimateStatus.OK
     assert signed_parallax(pose.essential.R_CW, pose.t_dir, m, spec.m_desired)[1] > 0  # every point in front

@@ -21,6 +21,7 @@ from drake_vs.results.figures import (
     law_color,
 )
 from drake_vs.scenario.checks import load_scenario
+from drake_vs.scenario.quantities import target_points
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +55,7 @@ def test_both_ends_of_every_point_are_numbered_in_its_colour(example1):
     ax = Figure().subplots()
     draw_camera_view(ax, trajectory, scenario)
     numbers = [(text.get_text(), text.get_color()) for text in ax.texts]
-    n = len(scenario.points())
+    n = len(target_points(scenario))
     assert sorted(numbers) == sorted((str(i), f"C{i}") for i in range(n) for _ in range(2))
     labels = ax.get_legend_handles_labels()[1]
     assert "image border" in labels and "outer band A2 ends" in labels

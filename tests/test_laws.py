@@ -20,6 +20,7 @@ from drake_vs.core.switching import Mode
 from drake_vs.diagram import simulate
 from drake_vs.results.summary import summarize
 from drake_vs.scenario import load_scenario, servo_spec
+from drake_vs.scenario.quantities import cbf_config, initial_pose, target_points, true_intrinsics
 
 SIMULATE = ROOT / "diagrams" / "simulate.py"
 
@@ -34,7 +35,7 @@ def _first_view(s):
     """(spec, view) of the first tick from the scenario's initial camera, exact pixels."""
     spec = servo_spec(s)
     core = ServoCore(spec)
-    pixels, _ = project(s.points(), s.X_WC_initial(), s.K())
+    pixels, _ = project(target_points(s), initial_pose(s), true_intrinsics(s))
     est = core.advance(pixels, np.ones(spec.n, bool))
     return spec, law_view(spec, est, Command.initial(spec.n, spec.history, spec.period), 0.0)
 
@@ -63,7 +64,7 @@ def test_the_filtered_switching_law_keeps_its_margin():
     s = _scenario(law="cbf_switching")
     summary = summarize(simulate(s), s)
     assert summary["fov_kept"] and summary["converged"]
-    assert summary["min_margin_px"] >= s.cbf().margin - 0.5
+    assert summary["min_margin_px"] >= cbf_config(s).margin - 0.5
 
 
 def test_two_half_d_takes_the_depth_ratio_free_of_scale_from_the_estimate():
@@ -71,9 +72,9 @@ def test_two_half_d_takes_the_depth_ratio_free_of_scale_from_the_estimate():
     whatever the scale of the desired depths."""
     s = _scenario(law="two_half_d")
     spec, view = _first_view(s)
-    X_CW = s.X_WC_initial().inverse()
-    true_depths = (X_CW.rotation().matrix() @ s.points().T).T[:, 2] + X_CW.translation()[2]
-    np.testing.assert_allclose(view.depths / spec.depths_desired, true_depths / s.points()[:, 2], rtol=1e-6)
+    X_CW = initial_pose(s).inverse()
+    true_depths = (X_CW.rotation().matrix() @ target_points(s).T).T[:, 2] + X_CW.translation()[2]
+    np.testing.assert_allclose(view.depths / spec.depths_desired, true_depths / target_points(s)[:, 2], rtol=1e-6)
 
 
 def test_two_half_d_makes_the_reference_points_extended_coordinates_decay():
@@ -204,7 +205,7 @@ def test_partitioned_ibvs_turns_160_degrees_about_the_optical_axis_without_the_r
         runs[law] = summarize(simulate(s), s)
     part, ibvs = runs["partitioned"], runs["ibvs"]
     assert part["converged"] and part["fov_kept"]
-    start = float(np.linalg.norm(s.points().mean(axis=0)))
+    start = float(np.linalg.norm(target_points(s).mean(axis=0)))
     assert part["max_distance_to_target"] < start + 0.1  # no retreat: it stays where it started
     assert ibvs["max_distance_to_target"] > start + 0.5 or not ibvs["converged"]
 
@@ -218,10 +219,10 @@ def test_the_switching_laws_compiled_tick_is_its_step():
     slow = dataclasses.replace(fast)
     slow.__dict__["servo_law"] = dataclasses.replace(fast.servo_law, tick=None)  # the cached property, set
     cores = [ServoCore(fast), ServoCore(slow)]
-    X, rng = s.X_WC_initial(), np.random.default_rng(0)
+    X, rng = initial_pose(s), np.random.default_rng(0)
     modes = set()
     for k in range(2400):
-        pixels, _ = project(s.points(), X, s.K())
+        pixels, _ = project(target_points(s), X, true_intrinsics(s))
         pixels += rng.normal(scale=0.25, size=pixels.shape)
         visible = np.ones(len(pixels), bool)
         visible[3] = not 400 <= k < 440

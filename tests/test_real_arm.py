@@ -31,7 +31,8 @@ from drake_vs.diagram import simulate
 from drake_vs.results.summary import format_summary, summarize
 from drake_vs.results.trajectory import STOP_REASONS, CarrierStatus
 from drake_vs.scenario import load_scenario
-from drake_vs.scenario.schema import HandEyeErrorConfig, hand_eye_transform
+from drake_vs.scenario.quantities import hand_eye_transform, initial_pose
+from drake_vs.scenario.schema import HandEyeErrorConfig
 from drake_vs.sweep import Trial, load_sweep, trial_scenario
 
 UR = DIAGRAMS / "ur_example2.yaml"
@@ -59,7 +60,7 @@ def test_the_start_takes_the_mid_range_turn_of_a_two_turn_joint():
     assert two_turns.sum() == 5
     # An IK solution turned a whole turn toward a limit, on each such joint that allows it:
     # the same pose, which wrapped_near brings back to within half a turn of the middle.
-    q = ik_solutions(plant, robot, scenario.X_WC_initial(), scenario.simulation.seed)[0]
+    q = ik_solutions(plant, robot, initial_pose(scenario), scenario.simulation.seed)[0]
     far = wrapped_near(plant, q) + np.where(two_turns, np.where(q < 0, TURN, -TURN), 0.0)
     far = np.where((far >= lower) & (far <= upper), far, q)
     assert np.any(np.abs(far[two_turns]) > np.pi)
@@ -71,7 +72,7 @@ def test_the_start_takes_the_mid_range_turn_of_a_two_turn_joint():
     assert np.all(np.abs(q0[two_turns]) <= np.pi)
     context = plant.CreateDefaultContext()
     plant.SetPositions(context, q0)
-    X_error = scenario.X_WC_initial().InvertAndCompose(robot.camera.CalcPoseInWorld(context))
+    X_error = initial_pose(scenario).InvertAndCompose(robot.camera.CalcPoseInWorld(context))
     assert np.linalg.norm(X_error.translation()) < 1e-6
 
 

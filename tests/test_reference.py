@@ -25,3 +25,17 @@ def test_the_reference_names_units_types_and_defaults():
     assert scenario["robot"].type == "RobotConfig (optional)" and scenario["robot"].default == "absent"
     assert "controller.vpc.horizon" in scenario  # a law's own section, from its module
     assert "Drake's [ModelDirective]" in scenario["robot.directives"].meaning
+
+
+def test_the_schema_is_plain_data():
+    # What the data means in the systems' types is drake_vs.scenario.quantities; the
+    # schema's classes hold the keys, their defaults and their pickling alone.
+    import dataclasses
+
+    from drake_vs.reference import formats
+
+    for _, _, schema in formats():
+        sections = [schema, *(f.type for f in dataclasses.fields(schema) if dataclasses.is_dataclass(f.type))]
+        for section in sections:
+            methods = [name for name, value in vars(section).items() if callable(value) and not name.startswith("__")]
+            assert not methods, (section.__name__, methods)

@@ -17,6 +17,7 @@ from drake_vs.core.detection import DETECTOR_PIXEL_NOISE, detect_markers, marker
 from drake_vs.diagram import add_camera, simulate
 from drake_vs.results.summary import summarize
 from drake_vs.scenario import load_scenario
+from drake_vs.scenario.quantities import image_bands, initial_pose, target_points, true_intrinsics
 
 
 def _disc(image, centre, radius, rgb, value=1.0):
@@ -70,7 +71,7 @@ def test_a_point_behind_another_really_disappears():
     body.GetInputPort("twist").FixValue(body.GetMyContextFromRoot(context), np.zeros(6))
     pixels, seen = split_measurement(diagram.GetOutputPort("measurement").Eval(context))
     np.testing.assert_array_equal(seen, [True] * 8 + [False])
-    exact = project(scenario.points(), scenario.X_WC_initial(), scenario.K())[0]
+    exact = project(target_points(scenario), initial_pose(scenario), true_intrinsics(scenario))[0]
     np.testing.assert_allclose(pixels[:8], exact[:8], atol=0.5)
 
 
@@ -110,7 +111,7 @@ def test_the_robot_really_hides_a_point():
     assert t == pytest.approx(20.0)
     _, seen = split_measurement(detect_markers(np.dstack((image, np.full(image.shape[:2], 255, np.uint8))), 8))
     exact, depth = run.image_points[-1], run.depth[-1]
-    in_view = (depth > 0) & (scenario.bands().distances(exact) > 5.0)
+    in_view = (depth > 0) & (image_bands(scenario).distances(exact) > 5.0)
     assert in_view.all()
     assert not seen[4] and seen.sum() >= 6  # the arm hides point 4 (and may hide another)
     assert summarize(run, scenario)["fov_kept"]

@@ -12,6 +12,7 @@ from drake_vs.core.switching import Mode
 from drake_vs.diagram import simulate
 from drake_vs.results.summary import count_switches, summarize
 from drake_vs.scenario import check_scenario, load_scenario
+from drake_vs.scenario.quantities import target_points
 from drake_vs.scenario.schema import OcclusionConfig
 
 
@@ -96,7 +97,7 @@ def test_a_point_occluded_inside_a0_for_40_s_does_not_make_the_camera_retreat(tw
     twelve_points.camera.occlusions = [OcclusionConfig(20.0, 60.0, [hidden])]
     tr = simulate(twelve_points)
     summary = summarize(tr, twelve_points)
-    start_distance = np.linalg.norm(tr.camera_position[0] - twelve_points.points().mean(axis=0))
+    start_distance = np.linalg.norm(tr.camera_position[0] - target_points(twelve_points).mean(axis=0))
     assert summary["max_distance_to_target"] <= start_distance
     assert summary["converged"] and summary["ticks"]["HOLD"] == 0
     occluded = (tr.time >= 20.0) & (tr.time < 60.0)

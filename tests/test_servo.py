@@ -22,6 +22,7 @@ from drake_vs.core.servo import (
 )
 from drake_vs.core.switching import Mode
 from drake_vs.scenario import load_scenario, servo_spec
+from drake_vs.scenario.quantities import intrinsics_estimate
 
 K_INV = np.linalg.inv(K_PAPER)
 INTERIOR = np.array([[100, 60], [220, 60], [160, 100], [100, 140], [220, 140], [130, 90], [190, 110]], float)
@@ -161,7 +162,7 @@ def test_the_stop_threshold_is_raised_above_what_the_assumed_noise_gives():
     assert servo_spec(scenario).stop_threshold == scenario.controller.stop_error
     scenario.camera.pixel_noise = 1.0
     assert servo_spec(scenario).stop_threshold == pytest.approx(
-        2 * noise_image_error(np.linalg.inv(scenario.K_hat()), 1.0)
+        2 * noise_image_error(np.linalg.inv(intrinsics_estimate(scenario)), 1.0)
     )
     scenario.controller.pixel_noise = 0.0  # the controller may assume otherwise
     assert servo_spec(scenario).stop_threshold == scenario.controller.stop_error

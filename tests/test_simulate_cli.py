@@ -381,3 +381,21 @@ def test_the_help_texts_stand_alone():
     for command in ("drake_vs.simulate_cli", "drake_vs.sweep_cli", "drake_vs.benchmark_cli", "drake_vs.compare_cli"):
         result = subprocess.run([sys.executable, "-m", command, "--help"], capture_output=True, text=True, timeout=60)
         assert result.returncode == 0 and "README" not in result.stdout, result.stdout
+
+
+def test_set_layers_keys_over_the_file_and_a_bad_one_is_one_line(tmp_path):
+    out = tmp_path / "run"
+    result = simulate(
+        "example1", "--out", out, "--set", "{simulation: {duration: 2.0}, controller: {gains: {rotation: 0.2}}}"
+    )
+    assert result.returncode == 0, result.stderr
+    assert np.load(out / "trajectory.npz")["time"].shape == (40,)  # 2 s at 50 ms, not the file's 120 s
+    from drake_vs.scenario.checks import load_scenario
+
+    layered = load_scenario(DIAGRAMS / "example1.yaml", "{controller: {gains: {rotation: 0.2}}}")
+    assert layered.controller.gains.rotation == 0.2 and layered.controller.gains.translation == 0.15  # the file's
+    for text, expected in (("{controler: {}}", "--set: invalid scenario: controler"), ("[1, 2", "--set: invalid YAML")):
+        bad = simulate("example1", "--out", tmp_path / "bad", "--set", text)
+        assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1, bad.stderr
+        assert expected in bad.stderr, bad.stderr
+        assert not (tmp_path / "bad").exists()

@@ -15,6 +15,7 @@ from drake_vs.diagram import simulate
 from drake_vs.results.report import leaders, markdown_table
 from drake_vs.results.table import COLUMNS, EARLIER_COLUMNS, read_table
 from drake_vs.scenario import servo_spec
+from drake_vs.scenario.quantities import image_bands, intrinsics_estimate, target_points, true_intrinsics
 from drake_vs.sweep import Trial, load_sweep, run_sweep, run_trial, sample_start, trial_scenario
 
 SMALL_SWEEP = f"""
@@ -40,11 +41,11 @@ def _without_wall_time(rows):
 def test_sampled_starts_are_feasible_and_reproducible():
     sweep, bases = load_sweep(DIAGRAMS / "sweep_global.yaml")
     base = bases[""]
-    bands = base.bands()
+    bands = image_bands(base)
     angles = []
     for index in range(60):
         X_WC = sample_start(base, sweep, index)
-        pixels, depths = project(base.points(), X_WC, base.K())
+        pixels, depths = project(target_points(base), X_WC, true_intrinsics(base))
         assert np.all(depths > 0)
         assert np.all(bands.distances(pixels) >= 0)
         angles.append(X_WC.rotation().ToAngleAxis().angle())
@@ -57,9 +58,9 @@ def test_sampled_starts_are_feasible_and_reproducible():
 def test_intrinsics_errors_stay_within_the_bound():
     sweep, bases = load_sweep(DIAGRAMS / "sweep_calibration.yaml")
     base = bases[""]
-    K = base.K()
+    K = true_intrinsics(base)
     for index in range(20):
-        K_hat = trial_scenario(base, sweep, Trial(index, "switching", 0.1, 0.0, 0)).K_hat()
+        K_hat = intrinsics_estimate(trial_scenario(base, sweep, Trial(index, "switching", 0.1, 0.0, 0)))
         ratios = K_hat[[0, 1, 0, 1], [0, 1, 2, 2]] / K[[0, 1, 0, 1], [0, 1, 2, 2]]
         assert np.all(np.abs(ratios - 1) <= 0.1) and np.any(ratios != 1)
 

@@ -14,6 +14,7 @@ from drake_vs.core.switching import Mode
 from drake_vs.diagram import simulate
 from drake_vs.results.summary import summarize
 from drake_vs.scenario import servo_spec
+from drake_vs.scenario.quantities import desired_view, target_points
 
 
 def test_vpc_is_registered_and_filtered_like_any_law():
@@ -26,7 +27,7 @@ def test_vpc_predicts_the_true_projection_over_its_horizon():
     interaction matrix, a tick at a time) is first order: its error halves with the period."""
     s = _scenario()
     X_WC = RigidTransform(rotation_from_exponential([0.1, -0.2, 0.05]), [0.05, -0.02, -0.1])
-    p_WP = s.points()
+    p_WP = target_points(s)
     X_CW = X_WC.inverse()
     P = (X_CW.rotation().matrix() @ p_WP.T).T + X_CW.translation()
     plan = np.array([[0.05, -0.1, 0.08, 0.02, -0.01, 0.03], [-0.02, 0.04, 0.1, -0.03, 0.02, 0.01]])
@@ -56,7 +57,7 @@ def test_vpc_keeps_its_constraints_at_the_solution():
     s.initial_camera.rotation = [0.0, 30.0 / 320.0, 0.0]
     s.initial_camera.position = [0.0, 0.0, 0.0]
     spec, view = _first_view(s)
-    assert view.pixels[:, 0].max() < 320.0 - 95.0 and s.desired_pixels()[:, 0].max() > 320.0 - 80.0
+    assert view.pixels[:, 0].max() < 320.0 - 95.0 and desired_view(s)[:, 0].max() > 320.0 - 80.0
     p = spec.params
     P, args = vpc._problem(spec, p, view)
     mode, twist, memory = vpc.step(spec, p, view, vpc.LAW.first_memory(spec.n, p))

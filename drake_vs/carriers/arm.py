@@ -38,7 +38,8 @@ from drake_vs.carriers.robot import Robot, add_robot, base_body, check_robot, dr
 from drake_vs.core.preview import servo_path
 from drake_vs.results.trajectory import ArmRecord
 from drake_vs.scenario.checks import ScenarioError
-from drake_vs.scenario.schema import HandEyeErrorConfig, Scenario, hand_eye_transform
+from drake_vs.scenario.quantities import hand_eye_transform, initial_pose, target_points, true_intrinsics
+from drake_vs.scenario.schema import HandEyeErrorConfig, Scenario
 from drake_vs.scenario.spec import servo_spec
 
 IK_ATTEMPTS = 30
@@ -108,7 +109,7 @@ def initial_joints(scenario: Scenario, plant: MultibodyPlant, robot: Robot) -> t
     joint-limited IK solution placing it there that leaves the most room on the way to
     the goal (start_room); and the arm's least room along that way from q (path_room: 0
     where the arm cannot follow it). `plant` is the control plant."""
-    X_WC = scenario.X_WC_initial()
+    X_WC = initial_pose(scenario)
     lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
     if scenario.robot.initial_joints is not None:
         q = np.asarray(scenario.robot.initial_joints, dtype=float)
@@ -159,7 +160,7 @@ def preview_path(scenario: Scenario) -> np.ndarray:
     s = scenario
     ticks = round(s.simulation.duration / s.controller.period) + 1
     size = (s.camera.width, s.camera.height)
-    path = servo_path(servo_spec(s), s.points(), s.K(), size, s.X_WC_initial().GetAsMatrix34(), ticks)
+    path = servo_path(servo_spec(s), target_points(s), true_intrinsics(s), size, initial_pose(s).GetAsMatrix34(), ticks)
     return path[np.unique(np.linspace(0, len(path) - 1, PATH_SAMPLES).round().astype(int))]
 
 

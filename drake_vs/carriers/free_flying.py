@@ -12,6 +12,7 @@ from drake_vs.carriers.renderer import add_renderer
 from drake_vs.carriers.rendering import marker_instance, markers
 from drake_vs.core.motion import moved_matrix34
 from drake_vs.results.trajectory import CarrierStatus
+from drake_vs.scenario.quantities import initial_pose
 from drake_vs.scenario.schema import DEFAULT_GRAVITY, Scenario
 
 
@@ -71,7 +72,7 @@ def free_flying_carrier(scenario: Scenario, *, period: float) -> Carrier:
     always OK. For a rendered camera it carries a scene graph: the target's markers, and
     a frame at the camera to mount the sensor on."""
     builder = DiagramBuilder()
-    camera = builder.AddNamedSystem("camera", FreeFlyingCamera(scenario.X_WC_initial(), period))
+    camera = builder.AddNamedSystem("camera", FreeFlyingCamera(initial_pose(scenario), period))
     status = builder.AddNamedSystem("status", ConstantVectorSource([float(CarrierStatus.OK)]))
     builder.ExportInput(camera.GetInputPort("twist"), "twist")
     builder.ExportOutput(camera.GetOutputPort("X_WC"), "X_WC")

@@ -25,6 +25,7 @@ from pydrake.systems.sensors import RgbdSensor
 
 from drake_vs.carriers.rendering import marker_instance, markers
 from drake_vs.scenario.files import ScenarioError
+from drake_vs.scenario.quantities import render_config
 from drake_vs.scenario.schema import Scenario
 
 TRIAL_TIMEOUT = 120.0  # s for the child to render one image (its imports included)
@@ -70,7 +71,7 @@ def _trial(text: str) -> str | None:
 def add_renderer(scene_graph: SceneGraph, scenario: Scenario) -> None:
     """The rendered camera's renderer (make_renderer) in scene_graph, under camera.render's
     name, unless it has one of that name; its settings tried first (check_renderer)."""
-    name = scenario.render_config().renderer_name
+    name = render_config(scenario).renderer_name
     if not scene_graph.HasRenderer(name):
         check_renderer(scenario)
         scene_graph.AddRenderer(name, make_renderer(scenario))
@@ -79,7 +80,7 @@ def add_renderer(scene_graph: SceneGraph, scenario: Scenario) -> None:
 def make_renderer(scenario: Scenario):
     """RenderEngineVtk with camera.render's settings (renderer_class: "", "RenderEngineVtk",
     or Drake's RenderEngineVtkParams) and its background as the clear colour."""
-    config = scenario.render_config()
+    config = render_config(scenario)
     background = config.background
     given = config.renderer_class
     params = copy.copy(given) if isinstance(given, RenderEngineVtkParams) else RenderEngineVtkParams()
@@ -92,11 +93,11 @@ def render_one_image(scenario: Scenario) -> None:
     desired pose."""
     builder = DiagramBuilder()
     scene_graph = builder.AddSystem(SceneGraph())
-    scene_graph.AddRenderer(scenario.render_config().renderer_name, make_renderer(scenario))
+    scene_graph.AddRenderer(render_config(scenario).renderer_name, make_renderer(scenario))
     source = scene_graph.RegisterSource("markers")
     for label, marker in enumerate(markers(scenario), start=1):
         scene_graph.RegisterAnchoredGeometry(source, marker_instance(*marker, label))
-    color, depth = scenario.render_config().MakeCameras()
+    color, depth = render_config(scenario).MakeCameras()
     sensor = builder.AddSystem(RgbdSensor(scene_graph.world_frame_id(), RigidTransform(), color, depth))
     builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
     diagram = builder.Build()

@@ -22,6 +22,7 @@ from pydrake.geometry import (
 from pydrake.math import RigidTransform
 
 from drake_vs.core.detection import marker_colours
+from drake_vs.scenario.quantities import target_points
 from drake_vs.scenario.schema import Scenario
 
 MARKER_MESH = Path(__file__).parent / "models" / "marker" / "icosphere.obj"  # a unit ball
@@ -29,11 +30,11 @@ MARKER_MESH = Path(__file__).parent / "models" / "marker" / "icosphere.obj"  # a
 
 def markers(scenario: Scenario) -> list[tuple[str, RigidTransform, Mesh, np.ndarray]]:
     """(name, X_WP, shape, RGBA) of each target point's marker."""
-    colours = marker_colours(len(scenario.points()))
+    colours = marker_colours(len(target_points(scenario)))
     shape = Mesh(str(MARKER_MESH), scenario.camera.marker_radius)
     return [
         (f"target_point_{i}", RigidTransform(p_WP), shape, np.append(colours[i], 1.0))
-        for i, p_WP in enumerate(scenario.points())
+        for i, p_WP in enumerate(target_points(scenario))
     ]
 
 

@@ -16,6 +16,7 @@ from drake_vs.core.laws import law_order
 from drake_vs.core.rotation import rotation_angles
 from drake_vs.core.switching import Mode
 from drake_vs.results.png import save_png
+from drake_vs.scenario.quantities import desired_view, image_bands, target_points
 from drake_vs.scenario.spec import servo_spec
 
 MODE_COLORS = {
@@ -107,12 +108,12 @@ def draw_velocities(axes, trajectory) -> None:
 def draw_camera_view(ax, trajectory, scenario, title=None, legend=True) -> None:
     """Each point's image trajectory, with the border and both bands (Figs. 2-3 (d)), or
     for a CBF law its margin."""
-    tr, bands, barrier = trajectory, scenario.bands(), servo_spec(scenario).barrier
+    tr, bands, barrier = trajectory, image_bands(scenario), servo_spec(scenario).barrier
     if barrier is not None:
         _margin(ax, bands, barrier.margin)
     else:
         _band_edges(ax, bands)
-    desired = scenario.desired_pixels()
+    desired = desired_view(scenario)
     outside = (tr.depth <= 0) | (bands.distances(tr.image_points.reshape(-1, 2)).reshape(tr.depth.shape) < 0)
     lost_label = "left the image"
     halo = [patheffects.withStroke(linewidth=2.5, foreground="white")]
@@ -188,7 +189,7 @@ def draw_path_3d(ax, trajectory, scenario) -> None:
     tr = trajectory
     p = tr.camera_position
     ax.plot(p[:, 0], p[:, 1], p[:, 2], color="k", lw=1.2, label="camera centre")
-    points = scenario.points()
+    points = target_points(scenario)
     ax.scatter(*points.T, color="C3", edgecolor="k", linewidth=0.5, s=30, depthshade=False, label="target points")
     arm = tr.arm.link_positions if tr.arm is not None else np.zeros((0, 0, 3))
     for links, shade, label in zip(arm, ("0.65", "0.25"), ("the arm at the start", "the arm at the end"), strict=False):
@@ -303,10 +304,10 @@ def _margin(ax, bands, margin: float) -> None:
 def draw_camera_frames(fig, trajectory, scenario) -> None:
     """A contact sheet of the rendered camera's kept images (trajectory.camera_frames),
     each with the markers the detector finds in it, the desired points and the bands."""
-    frames, bands = trajectory.camera_frames, scenario.bands()
+    frames, bands = trajectory.camera_frames, image_bands(scenario)
     columns = min(3, len(frames))
     axes = np.atleast_1d(fig.subplots(-(-len(frames) // columns), columns)).ravel()
-    desired, n = scenario.desired_pixels(), len(scenario.points())
+    desired, n = desired_view(scenario), len(target_points(scenario))
     for ax, (t, image) in zip(axes, frames, strict=False):
         ax.imshow(image, extent=(0, bands.width, bands.height, 0), interpolation="nearest")
         _band_edges(ax, bands)

@@ -7,6 +7,7 @@ from drake_vs.core.rotation import rotation_angles
 from drake_vs.core.servo import CONSISTENT, INCONSISTENT
 from drake_vs.core.switching import Mode
 from drake_vs.results.trajectory import STOP_REASONS, CarrierStatus, Trajectory
+from drake_vs.scenario.quantities import desired_view, target_points
 from drake_vs.scenario.schema import Scenario
 from drake_vs.scenario.spec import latency_ticks, servo_spec, tick_motion_bound
 
@@ -42,11 +43,11 @@ def summarize(trajectory: Trajectory, scenario: Scenario) -> dict:
     span = latency_ticks(s) + 1  # a command acts this many ticks after its image was exposed
     spans = np.linalg.norm(tr.image_points[span:] - tr.image_points[:-span], axis=2) if len(tr.time) > span else shifts
     since = _converged_since(tr.state, tr.time, s.controller.settle_time)
-    centroid = s.points().mean(axis=0)
+    centroid = target_points(s).mean(axis=0)
     max_shift = float(shifts.max()) if shifts.size else 0.0
     duration = float(tr.time[-1] + spec.period) if len(tr.time) else 0.0
     last_second = tr.time >= duration - 1.0
-    pixel_error = np.linalg.norm(tr.image_points - s.desired_pixels(), axis=2).mean(axis=1)
+    pixel_error = np.linalg.norm(tr.image_points - desired_view(s), axis=2).mean(axis=1)
     switches = count_switches(tr.state)
     speeds = {name: _largest_norm(twist) for name, twist in (("rotation", tr.omega), ("translation", tr.v))}
     return {

@@ -34,6 +34,14 @@ from drake_vs.scenario.files import (
     regular_file,
     yaml_error,
 )
+from drake_vs.scenario.quantities import (
+    cbf_config,
+    image_bands,
+    initial_pose,
+    render_config,
+    target_points,
+    true_intrinsics,
+)
 from drake_vs.scenario.schema import (
     IMAGE_ERRORS,
     MEASUREMENTS,
@@ -55,26 +63,28 @@ MAX_TICKS = 200_000  # control ticks in one run (10,000 s at 50 ms) unless asked
 MAX_TRAJECTORY_BYTES = 256 * 2**20  # the trajectory's arrays in one run, unless asked for more
 
 
-def load_scenario(path) -> Scenario:
-    """Reads and checks a scenario file; raises ScenarioError naming the problem."""
+OVERRIDES = Path("--set")  # how a command line's overrides are named in messages
+
+
+def load_scenario(path, overrides: str | None = None) -> Scenario:
+    """Reads and checks a scenario file in layers, as Drake's examples/hardware_sim
+    loads its scenario: the schema's defaults, then the file, then `overrides` (YAML of
+    keys that replace the file's, from a command line's --set); raises ScenarioError
+    naming the problem."""
     path = Path(path)
     text = read_text(path, "scenario file")
     if not text.strip():
         raise ScenarioError(f"{path}: empty scenario file")
-    check_unquoted_numbers(path, Scenario, parse_yaml(path, text))
-    raw = _raw_yaml(path, text)
+    scenario, raws = None, []
+    for where, layer in ((path, text), (OVERRIDES, overrides)):
+        if layer is None:
+            continue
+        check_unquoted_numbers(where, Scenario, parse_yaml(where, layer))
+        raws.append(_raw_yaml(where, layer))
+        scenario = _typed(where, layer, raws[-1], scenario)
     try:
-        scenario = yaml_load_typed(schema=Scenario, data=text)
-    except Exception as e:  # the loader raises many types; each means the file does not fit the schema
-        lines = ["expected a mapping of fields"] if isinstance(e, AssertionError) else str(e).strip().splitlines()
-        lines = lines or [type(e).__name__]
-        if "incompatible function arguments" in lines[0]:  # a Drake type's field, from its Python binding
-            lines = ["a value of the wrong type or size"]
-        field_name = _first_bad_field(Scenario, raw)
-        where = f"{field_name}: " if field_name else ""
-        raise ScenarioError(f"{path}: invalid scenario: {where}{lines[0]}") from None
-    try:
-        _check_render_keys(raw)
+        for raw in raws:
+            _check_render_keys(raw)
         if scenario.robot is not None:
             _migrate_robot(scenario.robot)
             scenario.robot.packages = [str((path.parent / p).resolve()) for p in scenario.robot.packages]
@@ -146,6 +156,20 @@ def _migrate_robot(robot: RobotConfig) -> None:
     robot.gravity = (X_WB.rotation() @ np.array([0.0, 0.0, -STANDARD_GRAVITY])).tolist()
     robot.model_instance = "pa10"
     robot.base_position = robot.base_rotation = None
+
+
+def _typed(path: Path, text: str, raw, defaults: Scenario | None) -> Scenario:
+    """The Scenario of a layer's YAML over `defaults` (None: the schema's own)."""
+    try:
+        return yaml_load_typed(schema=Scenario, data=text, defaults=defaults or Scenario())
+    except Exception as e:  # the loader raises many types; each means the file does not fit the schema
+        lines = ["expected a mapping of fields"] if isinstance(e, AssertionError) else str(e).strip().splitlines()
+        lines = lines or [type(e).__name__]
+        if "incompatible function arguments" in lines[0]:  # a Drake type's field, from its Python binding
+            lines = ["a value of the wrong type or size"]
+        field_name = _first_bad_field(Scenario, raw)
+        where = f"{field_name}: " if field_name else ""
+        raise ScenarioError(f"{path}: invalid scenario: {where}{lines[0]}") from None
 
 
 def _raw_yaml(path: Path, text: str):
@@ -387,7 +411,7 @@ MAX_DEPTH_RATIO = 100.0
 
 
 def _check_cbf(s: Scenario) -> None:
-    cbf, period = s.cbf(), s.controller.period
+    cbf, period = cbf_config(s), s.controller.period
     if not 0 < cbf.margin < min(s.camera.width, s.camera.height) / 2:
         raise ScenarioError(f"controller.cbf.margin must be positive and leave part of the image, got {cbf.margin}")
     if not 0 < cbf.alpha * period <= 1:
@@ -435,7 +459,7 @@ def _check_rendered(s: Scenario) -> None:
     if isinstance(renderer, RenderEngineVtkParams):
         _check_vtk_params(renderer)
     try:
-        s.render_config().MakeCameras()
+        render_config(s).MakeCameras()
     except (RuntimeError, ValueError) as e:
         raise ScenarioError(f"camera.render: {str(e).strip().splitlines()[0]}") from None
 
@@ -594,7 +618,7 @@ def _finite_pose(X: Transform) -> bool:
 def _check_points(s: Scenario) -> None:
     if any(len(p) != 3 for p in s.target.points):
         raise ScenarioError("every target point must have 3 coordinates [x, y, z]")
-    p_WP = s.points()
+    p_WP = target_points(s)
     if len(p_WP) > MAX_POINTS:
         raise ScenarioError(f"target.points has {len(p_WP)} points; at most {MAX_POINTS} are supported")
     if len(p_WP) < 8:
@@ -602,25 +626,25 @@ def _check_points(s: Scenario) -> None:
     spread = np.linalg.svd(p_WP - p_WP.mean(axis=0), compute_uv=False)
     if spread[2] < 1e-6 * spread[0]:
         raise ScenarioError("target.points are coplanar (or collinear): the essential matrix is not determined")
-    bands = s.bands()
-    desired, depths = project(p_WP, RigidTransform(), s.K())
+    bands = image_bands(s)
+    desired, depths = project(p_WP, RigidTransform(), true_intrinsics(s))
     if np.any(depths <= 0):
         raise ScenarioError("a target point is behind the desired camera (z <= 0)")
     if np.any(bands.distances(desired) < bands.inner + bands.outer):
         raise ScenarioError("the desired view is not inside A0 (assumption 2): a point lies in the bands")
-    if scenario_law(s).filters and np.any(bands.distances(desired) < s.cbf().margin):
+    if scenario_law(s).filters and np.any(bands.distances(desired) < cbf_config(s).margin):
         raise ScenarioError(
             "the desired view is not controller.cbf.margin inside the image: the goal breaks the barrier"
         )
-    initial, depths = project(p_WP, s.X_WC_initial(), s.K())
+    initial, depths = project(p_WP, initial_pose(s), true_intrinsics(s))
     if np.any(depths <= 0):
         raise ScenarioError(f"target.points[{int(np.argmin(depths))}] (counted from 0) is behind the initial camera")
     if np.any(bands.distances(initial) < 0):
         raise ScenarioError(
             f"target.points[{int(np.argmin(bands.distances(initial)))}] (counted from 0) is outside the initial image"
         )
-    K_inv = np.linalg.inv(s.K())
-    pose = estimate_relative_pose(normalize(initial, K_inv), normalize(desired, K_inv), s.K())
+    K_inv = np.linalg.inv(true_intrinsics(s))
+    pose = estimate_relative_pose(normalize(initial, K_inv), normalize(desired, K_inv), true_intrinsics(s))
     if pose.status == EstimateStatus.DEGENERATE:
         raise ScenarioError(
             "target.points are degenerate for the 8-point algorithm (rank-deficient system, "

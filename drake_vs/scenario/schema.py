@@ -1,25 +1,20 @@
 """The scenario file's schema: dataclasses read by Drake's yaml_load_typed.
 
-The world frame W is the desired camera frame. Every length is in metres, every angle
-in radians, every image quantity in pixels. Loading and checking a scenario is
+Plain data: the file's keys and their defaults, and no more. The world frame W is the
+desired camera frame. Every length is in metres, every angle in radians, every image
+quantity in pixels. What the data means in the systems' types is
+`drake_vs.scenario.quantities`; loading and checking a scenario,
 `drake_vs.scenario.checks`; what the servo is built from, `drake_vs.scenario.spec`.
 """
 
-import copy
 from dataclasses import dataclass, field, make_dataclass
 
-import numpy as np
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
-from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import ModelDirective
 from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.sensors import CameraConfig as DrakeCameraConfig
 
-from drake_vs.core.camera import project
-from drake_vs.core.detection import DETECTOR_PIXEL_NOISE
 from drake_vs.core.laws import LAWS
-from drake_vs.core.rotation import rotation_from_exponential
-from drake_vs.core.switching import ImageBands
 
 IMAGE_ERRORS = ("mean_norm", "mean_squared_norm")
 # controller.terminal_error `auto` with a noisy camera: about 6 px of mean image error at
@@ -190,11 +185,6 @@ class HandEyeErrorConfig:
     rotation: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])  # exp. coords [rad], in C
 
 
-def hand_eye_transform(error: HandEyeErrorConfig) -> RigidTransform:
-    """X_CT: the camera's true frame T in the model's camera frame C."""
-    return RigidTransform(rotation_from_exponential(error.rotation), np.asarray(error.translation, dtype=float))
-
-
 @dataclass
 class RobotConfig:
     """The robot carrying the camera, described as Drake describes robots; absent: a
@@ -245,68 +235,6 @@ class Scenario:
         """Pickled (for process pools and Dask) and copied as its YAML: Drake's configs
         nested in it (CameraConfig, model directives) do not pickle."""
         return scenario_from_yaml, (yaml_dump_typed(self),)
-
-    # Derived quantities, in the types the systems use.
-    def points(self) -> np.ndarray:
-        """Target points p_WP (n, 3) [m]."""
-        return np.asarray(self.target.points, dtype=float).reshape(-1, 3)
-
-    def K(self) -> np.ndarray:
-        return np.asarray(self.camera.K, dtype=float)
-
-    def K_hat(self) -> np.ndarray:
-        return self.K() if self.camera.K_estimate is None else np.asarray(self.camera.K_estimate, dtype=float)
-
-    def X_WC_initial(self) -> RigidTransform:
-        return RigidTransform(rotation_from_exponential(self.initial_camera.rotation), self.initial_camera.position)
-
-    def bands(self) -> ImageBands:
-        c = self.controller
-        return ImageBands(self.camera.width, self.camera.height, c.inner_band, c.outer_band)
-
-    def cbf(self) -> CbfConfig:
-        """controller.cbf, or its defaults."""
-        return self.controller.cbf or CbfConfig()
-
-    def desired_pixels(self) -> np.ndarray:
-        """The desired view (n, 2) [px], taken by the true camera at X_WC = identity."""
-        return project(self.points(), RigidTransform(), self.K())[0]
-
-    def assumed_pixel_noise(self) -> float:
-        """The measurement noise [px] the estimator assumes: controller.pixel_noise, by
-        default the camera's (for a rendered camera, the detector's measured noise)."""
-        c = self.controller
-        if c.pixel_noise is not None:
-            return c.pixel_noise
-        return DETECTOR_PIXEL_NOISE if self.camera.measurement == "rendered" else self.camera.pixel_noise
-
-    def assumed_latency(self) -> float:
-        """The latency [s] the controller compensates: controller.latency, by default the camera's."""
-        c = self.controller
-        return self.camera.latency if c.latency is None else c.latency
-
-    def frame_timeout_ticks(self) -> int:
-        """controller.frame_timeout in control periods (default DEFAULT_FRAME_TIMEOUT_TICKS)."""
-        c = self.controller
-        return DEFAULT_FRAME_TIMEOUT_TICKS if c.frame_timeout is None else round(c.frame_timeout / c.period)
-
-    def terminal_error(self) -> float:
-        """controller.terminal_error, `auto` resolved: AUTO_TERMINAL_ERROR with a noisy
-        camera (assumed noise above zero), 0 (never) with exact data."""
-        c = self.controller
-        if c.terminal_error == "auto":
-            return AUTO_TERMINAL_ERROR if self.assumed_pixel_noise() > 0 else 0.0
-        return float(c.terminal_error)
-
-    def render_config(self) -> DrakeCameraConfig:
-        """camera.render (or Drake's defaults) with the image size and intrinsics of the
-        camera: width, height and K."""
-        config = copy.copy(self.camera.render or DrakeCameraConfig())
-        K = self.K()
-        config.width, config.height = self.camera.width, self.camera.height
-        config.focal = DrakeCameraConfig.FocalLength(x=K[0, 0], y=K[1, 1])
-        config.center_x, config.center_y = K[0, 2], K[1, 2]
-        return config
 
 
 def scenario_from_yaml(text: str) -> Scenario:

@@ -1,5 +1,7 @@
 """What the servo is built from: a scenario's ServoSpec, and the assumption-1 check on it."""
 
+import dataclasses
+
 import numpy as np
 
 from drake_vs.core.barrier import Barrier, depth_interval
@@ -8,6 +10,19 @@ from drake_vs.core.laws import NAMES, Law, find_law, law_from_file
 from drake_vs.core.motion import integrate_body_twist
 from drake_vs.core.servo import ServoCore, ServoSpec, noise_image_error
 from drake_vs.core.switching import Gains, Mode, pose_twist
+from drake_vs.scenario.quantities import (
+    assumed_latency,
+    assumed_pixel_noise,
+    cbf_config,
+    desired_view,
+    frame_timeout_ticks,
+    image_bands,
+    initial_pose,
+    intrinsics_estimate,
+    target_points,
+    terminal_error,
+    true_intrinsics,
+)
 from drake_vs.scenario.schema import CbfConfig, Scenario
 
 
@@ -29,32 +44,38 @@ def scenario_law(s: Scenario) -> Law:
     return law
 
 
+def with_terminal_error(s: Scenario) -> Scenario:
+    """The scenario with controller.terminal_error a number (`auto` resolved), as the laws
+    take it."""
+    return dataclasses.replace(s, controller=dataclasses.replace(s.controller, terminal_error=terminal_error(s)))
+
+
 def servo_spec(s: Scenario) -> ServoSpec:
     """The servo core's spec: K_hat inverted and the desired points normalised once."""
     c = s.controller
     g = c.gains
     law = scenario_law(s)
-    K_hat = s.K_hat()
+    K_hat = intrinsics_estimate(s)
     K_hat_inv = np.linalg.inv(K_hat)
     squared = c.image_error == "mean_squared_norm"
-    noise = s.assumed_pixel_noise()
-    depths_desired = s.points()[:, 2].copy()
+    noise = assumed_pixel_noise(s)
+    depths_desired = target_points(s)[:, 2].copy()
     return ServoSpec(
         law=c.law,
         period=c.period,
-        bands=s.bands(),
+        bands=image_bands(s),
         K_hat=K_hat,
         K_hat_inv=K_hat_inv,
-        m_desired=normalize(s.desired_pixels(), K_hat_inv),
+        m_desired=normalize(desired_view(s), K_hat_inv),
         depths_desired=depths_desired,
         gains=Gains(g.rotation, g.translation, g.backward, g.image),
         stop_threshold=max(c.stop_error, 2.0 * noise_image_error(K_hat_inv, noise, squared)),
         squared_error=squared,
         pixel_noise=noise,
-        params=law.params_of(s),
-        barrier=barrier(s.cbf(), depths_desired) if law.filters else None,
-        latency=round(s.assumed_latency() / c.period),
-        frame_timeout=s.frame_timeout_ticks(),
+        params=law.params_of(with_terminal_error(s)),
+        barrier=barrier(cbf_config(s), depths_desired) if law.filters else None,
+        latency=round(assumed_latency(s) / c.period),
+        frame_timeout=frame_timeout_ticks(s),
         max_acceleration=tuple(map(float, c.max_acceleration)) if c.max_acceleration is not None else None,
     )
 
@@ -70,7 +91,7 @@ def latency_ticks(s: Scenario) -> int:
     """The latency assumption 1 must cover [control periods]: the camera's, or the one
     the controller assumes, whichever is longer."""
     c = s.controller
-    return max(round(s.camera.latency / c.period), round(s.assumed_latency() / c.period))
+    return max(round(s.camera.latency / c.period), round(assumed_latency(s) / c.period))
 
 
 def first_tick_shift(s: Scenario) -> float:
@@ -81,8 +102,8 @@ def first_tick_shift(s: Scenario) -> float:
     the points where a blend to rest will have carried them: the blend needs no more.)"""
     spec = servo_spec(s)
     span = (latency_ticks(s) + 1) * spec.period
-    p_WP, X_WC = s.points(), s.X_WC_initial()
-    pixels, _ = project(p_WP, X_WC, s.K())
+    p_WP, X_WC = target_points(s), initial_pose(s)
+    pixels, _ = project(p_WP, X_WC, true_intrinsics(s))
     visible = np.ones(len(p_WP), bool)
     _, twist, est = ServoCore(spec).step(pixels, visible)
     twists = [twist]  # a CBF law's is filtered
@@ -93,7 +114,9 @@ def first_tick_shift(s: Scenario) -> float:
         pose = est.pose
         twists.append(pose_twist(Mode.S3, pose.r, pose.t_dir, pose.parallax, est.image_error, spec.gains))
     shifts = [
-        np.max(np.linalg.norm(project(p_WP, integrate_body_twist(X_WC, w, span), s.K())[0] - pixels, axis=1))
+        np.max(
+            np.linalg.norm(project(p_WP, integrate_body_twist(X_WC, w, span), true_intrinsics(s))[0] - pixels, axis=1)
+        )
         for w in twists
     ]
     return float(max(shifts))

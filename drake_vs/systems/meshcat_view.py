@@ -13,6 +13,7 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
 from drake_vs.core.camera import STAMP, frame_stamp, normalize, split_measurement
+from drake_vs.scenario.quantities import desired_view, image_bands, target_points, true_intrinsics
 from drake_vs.scenario.schema import Scenario
 
 ROOT = "/drake/servo"
@@ -49,9 +50,9 @@ class ServoView(LeafSystem):
     ):
         super().__init__()
         self._meshcat = meshcat
-        self._K_inv = np.linalg.inv(scenario.K())
+        self._K_inv = np.linalg.inv(true_intrinsics(scenario))
         self._depth = image_depth
-        self._stamped = measurement_size == 3 * len(scenario.points()) + STAMP
+        self._stamped = measurement_size == 3 * len(target_points(scenario)) + STAMP
         self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
         self.DeclareVectorInputPort("measurement", measurement_size)
         self.DeclarePeriodicPublishEvent(period, 0.0, self._draw)
@@ -63,7 +64,7 @@ class ServoView(LeafSystem):
         return self._depth * np.column_stack((normalize(pixels, self._K_inv), np.ones(len(pixels))))
 
     def _draw_static(self, scenario: Scenario, draw_target: bool) -> None:
-        m, bands = self._meshcat, scenario.bands()
+        m, bands = self._meshcat, image_bands(scenario)
         d, width, height = self._depth, bands.width, bands.height
         corners = self._plane(np.array([[0, 0], [width, 0], [width, height], [0, height]], float))
         m.SetLineSegments(f"{CAMERA}/frustum", np.zeros((3, 4)), corners.T, 2.0, FRUSTUM_COLOR)
@@ -75,12 +76,12 @@ class ServoView(LeafSystem):
             (x0, y0, _), (x1, y1, _) = self._plane(np.array([[inset, inset], [width - inset, height - inset]]))
             m.SetLine(f"{CAMERA}/image/{name}", _rectangle(x0, y0, x1, y1, d), 2.0, color)
         radius = 0.02 * d
-        for i, p in enumerate(self._plane(scenario.desired_pixels())):
+        for i, p in enumerate(self._plane(desired_view(scenario))):
             m.SetObject(f"{CAMERA}/image/desired/{i}", Sphere(radius), DESIRED_COLOR)
             m.SetTransform(f"{CAMERA}/image/desired/{i}", RigidTransform(p))
             m.SetObject(f"{CAMERA}/image/measured/{i}", Sphere(1.3 * radius), MEASURED_COLOR)
         if draw_target:
-            for i, p in enumerate(scenario.points()):
+            for i, p in enumerate(target_points(scenario)):
                 m.SetObject(f"{ROOT}/target/{i}", Sphere(0.02 * d), TARGET_COLOR)
                 m.SetTransform(f"{ROOT}/target/{i}", RigidTransform(p))
 

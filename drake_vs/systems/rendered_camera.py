@@ -10,6 +10,7 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem, OutputPort
 from pydrake.systems.sensors import ImageRgba8U, RgbdSensor
 
 from drake_vs.core.detection import detect_markers
+from drake_vs.scenario.quantities import render_config, target_points
 from drake_vs.scenario.schema import Scenario
 
 
@@ -58,11 +59,11 @@ def add_rendered_camera(
     """The sensor on the carrier's camera mount (frame P, X_PC), rendering the carrier's
     scene graph through query_object, and its detector; returns the detector's
     ``detections`` port and a FrameKeeper of the images at keep_times [s]."""
-    color, depth = scenario.render_config().MakeCameras()
+    color, depth = render_config(scenario).MakeCameras()
     frame, X_PC = mount
     sensor = builder.AddNamedSystem("rendered_camera", RgbdSensor(frame, X_PC, color, depth))
     builder.Connect(query_object, sensor.query_object_input_port())
-    detector = builder.AddNamedSystem("marker_detector", MarkerDetector(len(scenario.points())))
+    detector = builder.AddNamedSystem("marker_detector", MarkerDetector(len(target_points(scenario))))
     builder.Connect(sensor.color_image_output_port(), detector.get_input_port())
     keeper = builder.AddNamedSystem("frame_keeper", FrameKeeper(keep_times, period))
     builder.Connect(sensor.color_image_output_port(), keeper.get_input_port())

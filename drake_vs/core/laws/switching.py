@@ -57,7 +57,7 @@ def params(scenario, _section) -> SwitchingParams:
         float(c.hysteresis),
         round(c.dwell / c.period),
         round(c.max_retreat / c.period),
-        float(scenario.terminal_error()),
+        float(c.terminal_error),  # a number: servo_spec resolves `auto` (scenario.quantities.terminal_error)
     )
 
 

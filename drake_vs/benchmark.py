@@ -261,9 +261,14 @@ OUTPUTS = ("benchmark.csv", "BENCHMARK.md", "heatmap.png")
 LOCK = ".lock"
 
 
+SWEEP_MARK = "# One of the sweeps of a benchmark, written by drake-vs-benchmark.\n"  # its sweep files' first line
+
+
 def check_benchmark_folder(out: Path) -> None:
     """Raises ScenarioError unless `out` is absent, empty or a benchmark's folder: the
-    outputs, sweeps/ and the lock, and the staging files of its writes."""
+    outputs, each as a benchmark writes it, sweeps/ with the benchmark's sweep files and
+    folders, the lock, and the staging files of its writes. Nothing of a user's is ever
+    replaced."""
     if out.is_symlink():
         raise ScenarioError(f"{out} is a symbolic link; use another --out")
     if not out.exists():
@@ -276,14 +281,34 @@ def check_benchmark_folder(out: Path) -> None:
             continue
         if name not in (*OUTPUTS, "sweeps", LOCK):
             raise ScenarioError(f"{out} holds {name!r}, which is not a benchmark's; use another --out")
-        if entry.is_symlink() or entry.is_dir() != (name == "sweeps"):
+        if entry.is_symlink() or entry.is_dir() != (name == "sweeps") or not _ours(entry):
             raise ScenarioError(f"{entry} is not what a benchmark writes there; use another --out")
     sweeps = out / "sweeps"
     for entry in sorted(sweeps.iterdir()) if sweeps.is_dir() else ():
-        if entry.is_symlink() or not (entry.is_dir() or entry.suffix == ".yaml" or entry.name.startswith(".")):
+        ours = entry.is_dir() or entry.name.startswith(".") or (entry.suffix == ".yaml" and _starts_with_mark(entry))
+        if entry.is_symlink() or not ours:
             raise ScenarioError(
                 f"{out} holds {'sweeps/' + entry.name!r}, which is not a benchmark's; use another --out"
             )
+
+
+def _ours(entry: Path) -> bool:
+    """Whether an output in a benchmark's folder is one a benchmark wrote."""
+    from drake_vs.results.benchmark_report import CSV_COLUMNS, TITLE
+    from drake_vs.results.png import is_our_png
+
+    if entry.name == "heatmap.png":
+        return is_our_png(entry)
+    if entry.name in ("BENCHMARK.md", "benchmark.csv"):
+        first = ",".join(CSV_COLUMNS) if entry.name == "benchmark.csv" else TITLE
+        with open(entry, "rb") as f:
+            return f.read(len(first) + 1).decode(errors="replace").rstrip("\r\n") == first
+    return True
+
+
+def _starts_with_mark(path: Path) -> bool:
+    with open(path, "rb") as f:
+        return f.read(len(SWEEP_MARK)) == SWEEP_MARK.encode()
 
 
 def check_benchmark(bench_path, out, quick=False, laws=None, policy="") -> list[tuple[Part, str]]:
@@ -297,7 +322,7 @@ def check_benchmark(bench_path, out, quick=False, laws=None, policy="") -> list[
     check_benchmark_folder(out)
     checked = []
     for part in found:
-        text = yaml_dump_typed(part.sweep)
+        text = SWEEP_MARK + yaml_dump_typed(part.sweep)
         try:
             check_sweep(out / "sweeps" / f"{part.name}.yaml", out / "sweeps" / part.name, text)
         except ScenarioError as e:
@@ -334,14 +359,17 @@ def run_benchmark(
                 if progress:
                     progress(before + finished, total)
 
-            run_sweep(
-                out / "sweeps" / f"{part.name}.yaml",
-                out / "sweeps" / part.name,
-                executor,
-                progress=counted,
-                health=health,
-                command=f"{command} (its sweep {part.name})",
-            )
+            try:
+                run_sweep(
+                    out / "sweeps" / f"{part.name}.yaml",
+                    out / "sweeps" / part.name,
+                    executor,
+                    progress=counted,
+                    health=health,
+                    command=f"{command} (its sweep {part.name})",
+                )
+            except ScenarioError as e:
+                raise ScenarioError(f"its sweep {part.name}: {e}") from None
             done += part.sweep.trials * len(part.sweep.laws)
         rows = [row for part in found for row in part_rows(part, out / "sweeps" / part.name / "results.csv")]
         write_benchmark_outputs(out, rows, found, command)

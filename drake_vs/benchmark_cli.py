@@ -1,6 +1,7 @@
 """The benchmark command: drake-vs-benchmark [BENCHMARK.yaml] --out DIR [--quick]
 [--laws A,B] [--policy module:callable] [--workers N | --scheduler ADDRESS]."""
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -52,7 +53,9 @@ def parse_args(argv):
 def _names(text: str) -> list[str]:
     names = [name.strip() for name in text.split(",")]
     if not all(names):
-        raise ValueError(text)
+        raise argparse.ArgumentTypeError(f"an empty name in {text!r}: give laws as a,b,c")
+    if "policy" in names:
+        raise argparse.ArgumentTypeError("the law 'policy' is the one --policy scores: give --policy module:callable")
     return names
 
 

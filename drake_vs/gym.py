@@ -41,8 +41,12 @@ class ServoEnv(gymnasium.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, scenario: Scenario | None = None, benchmark=None, image: bool = False):
-        self._episodes = [("", "", lambda: scenario)] if scenario is not None else _benchmark_episodes(benchmark)
+        self.run: PolicyRun | None = None  # the episode's: its scenario, and its trajectory once ended
+        self._episodes = [("", "", lambda: scenario, None)] if scenario is not None else _benchmark_episodes(benchmark)
         first = self._episodes[0][2]()
+        sizes = sorted({n for _, _, _, n in self._episodes} - {None})
+        if len(sizes) > 1:
+            raise ValueError(f"the benchmark's scenes have {sizes} points: a Gymnasium space is of one size")
         self._image = image
         PolicyRun(first, image)  # checks that the scenario can give what is asked
         n = len(target_points(first))
@@ -54,7 +58,6 @@ class ServoEnv(gymnasium.Env):
             | ({"image": spaces.Box(0, 255, frame, np.uint8)} if image else {})
         )
         self.action_space = box(6)
-        self.run: PolicyRun | None = None  # the episode's: its scenario, and its trajectory once ended
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
@@ -75,10 +78,13 @@ class ServoEnv(gymnasium.Env):
         if self.run is not None:
             self.run.stop()
 
+    def __del__(self):  # an environment dropped without close(): its simulation's thread ends with it
+        self.close()
+
     def _episode(self, options: dict) -> Scenario:
         if "task" in options:
             wanted = (options["task"], options.get("variant", "nominal"))
-            matches = [make for task, variant, make in self._episodes if (task, variant) == wanted]
+            matches = [make for task, variant, make, _ in self._episodes if (task, variant) == wanted]
             if not matches:
                 raise ValueError(f"the benchmark has no task {wanted[0]!r} in variant {wanted[1]!r}")
             return matches[0]()
@@ -86,8 +92,9 @@ class ServoEnv(gymnasium.Env):
 
 
 def _benchmark_episodes(path) -> list:
-    """(task, variant, make its scenario) of each run of the benchmark's fixed tasks and
-    random starts (its sweeps, drake_vs.benchmark.parts), the law aside."""
+    """(task, variant, make its scenario, its number of points) of each run of the
+    benchmark's fixed tasks and random starts (its sweeps, drake_vs.benchmark.parts), the
+    law aside."""
     from drake_vs.benchmark import load_benchmark, parts
     from drake_vs.scenario.checks import load_scenario
     from drake_vs.scenario.shipped import resolve
@@ -101,7 +108,7 @@ def _benchmark_episodes(path) -> list:
         for trial in trials(sweep):
             name = part.tasks[trial.index].name if part.tasks is not None else f"start_{trial.index}"
             make = lambda sweep=sweep, base=base, trial=trial: trial_scenario(base, sweep, trial)  # noqa: E731
-            episodes.append((name, part.variant, make))
+            episodes.append((name, part.variant, make, len(target_points(base))))
     return episodes
 
 

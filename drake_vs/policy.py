@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from drake_vs.command_line import Interrupted
 from drake_vs.core.camera import normalize_visible
 from drake_vs.core.law import KNOWN, Law, View
 from drake_vs.core.switching import S1, Mode, ibvs_twist
@@ -153,11 +154,12 @@ class PolicyRun:
 
 
 def checked_twist(action) -> np.ndarray:
-    """An action as a twist (6,); ValueError unless it is 6 finite numbers."""
-    twist = np.asarray(action, dtype=float).reshape(-1)
-    if twist.shape != (6,) or not np.all(np.isfinite(twist)):
-        raise ValueError(f"an action is a finite twist [omega; v] of 6 numbers, got {twist.tolist()}"[:300])
-    return twist
+    """An action as a twist (6,); ValueError unless it is 6 finite real numbers."""
+    raw = np.asarray(action) if action is not None else None
+    if raw is None or raw.shape != (6,) or raw.dtype.kind not in "iuf" or not np.all(np.isfinite(raw)):
+        said = "None" if raw is None else f"{raw.dtype} of shape {raw.shape}: {raw.tolist()}"
+        raise ValueError(f"an action is a finite twist [omega; v] of 6 real numbers, got {said}"[:300])
+    return raw.astype(float)
 
 
 def run_policy(scenario: Scenario, policy):
@@ -170,7 +172,7 @@ def run_policy(scenario: Scenario, policy):
         while not ended:
             try:
                 action = policy(obs)
-            except Exception as e:  # a policy may fail in any way; each is told in a line
+            except (Exception, SystemExit, KeyboardInterrupt) as e:  # a policy may fail in any way; each in a line
                 said = str(e).strip().splitlines()
                 raise ScenarioError(f"the policy failed: {type(e).__name__}{': ' + said[0] if said else ''}") from None
             try:
@@ -202,7 +204,9 @@ def load_policy(reference: str):
             module = sys.modules[key]
         else:
             module = importlib.import_module(module_name)
-    except Exception as e:  # a policy's module may fail in any way; each is told in a line
+    except Interrupted:
+        raise
+    except (Exception, SystemExit, KeyboardInterrupt) as e:  # a policy's module may fail in any way; each in a line
         said = str(e).strip().splitlines()
         raise ValueError(f"{module_name}: {type(e).__name__}{': ' + said[0] if said else ''}") from None
     policy = getattr(module, name, None)

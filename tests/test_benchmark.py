@@ -12,6 +12,7 @@ import sys
 import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -286,7 +287,8 @@ def test_a_policy_that_fails_or_answers_nonsense_stops_the_benchmark_in_one_line
         result = _benchmark(bench, "--quick", "--out", tmp_path / name, "--policy", f"{tmp_path}/bad_policy.py:{name}")
         assert result.returncode == 2
         last = result.stderr.strip().split("\n")[-1]  # after the progress bar, erased by its \r
-        assert last.startswith("drake-vs-benchmark: error: trial 0 (policy)") and expected in last, result.stderr
+        assert last.startswith("drake-vs-benchmark: error: its sweep example2-nominal: trial 0 (policy)"), last
+        assert expected in last, result.stderr
 
 
 def test_a_folder_that_is_not_a_benchmark_is_refused(tmp_path):
@@ -363,3 +365,83 @@ def test_a_benchmark_stopped_by_ctrl_c_resumes_to_the_same_table(tmp_path):
     with ProcessPoolExecutor(2) as executor:
         resumed = run_benchmark(bench, out, executor)
     assert _figures(resumed) == _figures(whole)
+
+
+@pytest.mark.parametrize(
+    "module, expected",
+    [
+        ("import sys\nsys.exit(0)\ndef p(obs):\n    return [0] * 6\n", "SystemExit"),
+        ("raise KeyboardInterrupt\ndef p(obs):\n    return [0] * 6\n", "KeyboardInterrupt"),
+    ],
+    ids=["exit at import", "KeyboardInterrupt at import"],
+)
+def test_a_policy_module_that_exits_or_interrupts_is_one_line_and_exit_2(tmp_path, module, expected):
+    (tmp_path / "p.py").write_text(module)
+    result = _benchmark("--quick", "--out", tmp_path / "out", "--policy", f"{tmp_path}/p.py:p")
+    assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and expected in result.stderr, result.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_policy_that_exits_mid_run_stops_the_benchmark_in_one_line(tmp_path):
+    (tmp_path / "p.py").write_text("import sys\ndef p(obs):\n    sys.exit(3)\n")
+    bench = tmp_path / "tiny.yaml"
+    bench.write_text(TINY)
+    result = _benchmark(bench, "--quick", "--out", tmp_path / "out", "--policy", f"{tmp_path}/p.py:p")
+    assert result.returncode == 2, result.stderr
+    last = result.stderr.strip().split("\n")[-1]
+    assert "its sweep example2-nominal: trial 0 (policy): the policy failed: SystemExit" in last, result.stderr
+
+
+@pytest.mark.parametrize(
+    "action, expected",
+    [(None, "got None"), (np.zeros((2, 3)), "of shape (2, 3)"), (np.zeros(6, complex), "complex128")],
+    ids=["None", "2 x 3", "complex"],
+)
+def test_an_action_must_be_six_real_numbers(action, expected):
+    from drake_vs.policy import checked_twist
+
+    with pytest.raises(ValueError, match=re.escape(expected)):
+        checked_twist(action)
+    assert checked_twist([0, 0, 0.1, 0, 0, 1]).tolist() == [0, 0, 0.1, 0, 0, 1]
+
+
+@pytest.mark.parametrize("name, text", [("BENCHMARK.md", "my notes\n"), ("sweeps/example2-nominal.yaml", "mine: 1\n")])
+def test_a_users_file_where_a_benchmark_writes_is_never_replaced(tmp_path, name, text):
+    out = tmp_path / "out"
+    (out / "sweeps").mkdir(parents=True)
+    (out / name).write_text(text)
+    result = _benchmark("--quick", "--out", out)
+    assert result.returncode == 2 and "use another --out" in result.stderr, result.stderr
+    assert (out / name).read_text() == text and sorted(p.name for p in out.rglob("*")) == sorted(
+        {"sweeps", *Path(name).parts}
+    )
+
+
+def test_laws_written_as_one_text_and_bad_laws_options_are_one_line(tmp_path):
+    bench = tmp_path / "b.yaml"
+    bench.write_text(TINY.replace("laws: [ibvs]", "laws: ibvs"))
+    result = _benchmark(bench, "--out", tmp_path / "out")
+    assert result.returncode == 2 and "laws is the text 'ibvs'; write a list, [ibvs]" in result.stderr, result.stderr
+    for laws, expected in (("ibvs,", "an empty name"), ("ibvs,policy", "the one --policy scores")):
+        result = _benchmark("--quick", "--out", tmp_path / "out", "--laws", laws)
+        assert result.returncode == 2 and expected in result.stderr and len(result.stderr.splitlines()) == 1
+
+
+def test_an_environment_dropped_without_close_ends_its_simulation():
+    import gc
+    import threading
+
+    from drake_vs.gym import ServoEnv
+
+    scenario = load_scenario(DIAGRAMS / "example1.yaml")
+    before = threading.active_count()
+    for _ in range(5):
+        env = ServoEnv(scenario)
+        env.reset()
+        del env
+    gc.collect()
+    deadline = time.monotonic() + 10
+    while threading.active_count() > before and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert threading.active_count() == before

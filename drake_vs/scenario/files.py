@@ -139,7 +139,8 @@ def _check_keys(path, node, seen: set) -> None:
 def check_unquoted_numbers(path, schema, node, prefix: str = "") -> None:
     """Raises ScenarioError for a number of the schema (a field of type float or int, or a
     list of them) written as a quoted string, which Drake's loader would take as the
-    number: '0.001' is text, and a typo's quotes are no way to write a number. Follows the
+    number: '0.001' is text, and a typo's quotes are no way to write a number; and for a
+    list written as one text, which it would take as a list of characters. Follows the
     schema's dataclasses and the pydrake configs nested in it (their __fields__)."""
     if not isinstance(node, yaml.MappingNode):
         return
@@ -159,6 +160,12 @@ def _check_value(path, kind, node, name: str) -> None:
             )
     elif kind is np.ndarray or typing.get_origin(kind) is list:
         item = typing.get_args(kind)[0] if typing.get_args(kind) else float
+        if isinstance(node, yaml.ScalarNode) and node.tag.endswith(":str") and node.value:
+            # Drake's loader would take the text as a list of its characters
+            raise ScenarioError(
+                f"{path}: line {node.start_mark.line + 1}: {name} is the text {node.value!r}; write a list, "
+                f"[{node.value}]"
+            )
         if isinstance(node, yaml.SequenceNode):
             for i, child in enumerate(node.value):
                 _check_value(path, item, child, f"{name}[{i}]")

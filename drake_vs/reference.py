@@ -183,7 +183,8 @@ def reference_page() -> str:
         "Generated from the schemas (`python -m drake_vs.reference > docs/reference.md`; a test keeps it "
         "current). Lengths are in metres, angles in radians, image quantities in pixels, unless the unit says "
         "otherwise; W is the desired camera frame. A key left out takes its default; *absent* means the "
-        "behaviour the meaning gives for no value. `NAME[]` is a list of sections.",
+        "behaviour the meaning gives for no value. `NAME[]` is a list of sections. A scenario is "
+        "loaded in layers: these defaults, then the file, then `drake-vs-simulate --set YAML`.",
     ]
     for title, where, schema in formats():
         out += ["", f"## {title}", "", f"*{where}*", "", *_table(keys(schema))]

@@ -34,7 +34,7 @@ from drake_vs.scenario.checks import ScenarioError, check_magnitudes, load_scena
 from drake_vs.scenario.files import check_unquoted_numbers, parse_yaml, read_text
 from drake_vs.scenario.quantities import initial_pose, target_points
 from drake_vs.scenario.schema import InitialCameraConfig, Scenario
-from drake_vs.sweep import StartConfig, SweepConfig, check_sweep, reach_check, run_sweep, sweep_lock
+from drake_vs.sweep import FROM_BASE, StartConfig, SweepConfig, check_sweep, reach_check, run_sweep, sweep_lock
 
 ABOUT = ("camera", "target")  # what a task's rotation turns the camera about
 
@@ -236,7 +236,7 @@ def parts(bench: BenchmarkConfig, folder: Path, quick: bool = False, laws=None, 
                 trials=len(group),
                 starts=starts,
                 intrinsics_error=[variant.intrinsics_error],
-                **{name: None if getattr(variant, name) is None else [getattr(variant, name)] for name in _CHAIN},
+                **{name: None if getattr(variant, name) is None else [getattr(variant, name)] for name in FROM_BASE},
                 **common,
             )
             found.append(Part(f"{Path(base).stem}-{variant.name}", sweep, tuple(group), "", variant.name, unreached))
@@ -251,9 +251,6 @@ def parts(bench: BenchmarkConfig, folder: Path, quick: bool = False, laws=None, 
     if twice:
         raise ScenarioError(f"two of its sweeps would be named {twice[0]}: give the base scenarios other file names")
     return found
-
-
-_CHAIN = ("pixel_noise", "latency", "frame_drop", "outliers")  # a variant's camera settings, as the sweep's
 
 
 # What a benchmark's folder holds: its outputs, and its sweeps' files and folders.

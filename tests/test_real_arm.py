@@ -18,15 +18,19 @@ from drake_vs.carriers.arm import (
     start_room,
 )
 from drake_vs.carriers.arm_systems import (
+    SLOW_MANIPULABILITY,
     STOP_MANIPULABILITY,
     camera_jacobian,
+    camera_twist,
     diff_ik_parameters,
     follows,
     manipulability,
+    measured_motion,
     reach,
+    world_twist,
     wrapped_near,
 )
-from drake_vs.core.motion import rate_limited
+from drake_vs.core.motion import body_twist, integrate_body_twist, rate_limited
 from drake_vs.diagram import simulate
 from drake_vs.results.summary import format_summary, summarize
 from drake_vs.results.trajectory import STOP_REASONS, CarrierStatus
@@ -145,6 +149,45 @@ def test_differential_ik_from_the_jacobian_plans_what_it_plans_from_the_plant():
             from_J = DoDifferentialInverseKinematics(q, np.zeros(len(q)), V_WC, J, params)
             assert from_J.status == from_plant.status
             np.testing.assert_allclose(from_J.joint_velocities, from_plant.joint_velocities, atol=1e-9)
+
+
+def test_the_carriers_kernels_turn_twists_between_frames_and_measure_the_model_camera():
+    """world_twist and camera_twist against the Jacobian and R_WC directly; measured_motion
+    against Drake's transforms: the model camera C is the true one T times X_TC, and its
+    twist over a tick is the one that moved it."""
+    scenario = load_scenario(UR)
+    plant, _, robot = make_arm_plant(scenario)
+    context = plant.CreateDefaultContext()
+    q = np.array([0.3, -1.6, 1.6, -1.2, 0.02, 0.4])  # wrist 2 near its singularity: slowed
+    plant.SetPositions(context, q)
+    J, R_WC = camera_jacobian(plant, context, robot.camera), robot.camera.CalcRotationMatrixInWorld(context).matrix()
+    twist = np.array([0.1, -0.2, 0.05, 0.01, 0.02, -0.03])
+    room, V_WC = world_twist(J, R_WC, twist, reach(plant, robot.camera))
+    assert 0.0 < room < SLOW_MANIPULABILITY
+    np.testing.assert_allclose(V_WC, room / SLOW_MANIPULABILITY * np.concatenate((R_WC @ twist[:3], R_WC @ twist[3:])))
+    qdot = np.linspace(-0.1, 0.1, 6)
+    V = J @ qdot
+    np.testing.assert_allclose(camera_twist(J, qdot, R_WC), np.concatenate((R_WC.T @ V[:3], R_WC.T @ V[3:])))
+
+    X_WC0 = RigidTransform(RotationMatrix.MakeXRotation(0.3), [0.1, -0.2, 0.5])
+    X_TC = RigidTransform(RotationMatrix.MakeZRotation(0.05), [0.004, -0.003, 0.01])
+    moved = np.array([0.2, -0.1, 0.3, 0.02, 0.01, -0.04])
+    X_WC1 = integrate_body_twist(X_WC0, moved, 0.05)
+    X_WT1 = X_WC1 @ X_TC.inverse()
+    planned = moved * 1.01
+    measured = np.concatenate((X_WC0.GetAsMatrix34().ravel(), np.zeros(6), planned))
+    pose, achieved, follows_plan = measured_motion(
+        measured, X_WT1.GetAsMatrix34().ravel(), np.ascontiguousarray(X_TC.GetAsMatrix34()), planned, 0.05
+    )
+    np.testing.assert_allclose(pose.reshape(3, 4), X_WC1.GetAsMatrix34(), atol=1e-14)
+    np.testing.assert_allclose(achieved, moved, atol=1e-12)
+    assert follows_plan
+    reversed_plan = np.concatenate((measured[:18], -planned))  # planned backwards, before and now
+    _, _, follows_other = measured_motion(
+        reversed_plan, X_WT1.GetAsMatrix34().ravel(), np.ascontiguousarray(X_TC.GetAsMatrix34()), -planned, 0.05
+    )
+    assert not follows_other and not follows(achieved, -planned, -planned)
+    np.testing.assert_allclose(body_twist(X_WC0.GetAsMatrix34(), X_WC1.GetAsMatrix34(), 0.05), achieved, atol=1e-14)
 
 
 def test_a_start_whose_way_leaves_the_arms_reach_is_told_at_the_start_and_the_arm_stops_on_it():
@@ -303,10 +346,13 @@ def test_the_hand_eye_error_moves_only_the_true_mount():
     X_CT = hand_eye_transform(erred.robot.hand_eye_error)
     X_expected = runs[0][1] @ X_CT
     np.testing.assert_allclose(runs[1][1].GetAsMatrix34(), X_expected.GetAsMatrix34(), atol=1e-12)
-    # The achieved twist is the model camera's (the robot knows no better).
-    np.testing.assert_array_equal(
+    # The achieved twist is the model camera's (the robot knows no better), composed from
+    # the true camera's pose: the same to round-off.
+    np.testing.assert_allclose(
         runs[0][2].GetOutputPort("achieved_twist").Eval(runs[0][3]),
         runs[1][2].GetOutputPort("achieved_twist").Eval(runs[1][3]),
+        rtol=0,
+        atol=1e-12,
     )
 
 

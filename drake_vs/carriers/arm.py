@@ -256,9 +256,13 @@ def arm_carrier(scenario: Scenario, *, period: float) -> Carrier:
     builder.Connect(gravity.get_output_port_generalized_force(), plant.get_actuation_input_port(robot.model))
     camera = builder.AddNamedSystem("arm_camera", ArmCamera(plant, robot.camera))
     builder.Connect(plant.get_body_poses_output_port(), camera.GetInputPort("body_poses"))
-    diff_ik = builder.AddNamedSystem("diff_ik", CameraTwistToJoints(control_plant, control_robot.camera, q0, period))
+    # The model's camera frame C in the true one T (the hand-eye error's inverse), both on one body B.
+    X_TC = robot.camera.GetFixedPoseInBodyFrame().InvertAndCompose(control_robot.camera.GetFixedPoseInBodyFrame())
+    diff_ik = builder.AddNamedSystem(
+        "diff_ik", CameraTwistToJoints(control_plant, control_robot.camera, q0, period, X_TC)
+    )
     builder.Connect(diff_ik.GetOutputPort("desired_state"), plant.get_desired_state_input_port(robot.model))
-    builder.Connect(plant.get_state_output_port(robot.model), diff_ik.GetInputPort("state"))
+    builder.Connect(camera.GetOutputPort("pose"), diff_ik.GetInputPort("camera_pose"))
     builder.ExportInput(diff_ik.GetInputPort("twist"), "twist")
     builder.ExportOutput(camera.GetOutputPort("X_WC"), "X_WC")
     builder.ExportOutput(camera.GetOutputPort("pose"), "pose")

@@ -14,7 +14,7 @@ from pydrake.multibody.inverse_kinematics import (
     DoDifferentialInverseKinematics,
 )
 from pydrake.multibody.tree import JacobianWrtVariable
-from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
+from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from drake_vs.carriers.robot import base_body
 from drake_vs.core import CACHE_KERNELS
@@ -212,53 +212,103 @@ def follows(achieved: np.ndarray, planned: np.ndarray, planned_before: np.ndarra
     return True
 
 
+@numba.njit(cache=CACHE_KERNELS)
+def world_twist(J: np.ndarray, R_WC: np.ndarray, twist: np.ndarray, reach: float):
+    """(the manipulability, the twist to ask of the differential IK): the commanded
+    camera twist [omega; v] (frame C) [rad/s; m/s] scaled down as the manipulability of J
+    (6, nv) falls below SLOW_MANIPULABILITY (its direction kept) and expressed in W."""
+    room = manipulability(J, reach)
+    scaled = min(room / SLOW_MANIPULABILITY, 1.0) * twist
+    V_WC = np.empty(6)
+    V_WC[:3], V_WC[3:] = R_WC @ scaled[:3], R_WC @ scaled[3:]
+    return room, V_WC
+
+
+@numba.njit(cache=CACHE_KERNELS)
+def camera_twist(J: np.ndarray, qdot: np.ndarray, R_WC: np.ndarray) -> np.ndarray:
+    """The camera twist [omega; v] (frame C) [rad/s; m/s] that joint velocities qdot make
+    through the spatial velocity Jacobian J (6, nv) (W)."""
+    V_WC = J @ qdot
+    twist = np.empty(6)
+    twist[:3], twist[3:] = R_WC.T @ V_WC[:3], R_WC.T @ V_WC[3:]
+    return twist
+
+
+@numba.njit(cache=CACHE_KERNELS)
+def measured_motion(measured: np.ndarray, pose_WT: np.ndarray, X_TC: np.ndarray, planned: np.ndarray, elapsed: float):
+    """(the model camera's pose [R_WC | p_WC] (12), its achieved twist [omega; v] (frame C)
+    [rad/s; m/s] over `elapsed` [s], whether that twist follows the plan): from the last
+    tick's `measured` [its pose (12), the achieved twist (6) and the planned twist (6)
+    then], the true camera's pose now (pose_WT, 12, the rows of [R_WT | p_WT]), the model
+    camera in the true camera's frame (X_TC, (3, 4)) and the twist planned now."""
+    X_WT = pose_WT.reshape(3, 4)
+    pose = np.empty((3, 4))
+    for i in range(3):
+        for j in range(4):
+            pose[i, j] = X_WT[i, 0] * X_TC[0, j] + X_WT[i, 1] * X_TC[1, j] + X_WT[i, 2] * X_TC[2, j]
+        pose[i, 3] += X_WT[i, 3]
+    achieved = body_twist(measured[:12].reshape(3, 4), pose, elapsed)
+    return pose.ravel(), achieved, follows(achieved, planned, measured[18:])
+
+
+_OK = float(CarrierStatus.OK)
+_FOUND = DifferentialInverseKinematicsStatus.kSolutionFound
+
+
 class CameraTwistToJoints(LeafSystem):
     """Differential IK from the commanded camera twist to commanded joint positions, and
     the camera's achieved motion measured back.
 
     Inputs ``twist`` (6): [omega; v] of the camera frame C, expressed in C, held between
-    control ticks; ``state`` (nq + nv): the robot's measured [q; v]. Every `period`, at
-    the tick: qdot from DoDifferentialInverseKinematics at q_k, with the joint position
-    and velocity limits, for the twist scaled down as the manipulability falls below
-    SLOW_MANIPULABILITY (the direction kept; Drake's QP keeps it too).
+    control ticks; ``camera_pose`` (12): the true camera frame T's pose measured in the
+    simulated plant, the rows of [R_WT | p_WT]. Every `period`, at the tick: qdot from
+    DoDifferentialInverseKinematics at q_k, with the joint position and velocity limits,
+    for the twist scaled down as the manipulability falls below SLOW_MANIPULABILITY (the
+    direction kept; Drake's QP keeps it too).
     Outputs ``desired_state`` (2 nq): [q; qdot] with q = q_k + (t - t_k) qdot;
-    ``achieved_twist`` (6): the constant twist that moved the model's camera frame from
-    its pose at the last tick to now (from the measured q); ``status`` (1): a
+    ``achieved_twist`` (6): the constant twist that moved the model's camera frame C
+    (X_TC from T) from its pose at the last tick to now; ``status`` (1): a
     CarrierStatus, not OK from the tick at which the IK cannot follow (a joint limit, a
     singularity) or the achieved motion departs from the plan (follows). Once it is not
     OK, qdot stays zero: the arm stops.
 
-    `plant` is a plant holding only the arm (a control plant).
+    `plant` is a plant holding only the arm (a control plant); `camera_frame` is its
+    model of the camera frame.
     """
 
-    def __init__(self, plant, camera_frame, q_initial: np.ndarray, period: float):
+    def __init__(self, plant, camera_frame, q_initial: np.ndarray, period: float, X_TC: RigidTransform):
         super().__init__()
         self._plant = plant
         self._plant_context = plant.CreateDefaultContext()
-        self._measured_context = plant.CreateDefaultContext()
         self._frame = camera_frame
         self._params = diff_ik_parameters(plant, period, q_initial)
-        self._v_zero = np.zeros(plant.num_velocities())  # the IK plans from rest, as its plant overload does
+        nv = plant.num_velocities()
+        self._v_zero = np.zeros(nv)  # the IK plans from rest, as its plant overload does
+        self._stopped = (self._v_zero, np.zeros(6))  # qdot and the planned twist once stopped
         nq = plant.num_positions()
         q_initial = np.asarray(q_initial, dtype=float)
         plant.SetPositions(self._plant_context, q_initial)
         self._reach = reach(plant, camera_frame)
-        twist = self.DeclareVectorInputPort("twist", 6)
-        self._state = self.DeclareVectorInputPort("state", nq + plant.num_velocities())
-        # [t_k, q_k]: the time of the last tick and the commanded positions then.
-        tick = self.DeclareDiscreteState(np.concatenate(([0.0], q_initial)))
-        status = self.DeclareDiscreteState(BasicVector([float(CarrierStatus.OK)]))
-        # At the last tick: the camera's pose from the measured q (12), the achieved twist
-        # over the tick before it (6) and the twist planned for that tick (6).
+        self._X_TC = np.ascontiguousarray(X_TC.GetAsMatrix34())
+        self._twist = self.DeclareVectorInputPort("twist", 6)
+        self._camera_pose = self.DeclareVectorInputPort("camera_pose", 12)
+        # At the last tick: its time t_k, the status, the commanded positions q_k (nq); the
+        # model camera's pose measured (12), the twist achieved over the tick before it
+        # (6) and the twist planned for that tick (6): the last 24 are `measured`.
         pose = camera_frame.CalcPoseInWorld(self._plant_context).GetAsMatrix34().ravel()
-        measured = self.DeclareDiscreteState(np.concatenate((pose, np.zeros(12))))
+        self._q, self._measured = slice(2, 2 + nq), slice(2 + nq, 26 + nq)
+        self._x = int(self.DeclareDiscreteState(np.concatenate(([0.0, _OK], q_initial, pose, np.zeros(12)))))
         # The kernels a tick calls, compiled (on a first run) now, outside the simulation,
         # where an interrupt would wait for the compile to end.
-        follows(np.zeros(6), np.zeros(6), np.zeros(6))
-        body_twist(pose.reshape(3, 4), pose.reshape(3, 4), period)
-        self._tick, self._status, self._measured = int(tick), int(status), int(measured)  # ints: fastest
-        self._joint_velocity = declare_cache(self, "joint velocity", self._solve, {twist.ticket(), self.xd_ticket()})
-        following = {twist.ticket(), self._state.ticket(), self.xd_ticket(), self.time_ticket()}
+        J = camera_jacobian(plant, self._plant_context, camera_frame)
+        R_WC = camera_frame.CalcRotationMatrixInWorld(self._plant_context).matrix()
+        world_twist(J, R_WC, np.zeros(6), 1.0)
+        camera_twist(J, np.zeros(nv), R_WC)
+        measured_motion(np.concatenate((pose, np.zeros(12))), pose.copy(), self._X_TC, np.zeros(6), period)
+        self._joint_velocity = declare_cache(
+            self, "joint velocity", self._solve, {self._twist.ticket(), self.xd_ticket()}
+        )
+        following = {self._twist.ticket(), self._camera_pose.ticket(), self.xd_ticket(), self.time_ticket()}
         self._following = declare_cache(self, "following", self._follow, following)
         self.DeclareVectorOutputPort("desired_state", 2 * nq, self._calc_desired_state)
         self.DeclareVectorOutputPort("achieved_twist", 6, self._calc_achieved)
@@ -268,48 +318,48 @@ class CameraTwistToJoints(LeafSystem):
     def _solve(self, context):
         """(qdot, status, the camera twist planned [omega; v] in C) for the held twist at
         q_k; zero once the arm has stopped."""
-        status = CarrierStatus(int(context.get_discrete_state(self._status).GetAtIndex(0)))
-        zero = np.zeros(self._plant.num_velocities())
-        if status != CarrierStatus.OK:
-            return zero, status, np.zeros(6)
-        q = context.get_discrete_state(self._tick).value()[1:]
+        x = context.get_discrete_state(self._x).value()
+        if x[1] != _OK:
+            return self._stopped[0], CarrierStatus(int(x[1])), self._stopped[1]
+        q = x[self._q]
         self._plant.SetPositions(self._plant_context, q)
         J = camera_jacobian(self._plant, self._plant_context, self._frame)
-        room = manipulability(J, self._reach)
-        scale = room / SLOW_MANIPULABILITY
-        if room < STOP_MANIPULABILITY:
-            return zero, CarrierStatus.SINGULAR, np.zeros(6)
         R_WC = self._frame.CalcRotationMatrixInWorld(self._plant_context).matrix()
-        twist = min(scale, 1.0) * self.get_input_port(0).Eval(context)
-        V_WC = (twist.reshape(2, 3) @ R_WC.T).ravel()  # [w; v] in W
+        room, V_WC = world_twist(J, R_WC, self._twist.Eval(context), self._reach)
+        if room < STOP_MANIPULABILITY:
+            return self._stopped[0], CarrierStatus.SINGULAR, self._stopped[1]
         # The overload that takes J: the plant's overload would compute it again.
         result = DoDifferentialInverseKinematics(q, self._v_zero, V_WC, J, self._params)
-        status = _STATUS[result.status]
-        if status != CarrierStatus.OK:
-            return zero, status, np.zeros(6)
+        if result.status != _FOUND:
+            return self._stopped[0], _STATUS[result.status], self._stopped[1]
         qdot = np.asarray(result.joint_velocities, dtype=float).ravel()
-        planned = ((J @ qdot).reshape(2, 3) @ R_WC).ravel()  # each part by R_CW
-        return qdot, status, planned
+        return qdot, CarrierStatus.OK, camera_twist(J, qdot, R_WC)
+
+    def _commanded(self, context, x, qdot) -> np.ndarray:
+        """The commanded positions now [rad]: q_k moved by qdot since t_k."""
+        return x[self._q] + (context.get_time() - x[0]) * qdot
 
     def _calc_desired_state(self, context, output):
-        tick = context.get_discrete_state(self._tick).value()  # [t_k, q_k]
         qdot = self._joint_velocity.Eval(context)[0]
-        output.SetFromVector(np.concatenate((tick[1:] + (context.get_time() - tick[0]) * qdot, qdot)))
+        output.SetFromVector(
+            np.concatenate((self._commanded(context, context.get_discrete_state(self._x).value(), qdot), qdot))
+        )
 
     def _follow(self, context):
         """(the achieved twist since the last tick, at the tick itself over the tick before;
-        the status now)."""
-        measured = context.get_discrete_state(self._measured).value().copy()  # writable: the kernels compiled
+        the status now; the model camera's pose now)."""
+        x = context.get_discrete_state(self._x).value()
+        measured = x[self._measured].copy()  # writable: the kernels compiled
         _, status, planned = self._joint_velocity.Eval(context)
-        elapsed = context.get_time() - context.get_discrete_state(self._tick).GetAtIndex(0)
+        elapsed = context.get_time() - x[0]
         if elapsed <= 1e-9:
             return measured[12:18].copy(), status, measured[:12]
-        self._plant.SetPositions(self._measured_context, self._state.Eval(context)[: self._plant.num_positions()])
-        pose = np.ascontiguousarray(self._frame.CalcPoseInWorld(self._measured_context).GetAsMatrix34())
-        achieved = body_twist(measured[:12].reshape(3, 4), pose, elapsed)
-        if status == CarrierStatus.OK and not follows(achieved, planned, measured[18:]):
+        pose, achieved, follows = measured_motion(
+            measured, self._camera_pose.Eval(context), self._X_TC, planned, elapsed
+        )
+        if status == CarrierStatus.OK and not follows:
             status = CarrierStatus.DEPARTED
-        return achieved, status, pose.ravel()
+        return achieved, status, pose
 
     def _calc_achieved(self, context, output):
         output.SetFromVector(self._following.Eval(context)[0])
@@ -318,10 +368,8 @@ class CameraTwistToJoints(LeafSystem):
         output.SetFromVector([float(self._following.Eval(context)[1])])
 
     def _update(self, context, state):
-        tick = context.get_discrete_state(self._tick).value()
+        x = context.get_discrete_state(self._x).value()
         qdot, _, planned = self._joint_velocity.Eval(context)
-        t = context.get_time()
         achieved, status, pose = self._following.Eval(context)
-        state.set_value(self._tick, np.concatenate(([t], tick[1:] + (t - tick[0]) * qdot)))
-        state.set_value(self._status, np.array([float(status)]))
-        state.set_value(self._measured, np.concatenate((pose, achieved, planned)))
+        now = (context.get_time(), float(status))
+        state.set_value(self._x, np.concatenate((now, self._commanded(context, x, qdot), pose, achieved, planned)))

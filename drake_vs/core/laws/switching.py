@@ -116,23 +116,12 @@ def _memory_vector(state, held, retreat, last_margin, zones, given_up) -> np.nda
     return x
 
 
-def step(spec, p: SwitchingParams, view: View, memory: np.ndarray):
-    """Table I's state and twist (servo.control describes the missing points' rules)."""
-    constants = (spec.K_hat, spec.K_hat_inv, spec.m_desired, spec.depths_desired, spec._bands, spec._gains)
-    return _step(
-        memory,
-        view.fresh,
-        view.pixels,
-        view.visible,
-        view.consistent,
-        view.depths,
-        view.r,
-        view.t_dir,
-        view.parallax,
-        view.error,
-        view.status,
-        view.motion,
-        *constants,
+def constants(spec, p: SwitchingParams) -> tuple:
+    """What the compiled step takes besides the view: the spec's intrinsics estimate, goal
+    view, bands, gains and acceleration bound, and Table I's constants."""
+    spec_part = (spec.K_hat, spec.K_hat_inv, spec.m_desired, spec.depths_desired, spec._bands, spec._gains)
+    return (
+        *spec_part,
         spec._max_acceleration,
         p.rotation_threshold,
         p.hysteresis,
@@ -142,33 +131,16 @@ def step(spec, p: SwitchingParams, view: View, memory: np.ndarray):
     )
 
 
+def step(spec, p: SwitchingParams, view: View, memory: np.ndarray):
+    """Table I's state and twist (servo.control describes the missing points' rules)."""
+    seen = (view.fresh, view.pixels, view.visible, view.consistent, view.depths, view.r, view.t_dir)
+    return _step(memory, *seen, view.parallax, view.error, view.status, view.motion, constants(spec, p))
+
+
 @numba.njit(cache=CACHE_KERNELS)
-def _step(
-    memory,
-    fresh,
-    pixels,
-    visible,
-    consistent,
-    depths,
-    r,
-    t_dir,
-    parallax,
-    error,
-    status,
-    motion,
-    K_hat,
-    K_hat_inv,
-    m_desired,
-    depths_desired,
-    bands,
-    gains,
-    max_acceleration,
-    rotation_threshold,
-    hysteresis,
-    dwell_ticks,
-    retreat_ticks,
-    terminal_error,
-):
+def _step(memory, fresh, pixels, visible, consistent, depths, r, t_dir, parallax, error, status, motion, constants):
+    K_hat, K_hat_inv, m_desired, depths_desired, bands, gains, max_acceleration = constants[:7]
+    rotation_threshold, hysteresis, dwell_ticks, retreat_ticks, terminal_error = constants[7:]
     bands = ImageBands(bands[0], bands[1], bands[2], bands[3])
     gains = Gains(gains[0], gains[1], gains[2], gains[3])
     last_state, held, retreat, last_margin, last_zones, given_up = _memory_parts(memory)
@@ -230,62 +202,17 @@ def start_twists(spec, p: SwitchingParams, estimate) -> list[np.ndarray]:
 def tick(spec, p: SwitchingParams, memory, estimate, command, time):
     """servo.control's view, step, settled and command vector in one kernel: the same
     values (a test replays both)."""
-    constants = (spec.K_hat, spec.K_hat_inv, spec.m_desired, spec.depths_desired, spec._bands, spec._gains)
-    law = (spec._max_acceleration, p.rotation_threshold, p.hysteresis, p.dwell_ticks, p.retreat_ticks, p.terminal_error)
-    return _tick(memory, estimate, command, time, spec._view_constants, *constants, *law, spec.stop_threshold)
+    return _tick(memory, estimate, command, time, spec._view_constants, constants(spec, p), spec.stop_threshold)
 
 
 @numba.njit(cache=CACHE_KERNELS)
-def _tick(
-    memory,
-    estimate,
-    command,
-    time,
-    view_constants,
-    K_hat,
-    K_hat_inv,
-    m_desired,
-    depths_desired,
-    bands,
-    gains,
-    max_acceleration,
-    rotation_threshold,
-    hysteresis,
-    dwell_ticks,
-    retreat_ticks,
-    terminal_error,
-    stop_threshold,
-):
+def _tick(memory, estimate, command, time, view_constants, constants, stop_threshold):
     fresh, pixels, visible, consistent, r, t_dir, _, error, depths = brought_forward(
         estimate, command, time, *view_constants
     )
     status, parallax, motion = int(estimate[_STATUS]), estimate[_PARALLAX], command[_TWIST : _TWIST + 6].copy()
-    mode, twist, memory = _step(
-        memory,
-        fresh,
-        pixels,
-        visible,
-        consistent,
-        depths,
-        r,
-        t_dir,
-        parallax,
-        error,
-        status,
-        motion,
-        K_hat,
-        K_hat_inv,
-        m_desired,
-        depths_desired,
-        bands,
-        gains,
-        max_acceleration,
-        rotation_threshold,
-        hysteresis,
-        dwell_ticks,
-        retreat_ticks,
-        terminal_error,
-    )
+    seen = (fresh, pixels, visible, consistent, depths, r, t_dir)
+    mode, twist, memory = _step(memory, *seen, parallax, error, status, motion, constants)
     return command_vector(settled(mode, error, stop_threshold), twist, estimate, time, command), memory
 
 

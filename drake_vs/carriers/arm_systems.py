@@ -354,10 +354,10 @@ class CameraTwistToJoints(LeafSystem):
         elapsed = context.get_time() - x[0]
         if elapsed <= 1e-9:
             return measured[12:18].copy(), status, measured[:12]
-        pose, achieved, follows = measured_motion(
+        pose, achieved, on_plan = measured_motion(
             measured, self._camera_pose.Eval(context), self._X_TC, planned, elapsed
         )
-        if status == CarrierStatus.OK and not follows:
+        if status == CarrierStatus.OK and not on_plan:
             status = CarrierStatus.DEPARTED
         return achieved, status, pose
 

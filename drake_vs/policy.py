@@ -81,6 +81,7 @@ class PolicyRun:
         ):
             raise ValueError("the image observation needs a rendered camera without latency or lost frames")
         self.scenario, self.image = scenario, image
+        self._desired = desired_view(scenario)  # the goal's pixels (n, 2), in every observation
         self.trajectory = None
         self._last = None
         self._detector = None
@@ -123,7 +124,7 @@ class PolicyRun:
         obs = {
             "pixels": view.pixels.copy(),
             "visible": view.consistent.astype(np.int8),
-            "desired": desired_view(self.scenario),
+            "desired": self._desired.copy(),
             "desired_depths": spec.depths_desired.copy(),
             "K": spec.K_hat.copy(),
         }

@@ -626,8 +626,8 @@ def _check_points(s: Scenario) -> None:
     spread = np.linalg.svd(p_WP - p_WP.mean(axis=0), compute_uv=False)
     if spread[2] < 1e-6 * spread[0]:
         raise ScenarioError("target.points are coplanar (or collinear): the essential matrix is not determined")
-    bands = image_bands(s)
-    desired, depths = project(p_WP, RigidTransform(), true_intrinsics(s))
+    bands, K = image_bands(s), true_intrinsics(s)
+    desired, depths = project(p_WP, RigidTransform(), K)
     if np.any(depths <= 0):
         raise ScenarioError("a target point is behind the desired camera (z <= 0)")
     if np.any(bands.distances(desired) < bands.inner + bands.outer):
@@ -636,15 +636,15 @@ def _check_points(s: Scenario) -> None:
         raise ScenarioError(
             "the desired view is not controller.cbf.margin inside the image: the goal breaks the barrier"
         )
-    initial, depths = project(p_WP, initial_pose(s), true_intrinsics(s))
+    initial, depths = project(p_WP, initial_pose(s), K)
     if np.any(depths <= 0):
         raise ScenarioError(f"target.points[{int(np.argmin(depths))}] (counted from 0) is behind the initial camera")
     if np.any(bands.distances(initial) < 0):
         raise ScenarioError(
             f"target.points[{int(np.argmin(bands.distances(initial)))}] (counted from 0) is outside the initial image"
         )
-    K_inv = np.linalg.inv(true_intrinsics(s))
-    pose = estimate_relative_pose(normalize(initial, K_inv), normalize(desired, K_inv), true_intrinsics(s))
+    K_inv = np.linalg.inv(K)
+    pose = estimate_relative_pose(normalize(initial, K_inv), normalize(desired, K_inv), K)
     if pose.status == EstimateStatus.DEGENERATE:
         raise ScenarioError(
             "target.points are degenerate for the 8-point algorithm (rank-deficient system, "

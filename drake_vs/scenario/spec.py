@@ -102,8 +102,8 @@ def first_tick_shift(s: Scenario) -> float:
     the points where a blend to rest will have carried them: the blend needs no more.)"""
     spec = servo_spec(s)
     span = (latency_ticks(s) + 1) * spec.period
-    p_WP, X_WC = target_points(s), initial_pose(s)
-    pixels, _ = project(p_WP, X_WC, true_intrinsics(s))
+    p_WP, X_WC, K = target_points(s), initial_pose(s), true_intrinsics(s)
+    pixels, _ = project(p_WP, X_WC, K)
     visible = np.ones(len(p_WP), bool)
     _, twist, est = ServoCore(spec).step(pixels, visible)
     twists = [twist]  # a CBF law's is filtered
@@ -114,9 +114,7 @@ def first_tick_shift(s: Scenario) -> float:
         pose = est.pose
         twists.append(pose_twist(Mode.S3, pose.r, pose.t_dir, pose.parallax, est.image_error, spec.gains))
     shifts = [
-        np.max(
-            np.linalg.norm(project(p_WP, integrate_body_twist(X_WC, w, span), true_intrinsics(s))[0] - pixels, axis=1)
-        )
+        np.max(np.linalg.norm(project(p_WP, integrate_body_twist(X_WC, w, span), K)[0] - pixels, axis=1))
         for w in twists
     ]
     return float(max(shifts))

@@ -136,25 +136,23 @@ def _run(argv, stops: StopRequest) -> int:
         from drake_vs.diagram import simulate
         from drake_vs.results.summary import format_summary, summarize
         from drake_vs.results.writing import check_out_dir, commit_file, write_results
-        from drake_vs.scenario import ScenarioError, assumption_1_warning, load_scenario
+        from drake_vs.scenario import ScenarioError, compile_servo, load_scenario
         from drake_vs.scenario.checks import check_run_length, with_overrides
         from drake_vs.scenario.shipped import listing, resolve
-        from drake_vs.scenario.spec import latency_ticks, servo_spec, tick_motion_bound
+        from drake_vs.scenario.spec import latency_ticks, servo_spec
 
     args = parse_args(argv, NAMES)
     if args.list:
         print(listing("scenario"))
         return 0
-    compile_notice(PROG)  # the checks step the servo core once, which compiles it on a first run
+    compile_notice(PROG)  # compile_servo steps the servo core once, which compiles it on a first run
     try:
         scenario_path = resolve(args.scenario)
         scenario = with_overrides(load_scenario(scenario_path, args.set), law=args.law, duration=args.duration)
         if not args.allow_long:
             check_run_length(scenario)
         check_out_dir(args.out_path)
-        warning = assumption_1_warning(scenario)
-        if warning:
-            print(f"{PROG}: warning: {warning}", file=sys.stderr)
+        compile_servo(scenario)
         meshcat = _start_meshcat(args)
         rate = args.rate if args.meshcat else 0.0
         with stops.deferred():
@@ -176,7 +174,7 @@ def _run(argv, stops: StopRequest) -> int:
     print(f"{scenario_path.name} -> {args.out}/")
     print(format_summary(summary))
     if not summary["assumption_1_held"]:
-        name, bound = tick_motion_bound(servo_spec(scenario))
+        name, bound = servo_spec(scenario).tick_bound
         ticks = latency_ticks(scenario) + 1
         over = "one tick" if ticks == 1 else f"{ticks} ticks (the latency and one)"
         print(

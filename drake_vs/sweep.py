@@ -30,7 +30,7 @@ from drake_vs.diagram import simulate
 from drake_vs.policy import POLICY, load_policy, policy_reference, run_policy
 from drake_vs.results.report import write_report
 from drake_vs.results.summary import summarize
-from drake_vs.results.table import DIMENSIONS, MOTION_COLUMNS, GrowingTable, read_table, row_key
+from drake_vs.results.table import DIMENSIONS, GUARD_COLUMNS, MOTION_COLUMNS, GrowingTable, read_table, row_key
 from drake_vs.results.writing import write_file_atomically
 from drake_vs.scenario.checks import (
     MAX_HAND_EYE_ROTATION,
@@ -431,7 +431,7 @@ def run_trial(base: Scenario, sweep: SweepConfig, trial: Trial) -> dict:
         "peak_joint_speed": summary["peak_joint_speed"],
         "peak_joint_acceleration": summary["peak_joint_acceleration"],
         "path_room": summary["path_room"],
-        **{name: summary[name] for name in MOTION_COLUMNS},
+        **{name: summary[name] for name in (*MOTION_COLUMNS, *GUARD_COLUMNS)},
         "wall_time": summary["wall_time"],
     }
 

@@ -20,6 +20,14 @@ The translation is reported only when it explains the data significantly better 
 a rotation alone (a likelihood-ratio test at the assumed noise): near the goal the
 parallax falls below the noise, the essential matrix carries no information and the
 rotation-only fit is the accurate one.
+
+A rotation seen through a wrong K_hat shows no parallax, yet no rotation explains the
+views: the true pixels are related by the homography K R K^-1, the normalised points by
+G = K_hat^-1 K R K^-1 K_hat, a matrix similar to R (its eigenvalues are R's, of modulus
+1), and the essential matrix is undetermined. When no rotation fits, the homography is
+fitted (the normalised DLT) and, when it explains the views and is similar to a
+rotation, its nearest rotation is the estimate (HOMOGRAPHY): off by K_hat's error times
+the rotation, exact at the goal, where G is the identity.
 """
 
 import enum
@@ -35,6 +43,10 @@ from drake_vs.core import CACHE_KERNELS
 from drake_vs.core.rotation import nearest_rotation, product_3x3, rotation_exp, rotation_log
 
 MIN_POINTS = 8  # correspondences the 8-point algorithm needs: a fit from scratch
+# A homography's eigenvalues (its determinant 1) are a rotation's when their moduli are
+# within this of 1: a planar target turned and moved by up to about this fraction of its
+# distance passes too, and is then servoed as a rotation until parallax shows.
+ROTATION_LIKE_TOLERANCE = 0.02
 # With a warm start the refinement of its 5 degrees of freedom goes on with fewer: this
 # many leave one residual to test the fit with.
 MIN_TRACKED_POINTS = 6
@@ -53,6 +65,9 @@ class EstimateStatus(enum.IntEnum):
     NO_TRANSLATION = 1  # rotation only: the parallax is within the noise (t ~ 0), t_dir is zero
     DEGENERATE = 2  # the points do not determine the pose (coplanar, symmetric, ...)
     TOO_FEW_POINTS = 3  # fewer than MIN_POINTS correspondences
+    # rotation only, from the homography of the two views: no parallax, and no rotation
+    # alone explains them through K_hat (K_hat is off); t_dir is zero
+    HOMOGRAPHY = 4
 
 
 @dataclass(frozen=True)
@@ -398,6 +413,51 @@ def _reprojection(R: np.ndarray, m: np.ndarray, m_desired: np.ndarray, K2: np.nd
 
 
 @numba.njit(cache=CACHE_KERNELS)
+def fit_homography(m: np.ndarray, m_desired: np.ndarray, K2: np.ndarray):
+    """The homography m ~ G m* of normalised points m, m_desired (n, 2), n >= 4, by the
+    normalised DLT (Hartley), scaled to determinant 1: (G (3, 3), cost [px^2]), the cost
+    the sum of squared residuals of m against G m* in pixels (K2: the focal block of
+    K_hat); infinite when a mapped point lies behind the camera or G is singular."""
+    n = m.shape[0]
+    T, x, y = _hartley(m)
+    T_desired, xd, yd = _hartley(m_desired)
+    A = np.zeros((2 * n, 9))
+    for i in range(n):
+        X = (xd[i], yd[i], 1.0)
+        for k in range(3):
+            A[2 * i, k] = -X[k]
+            A[2 * i, 6 + k] = x[i] * X[k]
+            A[2 * i + 1, 3 + k] = -X[k]
+            A[2 * i + 1, 6 + k] = y[i] * X[k]
+    _, _, Vt = np.linalg.svd(A)
+    G = np.linalg.solve(T, np.ascontiguousarray(Vt[8]).reshape(3, 3) @ T_desired)
+    det = np.linalg.det(G)
+    if det == 0.0:
+        return np.eye(3), np.inf
+    G = G * (np.sign(det) / abs(det) ** (1.0 / 3.0))
+    cost = 0.0
+    for i in range(n):
+        q0 = G[0, 0] * m_desired[i, 0] + G[0, 1] * m_desired[i, 1] + G[0, 2]
+        q1 = G[1, 0] * m_desired[i, 0] + G[1, 1] * m_desired[i, 1] + G[1, 2]
+        q2 = G[2, 0] * m_desired[i, 0] + G[2, 1] * m_desired[i, 1] + G[2, 2]
+        if q2 <= 1e-9:
+            return G, np.inf
+        dx, dy = m[i, 0] - q0 / q2, m[i, 1] - q1 / q2
+        cost += (K2[0, 0] * dx + K2[0, 1] * dy) ** 2 + (K2[1, 1] * dy) ** 2
+    return G, cost
+
+
+@numba.njit(cache=CACHE_KERNELS)
+def rotation_like(G: np.ndarray) -> bool:
+    """Whether a homography of determinant 1 is similar to a rotation: every eigenvalue's
+    modulus within ROTATION_LIKE_TOLERANCE of 1."""
+    for value in np.linalg.eigvals(G.astype(np.complex128)):
+        if abs(abs(value) - 1.0) > ROTATION_LIKE_TOLERANCE:
+            return False
+    return True
+
+
+@numba.njit(cache=CACHE_KERNELS)
 def signed_parallax(R: np.ndarray, t: np.ndarray, m: np.ndarray, m_desired: np.ndarray):
     """(parallax, lowest, highest) [rad]: the mean angle between each point's current ray
     m and its desired ray turned into frame C, R_CW m*, weighted by |t x m| (a point at
@@ -434,13 +494,21 @@ def chi2_quantile(dof: int, significance: float = SIGNIFICANCE) -> float:
 
 
 def chi2_thresholds(n: int) -> np.ndarray:
-    """The three quantiles `relative_pose` tests with, for n points: [translation
+    """The four quantiles `relative_pose` tests with, for n points: [translation
     significant (n + 2 dof), warm start abandoned (n - 5 dof, at RESTART_SIGNIFICANCE),
-    rotation-only fit within the noise (2n - 3 dof)]; zeros below MIN_TRACKED_POINTS
-    (unused)."""
+    rotation-only fit within the noise (2n - 3 dof), homography within the noise (2n - 8
+    dof, at RESTART_SIGNIFICANCE: the DLT is not the likeliest fit)]; zeros below
+    MIN_TRACKED_POINTS (unused)."""
     if n < MIN_TRACKED_POINTS:
-        return np.zeros(3)
-    return np.array((chi2_quantile(n + 2), chi2_quantile(n - 5, RESTART_SIGNIFICANCE), chi2_quantile(2 * n - 3)))
+        return np.zeros(4)
+    return np.array(
+        (
+            chi2_quantile(n + 2),
+            chi2_quantile(n - 5, RESTART_SIGNIFICANCE),
+            chi2_quantile(2 * n - 3),
+            chi2_quantile(2 * n - 8, RESTART_SIGNIFICANCE),
+        )
+    )
 
 
 @dataclass(frozen=True)
@@ -468,6 +536,7 @@ _START_DIRECTIONS = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1], [1, -1
 _START_DIRECTIONS /= np.linalg.norm(_START_DIRECTIONS, axis=1, keepdims=True)
 _OK, _NO_TRANSLATION = int(EstimateStatus.OK), int(EstimateStatus.NO_TRANSLATION)
 _DEGENERATE, _TOO_FEW_POINTS = int(EstimateStatus.DEGENERATE), int(EstimateStatus.TOO_FEW_POINTS)
+_HOMOGRAPHY = int(EstimateStatus.HOMOGRAPHY)
 
 
 @numba.njit(cache=CACHE_KERNELS)
@@ -539,11 +608,20 @@ def relative_pose(m, m_desired, K2, A, variance, angle_noise, chi2, has_prior, R
         )
         if restarted:
             found, R, t, cost = True, R_best, t_best, cost_best
-    if found and rotation_cost - cost > significant:
+    # Without parallax through a wrong K_hat, no rotation fits: the homography's rotation may.
+    G, homography_cost = np.eye(3), np.inf
+    if not rotation_cost <= variance * chi2[2]:
+        G, homography_cost = fit_homography(m, m_desired, K2)
+        if not (homography_cost <= variance * chi2[3] and rotation_like(G)):
+            homography_cost = np.inf
+    if found and min(rotation_cost, homography_cost) - cost > significant:
         parallax = signed_parallax(R, t, m, m_desired)[0]
         if parallax < 0.0:  # near the goal, where the depths are noise, the parallax is the better vote
             t, parallax = -t, -parallax
         return _OK, rotation_log(R), t, parallax, math.sqrt(cost / n), True, R, t, cost
+    if homography_cost < np.inf:  # the fit's slot holds G, for model_residuals
+        residual = math.sqrt(homography_cost / (2 * n))
+        return _HOMOGRAPHY, rotation_log(nearest_rotation(G)), zero, 0.0, residual, False, G, zero, homography_cost
     if not found and not rotation_cost <= variance * chi2[2]:
         return _DEGENERATE, zero, zero, 0.0, 0.0, False, R, t, cost
     residual = math.sqrt(rotation_cost / (2 * n))
@@ -554,11 +632,21 @@ def relative_pose(m, m_desired, K2, A, variance, angle_noise, chi2, has_prior, R
 def model_residuals(status, r, R, t, m, m_desired, K2, A) -> np.ndarray:
     """Each point's residual [px] under the pose a fit reports: its Sampson error for
     rotation and translation (status OK, R_CW and t_dir of the fit), its reprojection
-    error under the rotation exp(r) for a rotation only."""
+    error under the homography R for HOMOGRAPHY, under the rotation exp(r) for a
+    rotation only."""
     n = m.shape[0]
     e = np.empty(n)
     if status == _OK:
         _sampson(R, t, _tangent_basis(t), m, m_desired, A, e, np.empty((n, 5)))
+        return e
+    if status == _HOMOGRAPHY:
+        for i in range(n):
+            q = R @ np.array((m_desired[i, 0], m_desired[i, 1], 1.0))
+            if q[2] <= 1e-9:
+                e[i] = np.inf
+                continue
+            dx, dy = m[i, 0] - q[0] / q[2], m[i, 1] - q[1] / q[2]
+            e[i] = math.sqrt((K2[0, 0] * dx + K2[0, 1] * dy) ** 2 + (K2[1, 1] * dy) ** 2)
         return e
     r2, J = np.empty(2 * n), np.empty((2 * n, 3))
     if not _reprojection(rotation_exp(r), m, m_desired, K2, r2, J) < np.inf:

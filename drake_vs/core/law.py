@@ -57,15 +57,14 @@ class Law:
     (default: the config itself, its defaults where the section is absent);
     check(config, scenario) -> a problem with the section in one line, or None.
 
-    start_twists(spec, params, estimate) -> the twists it may command at the start
-    beside its first step's, from the first frame's servo.Estimate: assumption 1
-    bounds the image motion of each (None: the first step's alone).
-    tick_bound(spec, params) -> (what, px): the image motion of a point in one tick that
-    its guarantee rests on, and its name (assumption 1; None: the outer band, as Table
-    I's; a CBF law's is its filter's margin).
-    tick(spec, params, memory, estimate, command, time) -> (command vector, memory): the
-    same as the core's view, step, settled and command_vector (servo.control), compiled
-    as one kernel for speed; the core calls it when no filter wraps the law (None: step).
+    tick_bound(spec, params) -> (what, px): the image motion of a point over the latency
+    and one tick that its guarantee rests on, and its name (assumption 1, which the core's
+    guard enforces on every twist, core.speed; None: the outer band, as Table I's; a CBF
+    law's is its filter's margin).
+    tick(spec, params, memory, estimate, command, time, told) -> (command vector, memory):
+    the same as the core's view, step, settled, command_vector and shape_command
+    (servo.control; told: the last twist told), compiled as one kernel for speed; the
+    core calls it when no filter wraps the law (None: step).
     filters: set by laws.with_safety_filter, the name of the law it filters (whose
     section it reads).
     """
@@ -77,9 +76,8 @@ class Law:
     check: Callable[[Any, Any], str | None] | None = None
     memory_size: Callable[[int, Any], int] = no_memory
     initial_memory: Callable[[int, Any], np.ndarray] | None = None
-    start_twists: Callable[[Any, Any, Any], list[np.ndarray]] | None = None
     tick_bound: Callable[[Any, Any], tuple[str, float]] | None = None
-    tick: Callable[[Any, Any, np.ndarray, np.ndarray, np.ndarray, float], tuple] | None = None
+    tick: Callable[[Any, Any, np.ndarray, np.ndarray, np.ndarray, float, np.ndarray], tuple] | None = None
     filters: str | None = None  # the law this one passes through the CBF safety filter; None: unfiltered
 
     def first_memory(self, n: int, params) -> np.ndarray:

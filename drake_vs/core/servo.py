@@ -37,7 +37,7 @@ import numpy as np
 
 from drake_vs.core import CACHE_KERNELS
 from drake_vs.core.barrier import ROWS_PER_POINT, Barrier, SafetyFilter, barrier_rows, shortfall
-from drake_vs.core.camera import STAMP, frame_stamp, normalize_visible, split_measurement
+from drake_vs.core.camera import STAMP, border_distance, frame_stamp, normalize_visible, split_measurement
 from drake_vs.core.estimation import (
     MIN_POINTS,
     MIN_TRACKED_POINTS,
@@ -53,9 +53,9 @@ from drake_vs.core.estimation import (
 )
 from drake_vs.core.law import Law, View, find_law
 from drake_vs.core.layout import Layout, span
-from drake_vs.core.motion import rate_limited
 from drake_vs.core.prediction import ahead, camera_motion, depths_from_pose, forward_pose, move_points, reproject, unit
 from drake_vs.core.rotation import product_3x3, rotation_exp, rotation_log
+from drake_vs.core.speed import LAW, guard_bound, shaped, speed_factor
 from drake_vs.core.switching import (
     S1,
     S3,
@@ -96,6 +96,9 @@ class ServoSpec:
     latency: int = 0  # control periods from a frame's exposure to its arrival, that the controller assumes
     frame_timeout: int = 10  # control periods the controller goes on from its prediction without a frame
     max_acceleration: tuple[float, float] | None = None  # [rad/s^2, m/s^2] of the commanded twist; None: no bound
+    max_twist: tuple[float, float] | None = None  # [rad/s, m/s]: the budget of |omega| and |v|; None: no bound
+    fastest: bool = False  # speed fastest: the law's twist scaled up to the guard and the budget (core.speed)
+    guard: bool = True  # assumption 1 enforced on every twist (core.speed)
 
     def ticks(self, duration: float) -> int:
         """A duration [s] as a number of control ticks."""
@@ -169,6 +172,36 @@ class ServoSpec:
     def _max_acceleration(self) -> np.ndarray:
         """[rad/s^2, m/s^2], infinite without a bound."""
         return np.array(self.max_acceleration or (np.inf, np.inf), dtype=float)
+
+    @functools.cached_property
+    def tick_bound(self) -> tuple[str, float]:
+        """What a point's image motion over the latency and one tick must not exceed
+        (assumption 1), and its name: the outer band, or a law's own (a CBF law's margin) [px]."""
+        if self.barrier is not None:
+            return "controller.cbf.margin", self.barrier.margin
+        law = self.servo_law
+        if law.tick_bound is not None:
+            return law.tick_bound(self, self.params)
+        return "the outer band", self.bands.outer
+
+    @functools.cached_property
+    def pace(self) -> float:
+        """The guard's largest motion of a point in a tick [px] (core.speed): its bound over
+        the latency and one tick; infinite without the guard."""
+        return guard_bound(self.tick_bound[1], self.pixel_noise) / (self.latency + 1) if self.guard else np.inf
+
+    @functools.cached_property
+    def _shape_constants(self) -> tuple:
+        """The spec as the compiled twist shaping takes it (core.speed.shaped), then the
+        image's size [px]."""
+        K_hat, K_hat_inv = (np.ascontiguousarray(a, dtype=float) for a in (self.K_hat, self.K_hat_inv))
+        desired = np.ascontiguousarray((np.column_stack((self.m_desired, np.ones(self.n))) @ K_hat.T)[:, :2])
+        bound = guard_bound(self.tick_bound[1], self.pixel_noise) if self.guard else np.inf
+        max_twist = np.array(self.max_twist or (np.inf, np.inf), dtype=float)
+        depths = np.ascontiguousarray(self.depths_desired, dtype=float)
+        window = self.latency + 1
+        shaping = (K_hat, K_hat_inv, desired, depths, self.period, bound, window, max_twist, self._max_acceleration)
+        return shaping, float(self.bands.width), float(self.bands.height)
 
     @functools.cached_property
     def _safety_filter(self) -> SafetyFilter:
@@ -357,11 +390,15 @@ def _set_warm_start(x, R_CW, t_dir, cost) -> None:
     x[_HAS_FIT], x[_FIT_R : _FIT_R + 9], x[_FIT_T : _FIT_T + 3], x[_FIT_COST] = 1.0, R_CW.ravel(), t_dir, cost
 
 
-# The command vector: the twist, the mode, the estimate the twist was computed from, the
-# time it was decided at, then the twists held before it (newest first; as achieved):
-# COMMAND's parts, then 6 (history - 1) entries.
-COMMAND = Layout(twist=6, mode=1, estimate=(_ESTIMATE_SIZE.size_fixed, _ESTIMATE_SIZE.size_per_point), time=1)
+# The command vector: the twist, the mode, the factor the core scaled the law's twist by
+# and what set it (core.speed), the estimate the twist was computed from, the time it was
+# decided at, then the twists held before it (newest first; as achieved): COMMAND's
+# parts, then 6 (history - 1) entries.
+COMMAND = Layout(
+    twist=6, mode=1, scale=1, limit=1, estimate=(_ESTIMATE_SIZE.size_fixed, _ESTIMATE_SIZE.size_per_point), time=1
+)
 _TWIST, _MODE, _USED = COMMAND.twist.fixed, COMMAND.mode.fixed, COMMAND.estimate.fixed
+_SCALE, _LIMIT = COMMAND.scale.fixed, COMMAND.limit.fixed
 _TIME, _HISTORY = COMMAND.time, COMMAND.total
 
 
@@ -373,8 +410,10 @@ def command_size(n: int, history: int) -> int:
 class Command:
     """What the controller decides at a tick, as one vector (size(n, history)), the form
     its discrete state and its output hold: [twist [omega; v] (frame C) [rad/s; m/s] (6),
-    mode (a Mode), the estimate vector it was computed from (Estimate.size(n)), the time
-    of the tick [s], the twists of the history - 1 ticks before (newest first)]. The next
+    mode (a Mode), the factor the core scaled the law's twist by and what set it (a
+    core.speed limit: LAW, GUARD, BUDGET, STEP), the estimate vector it was computed from
+    (Estimate.size(n)), the time of the tick [s], the twists of the history - 1 ticks
+    before (newest first)]. The next
     tick's estimate starts from it: the twists say how the camera moved since the
     estimate's exposure. logged(n) entries, up to the time, are what a run records."""
 
@@ -386,7 +425,7 @@ class Command:
 
     @staticmethod
     def logged(n: int) -> int:
-        """The entries a run logs: the twist, the mode and the estimate."""
+        """The entries a run logs: the twist, the mode, its scaling and the estimate."""
         return COMMAND.estimate.slice(n).stop
 
     @staticmethod
@@ -394,7 +433,7 @@ class Command:
         """The command before the first tick: no twist, S1, no estimate (no frame, no
         warm start), decided a period before time 0."""
         x = np.zeros(command_size(n, history))
-        x[_MODE] = S1
+        x[_MODE], x[_SCALE] = S1, 1.0
         x[COMMAND.estimate.slice(n)] = _estimate_vector(n, 0, np.zeros(3), np.zeros(3), 0.0, 0.0, np.inf)
         x[COMMAND.time.slice(n)] = -period
         return x
@@ -411,6 +450,8 @@ class Command:
             "state": rows[:, _MODE].astype(int),
             "omega": rows[:, _TWIST : _TWIST + 3].copy(),
             "v": rows[:, _TWIST + 3 : _TWIST + 6].copy(),
+            "speed_factor": rows[:, _SCALE].copy(),
+            "speed_limit": rows[:, _LIMIT].astype(np.int8),
             **Estimate.unpack(rows[:, _USED:]),
         }
 
@@ -423,6 +464,7 @@ def command_vector(mode, twist, estimate, time, previous) -> np.ndarray:
     n = (estimate.shape[0] - _ESTIMATE_SIZE.size_fixed) // _ESTIMATE_SIZE.size_per_point
     time_at, history = span(_TIME, n)
     x[_TWIST : _TWIST + 6], x[_MODE], x[_USED:time_at], x[time_at] = twist, mode, estimate, time
+    x[_SCALE], x[_LIMIT] = 1.0, LAW
     if x.shape[0] > history:
         x[history : history + 6] = previous[_TWIST : _TWIST + 6]
         x[history + 6 :] = previous[history : x.shape[0] - 6]
@@ -566,10 +608,12 @@ def _estimate(
         fit_gate,
     )
     consistent &= ~imputed
-    if (status == _TOO_FEW_POINTS or status == _DEGENERATE) and prior[_EXPOSURE] > -np.inf:
+    if status == _TOO_FEW_POINTS and prior[_EXPOSURE] > -np.inf:
         x = prior.copy()  # too few consistent points to act on: as a frame that did not arrive
         x[_FRESH] = 0.0
         return x
+    # A degenerate view (no pose) is still a frame: its points, as the gate judged them,
+    # serve the laws on the image alone; the laws on the pose hold.
     m = normalize_visible(pixels, consistent, K_hat_inv)
     error = image_error(m, m_desired_all[consistent], squared) if m.shape[0] > 0 else np.inf
     x = _estimate_vector(n, status, r, t_dir, parallax, residual, error)
@@ -582,7 +626,7 @@ def _estimate(
     # the depths the desired view and the rotation give; the others as predicted.
     t_full, R_CW = np.zeros(3), np.eye(3)
     depths = np.full(n, np.nan)
-    if status == _OK or status == _NO_TRANSLATION:
+    if status == _OK or status == _NO_TRANSLATION or status == _HOMOGRAPHY:
         R_CW = R if status == _OK else rotation_exp(r)
         t_full, seen_depths = depths_from_pose(m, m_desired_all[consistent], depths_desired[consistent], R_CW)
         depths[consistent] = seen_depths
@@ -797,28 +841,78 @@ def control(
     FILTERED when it changed the twist (CONVERGED stays), FALLBACK (backward motion, law
     (5)) when its QP has no solution.
 
-    With spec.max_acceleration, the twist moves from the last one told toward the law's by
-    at most that much a second (motion.rate_limited): the mode switches at once, the
-    twist blends.
+    Every law's twist is then shaped alike (core.speed): scaled by one factor, for the
+    guard of assumption 1, the budget (spec.max_twist) and the speed (spec.fastest), then
+    blended from the last one told at spec.max_acceleration (the mode switches at once,
+    the twist blends) and guarded again.
     """
     told = command[_TWIST : _TWIST + 6].copy()
     command = with_achieved(command, achieved)
     law = spec.servo_law
     if law.tick is not None and spec.barrier is None:  # the same, compiled in one kernel
-        result, memory = law.tick(spec, spec.params, memory, estimate, command, time)
+        result, memory = law.tick(spec, spec.params, memory, estimate, command, time, told)
     else:
         view = law_view(spec, estimate, command, time)
         mode, twist, memory = law.step(spec, spec.params, view, memory)
-        mode = settled(mode, view.error, spec.stop_threshold)
+        mode, twist = settled(mode, view.error, spec.stop_threshold), np.asarray(twist, dtype=float)
+        shaping = (estimate, command, (view.pixels, view.depths, view.fresh, time), *spec._shape_constants)
         if spec.barrier is not None and carrier_follows:
-            mode, twist = _filter(spec, mode, np.asarray(twist, dtype=float), view)
-        result = command_vector(mode, np.asarray(twist, dtype=float), estimate, time, command)
+            if spec.fastest:  # the filter takes the twist at the speed it will be sent at
+                twist = twist * window_factor(twist, *shaping)
+            mode, twist = _filter(spec, mode, twist, view)
+        result = command_vector(mode, twist, estimate, time, command)
+        shape_command(result, told, spec.fastest and spec.barrier is None, *shaping)
     if not carrier_follows:
         result[_MODE], result[_TWIST : _TWIST + 6] = _HOLD, 0.0
-    elif spec.max_acceleration is not None:
-        twist = np.ascontiguousarray(result[_TWIST : _TWIST + 6])
-        result[_TWIST : _TWIST + 6] = rate_limited(twist, told, *spec.max_acceleration, spec.period)
     return result, memory
+
+
+@numba.njit(cache=CACHE_KERNELS)
+def _window(estimate, previous, view, constants, width, height):
+    """(moved (m, n, 2) [px], kept (n,), consistent (n,)): each point's motion to where the
+    view puts it now from each of its m places since its frame's exposure (where the
+    estimate put it then, then after each twist held since, in the previous command);
+    the points in view now, which the guard keeps there (none without a fresh view); and
+    those the image error counts."""
+    pixels, depths, fresh, time = view
+    K_hat, K_hat_inv, period = constants[0], constants[1], constants[4]
+    n = pixels.shape[0]
+    exposed, exposed_depths, seen, _ = _estimate_points(estimate)
+    known, twists = _twists_since(previous, n, estimate[_EXPOSURE], time, period)
+    places = np.empty((twists.shape[0] + 1 if known else 1, n, 2))
+    places[0] = exposed
+    at = exposed_depths.copy()
+    for j in range(places.shape[0] - 1):
+        X = camera_motion(twists[j : j + 1], period)
+        places[j + 1], at = move_points(places[j], at, X, K_hat, K_hat_inv)
+    moved = np.empty_like(places)
+    for j in range(places.shape[0]):
+        moved[j] = pixels - places[j]
+    inside = border_distance(pixels, width, height) >= 0.0
+    finite = np.isfinite(places[:, :, 0]).sum(axis=0) + np.isfinite(places[:, :, 1]).sum(axis=0) == 2 * len(places)
+    kept = inside & finite & ~(depths <= 0.0) & fresh
+    return moved, kept, (seen == CONSISTENT) & kept
+
+
+@numba.njit(cache=CACHE_KERNELS)
+def window_factor(twist, estimate, previous, view, constants, width, height) -> float:
+    """speed fastest's factor of a twist [omega; v] (frame C) on the view (core.speed)."""
+    moved, kept, consistent = _window(estimate, previous, view, constants, width, height)
+    pixels, depths = view[0], view[1]
+    return speed_factor(np.ascontiguousarray(twist), moved, pixels, depths, kept, consistent, True, constants)[0]
+
+
+@numba.njit(cache=CACHE_KERNELS)
+def shape_command(command, told, fastest, estimate, previous, view, constants, width, height) -> None:
+    """The command vector's twist shaped in place (core.speed.shaped), with its factor and
+    limit: from the law's twist, the last twist told (6), the estimate and the previous
+    command (its twists since the estimate's exposure), and the view's (pixels (n, 2)
+    [px], depths (n,) [m], fresh, time [s]) now."""
+    moved, kept, consistent = _window(estimate, previous, view, constants, width, height)
+    pixels, depths = view[0], view[1]
+    twist = np.ascontiguousarray(command[_TWIST : _TWIST + 6])
+    shaped_twist, factor, limit = shaped(twist, told, moved, pixels, depths, kept, consistent, fastest, constants)
+    command[_TWIST : _TWIST + 6], command[_SCALE], command[_LIMIT] = shaped_twist, factor, limit
 
 
 @numba.njit(cache=CACHE_KERNELS)
@@ -907,7 +1001,7 @@ def _filter(spec: ServoSpec, mode: int, nominal: np.ndarray, view: View) -> tupl
 
 _S1, _CONVERGED, _HOLD, _TERMINAL = int(Mode.S1), int(Mode.CONVERGED), int(Mode.HOLD), int(Mode.TERMINAL)
 _FILTERED, _FALLBACK = int(Mode.FILTERED), int(Mode.FALLBACK)
-_OK, _NO_TRANSLATION = int(EstimateStatus.OK), int(EstimateStatus.NO_TRANSLATION)
+_OK, _NO_TRANSLATION, _HOMOGRAPHY = (int(EstimateStatus[name]) for name in ("OK", "NO_TRANSLATION", "HOMOGRAPHY"))
 _TOO_FEW_POINTS, _DEGENERATE = int(EstimateStatus.TOO_FEW_POINTS), int(EstimateStatus.DEGENERATE)
 
 

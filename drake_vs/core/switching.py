@@ -139,6 +139,31 @@ def switching_mode(pixels, m, zones, r, t_dir, bands: ImageBands, K_hat, rotatio
 
 
 @numba.njit(cache=CACHE_KERNELS)
+def blend_fraction(pixels, own, other, bands: ImageBands, margin: float, share: float) -> float:
+    """The largest fraction in [0, 1] of a second motion that may join a state's own: for
+    each point at pixels (n, 2) [px] and each image side it is within `margin` [px] of,
+    the second motion `other` (n, 2) [px] may take back at most `share` of the inward
+    motion that the state's own motion `own` (n, 2) [px] gives it there."""
+    fraction = 1.0
+    for i in range(pixels.shape[0]):
+        u, v = pixels[i, 0], pixels[i, 1]
+        # each near side: its inward direction's (u, v) components
+        for near, nu, nv in (
+            (u < margin, 1.0, 0.0),
+            (u > bands.width - margin, -1.0, 0.0),
+            (v < margin, 0.0, 1.0),
+            (v > bands.height - margin, 0.0, -1.0),
+        ):
+            if not near:
+                continue
+            inward = own[i, 0] * nu + own[i, 1] * nv
+            taken = -(other[i, 0] * nu + other[i, 1] * nv)
+            if taken > 0.0:
+                fraction = min(fraction, max(share * inward, 0.0) / taken)
+    return fraction
+
+
+@numba.njit(cache=CACHE_KERNELS)
 def pose_twist(mode: int, r: np.ndarray, t_dir: np.ndarray, parallax: float, error: float, gains: Gains):
     """The twist [omega; v] of laws (1), (3), (4), (5) for a mode of Table I, from the
     estimate's r, t_dir and parallax and the image error.

@@ -5,11 +5,12 @@ import numpy as np
 from drake_vs.core.estimation import EstimateStatus
 from drake_vs.core.rotation import rotation_angles
 from drake_vs.core.servo import CONSISTENT, INCONSISTENT
+from drake_vs.core.speed import GUARD, LIMITS
 from drake_vs.core.switching import Mode
 from drake_vs.results.trajectory import STOP_REASONS, CarrierStatus, Trajectory
 from drake_vs.scenario.quantities import desired_view, target_points
 from drake_vs.scenario.schema import Scenario
-from drake_vs.scenario.spec import latency_ticks, servo_spec, tick_motion_bound
+from drake_vs.scenario.spec import latency_ticks, servo_spec
 
 
 def _converged_since(state: np.ndarray, time: np.ndarray, settle_time: float):
@@ -61,8 +62,10 @@ def summarize(trajectory: Trajectory, scenario: Scenario) -> dict:
         "max_tick_shift_px": max_shift,
         "image_path_px": float(shifts.sum(axis=0).mean()) if shifts.size else 0.0,
         "max_latency_shift_px": float(spans.max()) if spans.size else 0.0,
-        "assumption_1_held": bool((spans.max() if spans.size else 0.0) <= tick_motion_bound(spec)[1]),
+        "assumption_1_held": bool((spans.max() if spans.size else 0.0) <= spec.tick_bound[1]),
         "ticks": {mode.name: int(np.count_nonzero(tr.state == mode)) for mode in Mode},
+        "end_mode": Mode(int(tr.state[-1])).name if len(tr.state) else "",
+        **speed_figures(tr),
         "switches": switches,
         "switches_per_second": switches / duration if duration > 0 else 0.0,
         "estimates": {status.name: int(np.count_nonzero(tr.estimate_status == status)) for status in EstimateStatus},
@@ -91,6 +94,18 @@ def time_to_fraction(time: np.ndarray, error: np.ndarray, fraction: float) -> fl
     the true mean pixel error: the image's own measure of progress); None if never."""
     reached = np.flatnonzero(error <= fraction * error[0]) if len(error) else ()
     return float(time[reached[0]]) if len(reached) else None
+
+
+def speed_figures(tr: Trajectory) -> dict:
+    """How the core scaled the laws' twists (core.speed): the ticks each bound set the
+    factor, the ticks the guard of assumption 1 did, and its least factor there (1: it
+    never acted)."""
+    guarded = tr.speed_limit == GUARD
+    return {
+        "speed_limits": {name: int(np.count_nonzero(tr.speed_limit == k)) for k, name in enumerate(LIMITS)},
+        "guard_ticks": int(np.count_nonzero(guarded)),
+        "least_guard_factor": float(tr.speed_factor[guarded].min()) if guarded.any() else 1.0,
+    }
 
 
 def command_figures(tr: Trajectory, period: float) -> dict:
@@ -168,11 +183,23 @@ def format_summary(summary: dict) -> str:
             f"farthest {s['max_distance_to_target']:.3f} m from the target",
             f"final error {1000 * s['final_position_error']:.3f} mm, {np.degrees(s['final_rotation_error']):.4f} deg; "
             f"largest image shift per tick {s['max_tick_shift_px']:.2f} px",
+            _speed_line(s),
             f"simulated {s['simulated_time']:.1f} s in {s['wall_time']:.2f} s "
             f"({_factor(s['realtime_factor'])} real time)",
         )
         + ((_robot_line(s),) if s["robot_status"] else ())
     )
+
+
+def _speed_line(s: dict) -> str:
+    """What set the speed of the twists: the law, the guard of assumption 1 (and its least
+    factor), the budget, speed fastest's step."""
+    said = {"law": "the law's own", "guard": "the guard of assumption 1", "budget": "the budget", "step": "fastest's step"}
+    counts = [f"{said[name]} {count}" for name, count in s["speed_limits"].items() if count]
+    line = f"ticks per speed set by: {', '.join(counts) or 'none'}"
+    if s["guard_ticks"]:
+        line += f" (the guard's least factor {s['least_guard_factor']:.2f})"
+    return line
 
 
 def _robot_line(s: dict) -> str:

@@ -41,25 +41,31 @@ MOTION_COLUMNS = (
     "peak_commanded_jerk_translation",
     "wall_time_per_tick",
 )
+# How the run ended (the last tick's Mode), and the guard of assumption 1 (core.speed):
+# the ticks it set the twist's factor, and its least factor there (1: it never acted).
+GUARD_COLUMNS = ("end_mode", "guard_ticks", "least_guard_factor")
 COLUMNS = (
     ["trial", "law", *DIMENSIONS, "start_angle_deg", "start_distance"]
     + ["fov_kept", "converged", "time_to_converge", "min_margin_px", "path_ratio", "max_distance_to_target"]
     + ["final_position_error", "final_rotation_error", "settled_image_error_px", "switches", *CHAIN_COLUMNS]
     + [f"ticks_{mode.name}" for mode in Mode]
-    + [*ARM_COLUMNS, *MOTION_COLUMNS, "wall_time"]
+    + [*ARM_COLUMNS, *MOTION_COLUMNS, *GUARD_COLUMNS, "wall_time"]
 )
 # The columns of earlier tables, each read with 0 in the columns it lacks (its sweep had
 # no such modes, a perfect camera's chain: no latency, loss or wrong match, and the base's
 # carrier, calibrated) and written back with this version's columns when a sweep resumes
-# it: before the benchmark's figures of a run and the arm's previewed room (both empty:
-# not measured), before the arm's columns, before the camera's chain too, and before
-# the CBF laws' modes too.
+# it: before how a run ended and the guard (empty: not measured), before the
+# benchmark's figures of a run and the arm's previewed room (both empty: not measured),
+# before the arm's columns, before the camera's chain too, and before the CBF laws' modes
+# too.
 ADDED_MODES = (Mode.FILTERED, Mode.FALLBACK)
-_BEFORE_MOTION = [name for name in COLUMNS if name not in MOTION_COLUMNS]
+_BEFORE_GUARD = [name for name in COLUMNS if name not in GUARD_COLUMNS]
+_BEFORE_MOTION = [name for name in _BEFORE_GUARD if name not in MOTION_COLUMNS]
 _BEFORE_PATH_ROOM = [name for name in _BEFORE_MOTION if name != "path_room"]
 _BEFORE_ARM = [name for name in COLUMNS if name not in (*ARM_DIMENSIONS, *ARM_COLUMNS)]
 _BEFORE_CHAIN = [name for name in _BEFORE_ARM if name not in (*CHAIN_DIMENSIONS, *CHAIN_COLUMNS)]
 EARLIER_COLUMNS = (
+    _BEFORE_GUARD,
     _BEFORE_MOTION,
     _BEFORE_PATH_ROOM,
     _BEFORE_ARM,
@@ -67,12 +73,14 @@ EARLIER_COLUMNS = (
     [name for name in _BEFORE_CHAIN if name not in {f"ticks_{mode.name}" for mode in ADDED_MODES}],
 )
 MAX_LINE = 4096  # characters: a row is a few hundred
-_INTEGERS = {"trial", "lost_points", "switches", "wrong_matches_accepted", *(f"ticks_{mode.name}" for mode in Mode)}
+_INTEGERS = {"trial", "lost_points", "switches", "wrong_matches_accepted", "guard_ticks"}
+_INTEGERS |= {f"ticks_{mode.name}" for mode in Mode}
 _BOOLEANS = {"fov_kept", "converged"}
 # Empty when the trial did not converge (or reach 5 % of its first image error), had no
 # frame, or no arm, or for a trial run before its column was.
 _OPTIONAL = {"time_to_converge", "max_frame_age", "peak_joint_speed", "peak_joint_acceleration", "path_room"}
-_OPTIONAL |= set(MOTION_COLUMNS)
+_OPTIONAL |= {*MOTION_COLUMNS, *GUARD_COLUMNS}
+_END_MODES = ("", *(mode.name for mode in Mode))  # empty: a trial run before its column was
 _ROBOT_STATUSES = ("", *(status.name.lower() for status in CarrierStatus))  # empty: no arm
 _ROBOT_NAME = re.compile(r"[^\x00-\x1f,\"]*")  # a scenario file's name as the sweep lists it; empty: the base's
 _UNBOUNDED = {"path_ratio", "min_margin_px"}  # nan (no straight line) or -inf (behind the camera) can be true
@@ -80,7 +88,7 @@ _UNBOUNDED = {"path_ratio", "min_margin_px"}  # nan (no straight line) or -inf (
 # writer gives, so that a table read and written back keeps its text; empty where 0
 # would be a measurement it did not make (the oldest frame acted on).
 _FILL = {
-    name: "" if name in (*_OPTIONAL, "robot", "robot_status") else ("0" if name in _INTEGERS else "0.0")
+    name: "" if name in (*_OPTIONAL, "robot", "robot_status", "end_mode") else ("0" if name in _INTEGERS else "0.0")
     for name in COLUMNS
 }
 _INTEGER = re.compile(r"-?[0-9]+")
@@ -95,6 +103,9 @@ def _check_value(name: str, text: str) -> None:
     elif name == "robot_status":
         if text not in _ROBOT_STATUSES:
             raise ValueError(f"robot_status {text!r} is not one of {', '.join(_ROBOT_STATUSES[1:])} (or empty)")
+    elif name == "end_mode":
+        if text not in _END_MODES:
+            raise ValueError(f"end_mode {text!r} is not one of {', '.join(_END_MODES[1:])} (or empty)")
     elif name == "robot":
         if not _ROBOT_NAME.fullmatch(text) or len(text) > 255:
             raise ValueError(f"robot {text!r} is not a scenario file's name")

@@ -64,6 +64,10 @@ class Trajectory:
     state: np.ndarray  # (N,) Mode
     omega: np.ndarray  # (N, 3) commanded [rad/s], frame C
     v: np.ndarray  # (N, 3) commanded [m/s], frame C
+    # The factor the core scaled the law's twist by, and what set it (core.speed.LIMITS:
+    # 0 the law's own, 1 the guard of assumption 1, 2 the budget, 3 speed fastest's step)
+    speed_factor: np.ndarray  # (N,)
+    speed_limit: np.ndarray  # (N,) int
     image_error: np.ndarray  # (N,) measured, eq. (2) [normalised units]
     estimate_status: np.ndarray  # (N,) EstimateStatus
     estimate_residual: np.ndarray  # (N,) RMS residual of the chosen model [px]

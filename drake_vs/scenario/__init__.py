@@ -2,6 +2,6 @@
 
 from drake_vs.scenario.checks import ScenarioError, check_scenario, load_scenario
 from drake_vs.scenario.schema import Scenario
-from drake_vs.scenario.spec import assumption_1_warning, servo_spec
+from drake_vs.scenario.spec import compile_servo, servo_spec
 
-__all__ = ["Scenario", "ScenarioError", "assumption_1_warning", "check_scenario", "load_scenario", "servo_spec"]
+__all__ = ["Scenario", "ScenarioError", "compile_servo", "check_scenario", "load_scenario", "servo_spec"]

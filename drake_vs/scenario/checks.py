@@ -45,6 +45,7 @@ from drake_vs.scenario.quantities import (
 from drake_vs.scenario.schema import (
     IMAGE_ERRORS,
     MEASUREMENTS,
+    SPEEDS,
     PA10_URL,
     STANDARD_GRAVITY,
     GainsConfig,
@@ -85,6 +86,7 @@ def load_scenario(path, overrides: str | None = None) -> Scenario:
     try:
         for raw in raws:
             _check_render_keys(raw)
+        _migrate_controller(scenario.controller)
         if scenario.robot is not None:
             _migrate_robot(scenario.robot)
             scenario.robot.packages = [str((path.parent / p).resolve()) for p in scenario.robot.packages]
@@ -118,6 +120,20 @@ def _check_render_keys(raw) -> None:
                 f"camera.render.{key}: the rendered camera takes only {', '.join(RENDER_FIELDS)} "
                 "(it renders in colour at every control tick, from the carrier's camera frame)"
             )
+
+
+def _migrate_controller(controller) -> None:
+    """Moves controller.vpc.max_twist, the earlier bound of vpc's plan alone, to
+    controller.max_twist, the budget of every law (which vpc's plan keeps too); both
+    given, they must agree."""
+    vpc = getattr(controller, "vpc", None)
+    if vpc is None or vpc.max_twist is None:
+        return
+    if controller.max_twist is not None and list(controller.max_twist) != list(vpc.max_twist):
+        raise ScenarioError(
+            "controller.vpc.max_twist is the earlier form of controller.max_twist; give one of them, not both"
+        )
+    controller.max_twist, vpc.max_twist = list(vpc.max_twist), None
 
 
 def _migrate_robot(robot: RobotConfig) -> None:
@@ -320,6 +336,10 @@ def check_scenario(s: Scenario) -> None:
         raise ScenarioError(
             f"controller.max_acceleration must be [rad/s^2, m/s^2], both positive, got {ctl.max_acceleration}"
         )
+    if ctl.max_twist is not None and (len(ctl.max_twist) != 2 or min(ctl.max_twist) <= 0):
+        raise ScenarioError(f"controller.max_twist must be [rad/s, m/s], both positive, got {ctl.max_twist}")
+    if ctl.speed not in SPEEDS:
+        raise ScenarioError(f"controller.speed must be one of {', '.join(SPEEDS)}, got {ctl.speed!r}")
     for f in dataclasses.fields(GainsConfig):
         if getattr(ctl.gains, f.name) <= 0:
             raise ScenarioError(f"controller.gains.{f.name} must be positive")

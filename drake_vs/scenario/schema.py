@@ -22,6 +22,10 @@ IMAGE_ERRORS = ("mean_norm", "mean_squared_norm")
 AUTO_TERMINAL_ERROR = 0.02
 DEFAULT_FRAME_TIMEOUT_TICKS = 10
 MEASUREMENTS = ("analytic", "rendered")
+SPEEDS = ("paper", "fastest")
+# controller.max_acceleration's default [rad/s^2, m/s^2]: a switch of Table I blends over
+# a few ticks (0.1 s for the paper's largest rotation, 0.25 rad/s), not in one.
+DEFAULT_MAX_ACCELERATION = (2.0, 1.0)
 PAPER_K = [[320.0, 0.0, 160.0], [0.0, 200.0, 100.0], [0.0, 0.0, 1.0]]
 
 
@@ -139,8 +143,20 @@ class ControllerKeys:
     frame_timeout: float | None = None
     cbf: CbfConfig | None = None  # the CBF laws' filter; default CbfConfig()
     # [rad/s^2, m/s^2]: the commanded twist's rotation and translation change by at most
-    # this much per second, so that a switch blends over a few ticks; default: no bound.
-    max_acceleration: list[float] | None = None
+    # this much per second, so that a switch blends over a few ticks; null: no bound.
+    max_acceleration: list[float] | None = field(default_factory=lambda: list(DEFAULT_MAX_ACCELERATION))
+    # The budget of every law's twist, [rad/s, m/s]: |omega| and |v| at most this, the
+    # whole twist scaled (its direction kept); default: no bound (vpc: VPC_MAX_TWIST).
+    max_twist: list[float] | None = None
+    # paper: the law's own twist, slowed only by the guard and the budget; fastest: the
+    # law's twist scaled, at each tick, by the largest factor the guard and the budget
+    # allow, with no tick covering more than a fifth of the image error left (core.speed).
+    speed: str = "paper"
+    # Assumption 1 enforced on every twist: scaled so that no point in view moves more
+    # than the outer band (less three standard deviations of the assumed pixel noise and
+    # 0.1 px) from the exposure of the frame acted on to the end of the tick; false: the
+    # law's twist as it is (a study of the guard's effect).
+    guard: bool = True
 
 
 # controller.<name>: the parameters of each registered law that has some (Law.config);

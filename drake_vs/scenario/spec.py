@@ -1,4 +1,4 @@
-"""What the servo is built from: a scenario's ServoSpec, and the assumption-1 check on it."""
+"""What the servo is built from: a scenario's ServoSpec."""
 
 import dataclasses
 
@@ -7,9 +7,8 @@ import numpy as np
 from drake_vs.core.barrier import Barrier, depth_interval
 from drake_vs.core.camera import normalize, project
 from drake_vs.core.laws import NAMES, Law, find_law, law_from_file
-from drake_vs.core.motion import integrate_body_twist
 from drake_vs.core.servo import ServoCore, ServoSpec, noise_image_error
-from drake_vs.core.switching import Gains, Mode, pose_twist
+from drake_vs.core.switching import Gains
 from drake_vs.scenario.quantities import (
     assumed_latency,
     assumed_pixel_noise,
@@ -77,6 +76,9 @@ def servo_spec(s: Scenario) -> ServoSpec:
         latency=round(assumed_latency(s) / c.period),
         frame_timeout=frame_timeout_ticks(s),
         max_acceleration=tuple(map(float, c.max_acceleration)) if c.max_acceleration is not None else None,
+        max_twist=tuple(map(float, c.max_twist)) if c.max_twist is not None else None,
+        fastest=c.speed == "fastest",
+        guard=c.guard,
     )
 
 
@@ -94,49 +96,9 @@ def latency_ticks(s: Scenario) -> int:
     return max(round(s.camera.latency / c.period), round(assumed_latency(s) / c.period))
 
 
-def first_tick_shift(s: Scenario) -> float:
-    """Largest image shift [px] of any point over the latency and the first control
-    period (latency_ticks + 1 periods), for the twist of each law the controller could
-    pick at the start (true depths): with a frame that old, a command acts that long
-    after the image it was decided on. (With controller.max_acceleration, Table I sees
-    the points where a blend to rest will have carried them: the blend needs no more.)"""
-    spec = servo_spec(s)
-    span = (latency_ticks(s) + 1) * spec.period
-    p_WP, X_WC, K = target_points(s), initial_pose(s), true_intrinsics(s)
-    pixels, _ = project(p_WP, X_WC, K)
-    visible = np.ones(len(p_WP), bool)
-    _, twist, est = ServoCore(spec).step(pixels, visible)
-    twists = [twist]  # a CBF law's is filtered
-    law = spec.servo_law
-    if law.start_twists is not None:
-        twists += law.start_twists(spec, spec.params, est)
-    if spec.barrier is not None:  # the CBF laws' fallback
-        pose = est.pose
-        twists.append(pose_twist(Mode.S3, pose.r, pose.t_dir, pose.parallax, est.image_error, spec.gains))
-    shifts = [
-        np.max(np.linalg.norm(project(p_WP, integrate_body_twist(X_WC, w, span), K)[0] - pixels, axis=1))
-        for w in twists
-    ]
-    return float(max(shifts))
-
-
-def tick_motion_bound(spec: ServoSpec) -> tuple[str, float]:
-    """What a point's image motion in one tick must not exceed (assumption 1), and its
-    name: the outer band, or for a CBF law its margin [px]."""
-    if spec.barrier is not None:
-        return "controller.cbf.margin", spec.barrier.margin
-    law = spec.servo_law
-    if law.tick_bound is not None:
-        return law.tick_bound(spec, spec.params)
-    return "the outer band", spec.bands.outer
-
-
-def assumption_1_warning(s: Scenario) -> str | None:
-    """A warning when the gains break assumption 1 at the start, else None: a point could
-    move further over the latency and a tick than tick_motion_bound allows."""
-    shift = first_tick_shift(s)
-    name, bound = tick_motion_bound(servo_spec(s))
-    if shift > bound:
-        over = f"the latency ({latency_ticks(s)} ticks) and the first tick" if latency_ticks(s) else "the first tick"
-        return f"gains may break assumption 1: {over} can move a point {shift:.1f} px, more than {name} ({bound:g} px)"
-    return None
+def compile_servo(s: Scenario) -> None:
+    """Steps the scenario's servo core once on the view from its start, which compiles the
+    kernels its ticks call (numba, cached after a first run) outside the simulation,
+    where an interrupted compile is harmless."""
+    pixels, _ = project(target_points(s), initial_pose(s), true_intrinsics(s))
+    ServoCore(servo_spec(s)).step(pixels, np.ones(len(pixels), bool))

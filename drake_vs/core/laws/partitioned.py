@@ -22,7 +22,7 @@ import numpy as np
 
 from drake_vs.core.camera import interaction_matrix, normalize_visible
 from drake_vs.core.law import Law, View
-from drake_vs.core.laws.pbvs import held
+from drake_vs.core.laws.pbvs import without_points
 from drake_vs.core.switching import S1, Mode
 
 _HOLD = int(Mode.HOLD)
@@ -73,7 +73,7 @@ def partitioned_twist(m, m_desired, depths_desired, gain, rotation_gain, depth_g
 
 def step(spec, config: PartitionedConfig, view: View, memory: np.ndarray):
     c = view.consistent
-    if held(view) or c.sum() < 3:
+    if without_points(view, 3):
         return _HOLD, np.zeros(6), memory
     m = normalize_visible(view.pixels, c, spec.K_hat_inv)
     gains = (spec.gains.image, config.rotation_gain, config.depth_gain)

@@ -12,9 +12,15 @@ NO_POSE = (int(EstimateStatus.TOO_FEW_POINTS), int(EstimateStatus.DEGENERATE))
 
 
 def held(view: View) -> bool:
-    """Whether a baseline holds at this tick: no fresh frame, or too few consistent
+    """Whether a law on the pose holds at this tick: no fresh frame, or too few consistent
     points (or a degenerate view) for a pose estimate."""
     return not view.fresh or view.status in NO_POSE
+
+
+def without_points(view: View, least: int) -> bool:
+    """Whether a law on the image alone holds at this tick: no fresh frame, or fewer than
+    `least` consistent points (whatever became of the pose estimate)."""
+    return not view.fresh or int(view.consistent.sum()) < least
 
 
 def step(spec, _params, view: View, memory: np.ndarray):

@@ -7,6 +7,7 @@ max_retreat, terminal_error), as in the paper's scenarios; the gains are the
 controller's.
 """
 
+import math
 from dataclasses import dataclass
 
 import numba
@@ -17,7 +18,8 @@ from drake_vs.core.camera import border_distance, normalize_visible
 from drake_vs.core.estimation import EstimateStatus
 from drake_vs.core.law import Law, View
 from drake_vs.core.prediction import ahead
-from drake_vs.core.servo import COMMAND, ESTIMATE, brought_forward, command_vector, settled
+from drake_vs.core.speed import tick_motion
+from drake_vs.core.servo import COMMAND, ESTIMATE, brought_forward, command_vector, settled, shape_command
 from drake_vs.core.switching import (
     S1,
     S2R,
@@ -27,6 +29,7 @@ from drake_vs.core.switching import (
     ImageBands,
     Mode,
     a0_edge,
+    blend_fraction,
     ibvs_twist,
     point_zones,
     pose_twist,
@@ -123,12 +126,36 @@ def constants(spec, p: SwitchingParams) -> tuple:
     return (
         *spec_part,
         spec._max_acceleration,
+        spec.period,
+        -spec.pace if spec.fastest else spec.pace,
         p.rotation_threshold,
         p.hysteresis,
         p.dwell_ticks,
         p.retreat_ticks,
         p.terminal_error,
     )
+
+
+REENTRY = True
+BLEND = True
+BLEND_SHARE = 0.5
+
+
+@numba.njit(cache=CACHE_KERNELS)
+def back_in_bands(pixels, depths, fallback_depths, twist, ticks, period, pace, edge, bands, K_hat, K_hat_inv) -> bool:
+    """Whether the twist [omega; v] (frame C), sent for `ticks` ticks of `period` [s] as
+    the core sends it (its fastest point at most `pace` px a tick, the guard's; at that
+    pace with speed fastest, pace then negative), carries a point at pixels (n, 2) [px]
+    (depths (n,) [m], fallback_depths where unknown) nearer the border than `edge` [px],
+    to first order."""
+    motion = tick_motion(pixels, depths, fallback_depths, twist, period, K_hat, K_hat_inv)
+    fastest = 0.0
+    for i in range(motion.shape[0]):
+        fastest = max(fastest, math.sqrt(motion[i, 0] ** 2 + motion[i, 1] ** 2))
+    scale = float(ticks)
+    if fastest > 0.0 and (pace < 0.0 or fastest > pace):
+        scale *= abs(pace) / fastest
+    return bool((border_distance(pixels + scale * motion, bands.width, bands.height) < edge).any())
 
 
 def step(spec, p: SwitchingParams, view: View, memory: np.ndarray):
@@ -139,8 +166,8 @@ def step(spec, p: SwitchingParams, view: View, memory: np.ndarray):
 
 @numba.njit(cache=CACHE_KERNELS)
 def _step(memory, fresh, pixels, visible, consistent, depths, r, t_dir, parallax, error, status, motion, constants):
-    K_hat, K_hat_inv, m_desired, depths_desired, bands, gains, max_acceleration = constants[:7]
-    rotation_threshold, hysteresis, dwell_ticks, retreat_ticks, terminal_error = constants[7:]
+    K_hat, K_hat_inv, m_desired, depths_desired, bands, gains, max_acceleration, period, pace = constants[:9]
+    rotation_threshold, hysteresis, dwell_ticks, retreat_ticks, terminal_error = constants[9:]
     bands = ImageBands(bands[0], bands[1], bands[2], bands[3])
     gains = Gains(gains[0], gains[1], gains[2], gains[3])
     last_state, held, retreat, last_margin, last_zones, given_up = _memory_parts(memory)
@@ -177,11 +204,25 @@ def _step(memory, fresh, pixels, visible, consistent, depths, r, t_dir, parallax
         relaxes = restriction(state) <= restriction(last_state)
         if state != last_state and relaxes and held < dwell_ticks:
             state = last_state
+        at = seen_ahead[visible], depths[visible], depths_desired[visible]
+        if REENTRY and state != last_state and restriction(state) < restriction(last_state):
+            relaxed = pose_twist(state, r, t_dir, parallax, error, gains)
+            edge = a0_edge(bands) if state == S1 else bands.outer
+            if back_in_bands(*at, relaxed, dwell_ticks, period, pace, edge, bands, K_hat, K_hat_inv):
+                state = last_state
         mode = state
         if state == S1 and (near == 0).all() and error < terminal_error:
             mode = _TERMINAL
             m = normalize_visible(pixels, consistent, K_hat_inv)
             twist = ibvs_twist(m, m_desired[consistent], depths_desired[consistent], gains.image)
+        elif BLEND and (state == S2R or state == S2T):
+            own = pose_twist(state, r, t_dir, parallax, error, gains)
+            other = pose_twist(S2T if state == S2R else S2R, r, t_dir, parallax, error, gains)
+            pixels_at, depths_at, fallback = at
+            by_own = tick_motion(pixels_at, depths_at, fallback, own, 1.0, K_hat, K_hat_inv)
+            by_other = tick_motion(pixels_at, depths_at, fallback, other, 1.0, K_hat, K_hat_inv)
+            share = blend_fraction(pixels_at, by_own, by_other, bands, a0_edge(bands) + hysteresis, BLEND_SHARE)
+            twist = own + share * other
         else:
             twist = pose_twist(state, r, t_dir, parallax, error, gains)
     retreat = retreat + 1 if escaping.any() else 0
@@ -189,31 +230,25 @@ def _step(memory, fresh, pixels, visible, consistent, depths, r, t_dir, parallax
     return mode, twist, _memory_vector(state, held, retreat, margins, zones, given_up.astype(np.float64))
 
 
-def start_twists(spec, p: SwitchingParams, estimate) -> list[np.ndarray]:
-    """Every state's twist on the first frame, and the terminal phase's (IBVS) if on."""
-    pose, error = estimate.pose, estimate.image_error
-    twists = [pose_twist(mode, pose.r, pose.t_dir, pose.parallax, error, spec.gains) for mode in (S1, S2R, S2T, S3)]
-    if p.terminal_error > 0:
-        m = normalize_visible(estimate.pixels, estimate.seen > 0, spec.K_hat_inv)
-        twists.append(ibvs_twist(m, spec.m_desired, spec.depths_desired, spec.gains.image))
-    return twists
-
-
-def tick(spec, p: SwitchingParams, memory, estimate, command, time):
-    """servo.control's view, step, settled and command vector in one kernel: the same
-    values (a test replays both)."""
-    return _tick(memory, estimate, command, time, spec._view_constants, constants(spec, p), spec.stop_threshold)
+def tick(spec, p: SwitchingParams, memory, estimate, command, time, told):
+    """servo.control's view, step, settled, command vector and shaping in one kernel: the
+    same values (a test replays both)."""
+    shaping = (spec.fastest, *spec._shape_constants)
+    return _tick(memory, estimate, command, time, told, spec._view_constants, constants(spec, p), spec.stop_threshold, shaping)
 
 
 @numba.njit(cache=CACHE_KERNELS)
-def _tick(memory, estimate, command, time, view_constants, constants, stop_threshold):
+def _tick(memory, estimate, command, time, told, view_constants, constants, stop_threshold, shaping):
     fresh, pixels, visible, consistent, r, t_dir, _, error, depths = brought_forward(
         estimate, command, time, *view_constants
     )
     status, parallax, motion = int(estimate[_STATUS]), estimate[_PARALLAX], command[_TWIST : _TWIST + 6].copy()
     seen = (fresh, pixels, visible, consistent, depths, r, t_dir)
     mode, twist, memory = _step(memory, *seen, parallax, error, status, motion, constants)
-    return command_vector(settled(mode, error, stop_threshold), twist, estimate, time, command), memory
+    result = command_vector(settled(mode, error, stop_threshold), twist, estimate, time, command)
+    fastest, shape_constants, width, height = shaping
+    shape_command(result, told, fastest, estimate, command, (pixels, depths, fresh, time), shape_constants, width, height)
+    return result, memory
 
 
 LAW = Law(
@@ -222,6 +257,5 @@ LAW = Law(
     params=params,
     memory_size=lambda n, _params: Memory.size(n),
     initial_memory=lambda n, _params: Memory.initial(n),
-    start_twists=start_twists,
     tick=tick,
 )

@@ -23,7 +23,9 @@ the horizon and the consistent points, plus weights.twist times each free twist'
 |omega|^2 + |v|^2 / Zs^2 (Zs the mean desired depth). The constraints: each point seen
 now, at each predicted tick, `margin` px from every image side, or no closer than now
 where it is closer already (so that the twist zero, which keeps every point where it
-is, is always feasible); each twist component within max_twist ([rad/s, m/s]).
+is, is always feasible); each twist component within controller.max_twist ([rad/s, m/s];
+VPC_MAX_TWIST without it), which the core then holds the norms of omega and v to, as
+for every law.
 
 Solved by sequential quadratic programming (`solver: osqp`, the default): the
 predictions are linearised about the warm start (finite differences of the compiled
@@ -54,6 +56,9 @@ from drake_vs.core.motion import moved_matrix34
 from drake_vs.core.rotation import rotation_exp
 from drake_vs.core.switching import S1, S3, Mode, pose_twist
 
+# The plan's bound on each twist component, [rad/s, m/s], without controller.max_twist: a
+# predictive plan needs one.
+VPC_MAX_TWIST = (0.2, 0.1)
 MODELS = ("global", "local")
 SOLVERS = ("osqp", "snopt")
 CHECK_TOLERANCE_PX = 0.05  # how far the full prediction may break the margin the linearised plan kept [px]
@@ -80,7 +85,9 @@ class VpcConfig:
     margin: float = 5.0  # every seen point kept this far inside the image over the horizon [px]
     model: str = "global"  # global (the estimated pose, 3-D) | local (the interaction matrix)
     weights: VpcWeights = field(default_factory=VpcWeights)
-    max_twist: list[float] = field(default_factory=lambda: [0.2, 0.1])  # |omega_i| [rad/s], |v_i| [m/s]
+    # The earlier form of controller.max_twist, which load_scenario moves there (the bound
+    # of every law's twist now; vpc's plan keeps each component within it).
+    max_twist: list[float] | None = None
     iterations: int = 2  # SQP iterations per tick (osqp)
     solver: str = "osqp"  # osqp: sequential QP | snopt: the nonlinear program
 
@@ -96,8 +103,6 @@ def check(config: VpcConfig, scenario) -> str | None:
         return f"model must be one of {', '.join(MODELS)} and solver one of {', '.join(SOLVERS)}"
     if not (c.weights.image > 0 and c.weights.twist >= 0):
         return "weights.image must be positive and weights.twist non-negative"
-    if len(c.max_twist) != 2 or not min(c.max_twist) > 0:
-        return f"max_twist must be [rad/s, m/s], both positive, got {c.max_twist}"
     if not 1 <= c.iterations <= 20:
         return f"iterations must be in 1..20, got {c.iterations}"
     return None
@@ -331,7 +336,7 @@ def step(spec, p: VpcParams, view: View, memory: np.ndarray):
     P, args = problem
     shape = (c.control_horizon, 6)
     plan = memory[layout.plan.slice(0)].reshape(shape) if memory[layout.has_plan.fixed] > 0.5 else np.zeros(shape)
-    limits = np.tile(np.repeat(np.asarray(c.max_twist, dtype=float), 3), c.control_horizon)
+    limits = np.tile(np.repeat(np.asarray(spec.max_twist or VPC_MAX_TWIST, dtype=float), 3), c.control_horizon)
     plan = np.clip(plan, -limits.reshape(shape), limits.reshape(shape))
     bands = spec.bands
     lower, upper = bounds(view.pixels, view.visible, c.horizon, bands.width, bands.height, c.margin)
@@ -347,12 +352,6 @@ def step(spec, p: VpcParams, view: View, memory: np.ndarray):
     return _FALLBACK, twist, np.zeros(layout.size(0))
 
 
-def tick_bound(spec, p: VpcParams) -> tuple[str, float]:
-    """None: the margin is kept at every predicted tick, and between two ticks a point
-    moves along a smooth arc whose ends the constraints hold inside the margin."""
-    return "no bound (controller.vpc keeps its margin at every tick)", np.inf
-
-
 LAW = Law(
     "vpc",
     step,
@@ -360,5 +359,4 @@ LAW = Law(
     params=params,
     check=check,
     memory_size=lambda n, p: p.memory.size(0),
-    tick_bound=tick_bound,
 )

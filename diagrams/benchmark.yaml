@@ -7,6 +7,18 @@
 # the fixed tasks again under each variant.
 laws: [switching, pbvs, ibvs, cbf, cbf_ibvs, two_half_d, partitioned, vpc]
 seed: 0
+# One actuation budget for every law, laid over every base: the norms of the twist's
+# rotation and translation, and their rates. Each law runs as fast as it allows at the
+# speed drake-vs-benchmark --tune chose for it by one rule (benchmark_tuned.yaml), on
+# starts of its own (tuning) that the benchmark does not use.
+budget:
+  max_twist: [0.2, 0.1]       # |omega| rad/s, |v| m/s
+  max_acceleration: [2.0, 1.0]  # rad/s^2, m/s^2
+tuned: benchmark_tuned.yaml
+tuning:
+  seed: 1                     # not the benchmark's seed: other random starts
+  starts: 12
+  gain_scales: [1, 2, 4, 8, 16, 32]   # speed paper's candidates (the laws' gains times these); fastest beside them
 duration: 300                 # s per run at most
 stop_error: 0.0002            # normalised units (about 0.06 px), as in the global sweep
 settle_time: 2.0              # s: converged this long ends a run

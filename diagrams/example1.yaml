@@ -9,8 +9,8 @@ target:
   # The paper does not list its 8 points. These were drawn (seeded, rounded to cm) in a
   # 0.4 x 0.4 x 0.3 m box 0.8 m ahead of the desired camera and kept because they are
   # non-coplanar, in general position (full-rank 8-point system), inside A0 in the
-  # desired view (>= 25 px from the border) and >= 15 px inside both initial views of
-  # Examples 1 and 2.
+  # desired view (>= 56 px from the border) and inside both initial views of Examples 1
+  # and 2 (>= 19 px from the border, but for Example 1's fourth point: 5.6 px, in A1).
   points:
     - [0.05, -0.09, 0.66]
     - [-0.19, 0.13, 0.92]

@@ -34,7 +34,17 @@ from drake_vs.scenario.checks import ScenarioError, check_magnitudes, load_scena
 from drake_vs.scenario.files import check_unquoted_numbers, parse_yaml, read_text
 from drake_vs.scenario.quantities import initial_pose, target_points
 from drake_vs.scenario.schema import InitialCameraConfig, Scenario
-from drake_vs.sweep import FROM_BASE, StartConfig, SweepConfig, check_sweep, reach_check, run_sweep, sweep_lock
+from drake_vs.sweep import (
+    FROM_BASE,
+    BudgetConfig,
+    LawSpeedConfig,
+    StartConfig,
+    SweepConfig,
+    check_sweep,
+    reach_check,
+    run_sweep,
+    sweep_lock,
+)
 
 ABOUT = ("camera", "target")  # what a task's rotation turns the camera about
 
@@ -89,6 +99,26 @@ class QuickConfig:
 
 
 @dataclass
+class TuningConfig:
+    """What drake-vs-benchmark --tune chooses each law's speed on: seeded random starts
+    (drawn as random.start draws them, on random.base) that the benchmark does not use,
+    and the candidates."""
+
+    seed: int = 1  # of its random starts: not the benchmark's seed
+    starts: int = 12  # how many
+    # speed paper's candidates, each law's gains times these (1 among them: the baseline);
+    # speed fastest is tried beside them
+    gain_scales: list[float] = field(default_factory=lambda: [1.0, 2.0, 4.0, 8.0, 16.0, 32.0])
+
+
+@dataclass
+class TunedConfig:
+    """A file of each law's speed, as drake-vs-benchmark --tune writes it."""
+
+    laws: dict[str, LawSpeedConfig] = field(default_factory=dict)  # by law name
+
+
+@dataclass
 class BenchmarkConfig:
     """A benchmark file: what drake-vs-benchmark runs."""
 
@@ -101,6 +131,13 @@ class BenchmarkConfig:
     random: RandomStartsConfig = field(default_factory=RandomStartsConfig)  # general motion
     variants: list[VariantConfig] = field(default_factory=list)  # the fixed tasks again, perturbed
     quick: QuickConfig = field(default_factory=QuickConfig)  # what --quick runs
+    # One actuation budget laid over every base and law (controller.max_twist and
+    # max_acceleration); None: each base's own.
+    budget: BudgetConfig | None = None
+    # Each law's speed, a file that drake-vs-benchmark --tune writes (relative to the
+    # benchmark file); empty: every law as its base runs it.
+    tuned: str = ""
+    tuning: TuningConfig = field(default_factory=TuningConfig)  # what --tune chooses the speeds on
 
 
 NOMINAL = "nominal"  # the variant name of the tasks as given
@@ -167,6 +204,11 @@ def _check(bench: BenchmarkConfig) -> None:
         raise ScenarioError("random.starts must be in 0..100,000, and quick.random_starts non-negative")
     if not bench.tasks and not bench.random.starts:
         raise ScenarioError("a benchmark needs a task or random starts")
+    tuning = bench.tuning
+    if tuning.seed == bench.seed or tuning.seed < 0 or not 1 <= tuning.starts <= 10_000:
+        raise ScenarioError("tuning.seed must be non-negative and not the benchmark's seed, tuning.starts in 1..10,000")
+    if 1.0 not in tuning.gain_scales or min(tuning.gain_scales) <= 0 or len(set(tuning.gain_scales)) != len(tuning.gain_scales):
+        raise ScenarioError(f"tuning.gain_scales must be positive, each once, with 1 among them, got {tuning.gain_scales}")
 
 
 def task_start(task: TaskConfig, base: Scenario) -> RigidTransform:
@@ -181,6 +223,17 @@ def task_start(task: TaskConfig, base: Scenario) -> RigidTransform:
     pivot = centroid if task.about == "target" else np.zeros(3)
     p_WC = pivot - R_WC @ pivot + np.linalg.norm(centroid) * np.asarray(task.translation, dtype=float)
     return RigidTransform(R_WC, p_WC)
+
+
+def load_tuned(path: Path) -> TunedConfig:
+    """Reads a file of each law's speed (TunedConfig); ScenarioError naming the problem."""
+    text = read_text(path, "file of tuned speeds")
+    check_unquoted_numbers(path, TunedConfig, parse_yaml(path, text))
+    try:
+        return yaml_load_typed(schema=TunedConfig, data=text)
+    except Exception as e:  # the loader raises many types; each means the file does not fit the schema
+        said = (str(e).strip().splitlines() or [type(e).__name__])[0]
+        raise ScenarioError(f"{path}: invalid file of tuned speeds: {said}") from None
 
 
 def _pose(start: InitialCameraConfig) -> RigidTransform:
@@ -203,6 +256,7 @@ def parts(bench: BenchmarkConfig, folder: Path, quick: bool = False, laws=None, 
     laws = list(laws or bench.laws) + ([POLICY] if policy else [])
     tasks = [t for t in bench.tasks if t.name in bench.quick.tasks] if quick else bench.tasks
     variants = [v for v in bench.variants if v.name in bench.quick.variants] if quick else bench.variants
+    tuned = load_tuned(folder / bench.tuned).laws if bench.tuned else {}
     common = dict(
         laws=laws,
         seed=bench.seed,
@@ -210,6 +264,8 @@ def parts(bench: BenchmarkConfig, folder: Path, quick: bool = False, laws=None, 
         stop_error=bench.stop_error,
         settle_time=bench.settle_time,
         policy=policy,
+        budget=bench.budget,
+        law_speeds={law: tuned[law] for law in laws if law in tuned},
     )
     found = []
     for variant in [VariantConfig(name=NOMINAL), *variants]:
@@ -254,7 +310,7 @@ def parts(bench: BenchmarkConfig, folder: Path, quick: bool = False, laws=None, 
 
 
 # What a benchmark's folder holds: its outputs, and its sweeps' files and folders.
-OUTPUTS = ("benchmark.csv", "BENCHMARK.md", "heatmap.png")
+OUTPUTS = ("benchmark.csv", "BENCHMARK.md", "heatmap.png", "tuned.yaml", "TUNING.md")
 LOCK = ".lock"
 
 
@@ -291,15 +347,23 @@ def check_benchmark_folder(out: Path) -> None:
 
 def _ours(entry: Path) -> bool:
     """Whether an output in a benchmark's folder is one a benchmark wrote."""
-    from drake_vs.results.benchmark_report import CSV_COLUMNS, TITLE
+    from drake_vs.results.benchmark_report import CSV_COLUMNS, EARLIER_CSV_COLUMNS, TITLE
     from drake_vs.results.png import is_our_png
 
     if entry.name == "heatmap.png":
         return is_our_png(entry)
-    if entry.name in ("BENCHMARK.md", "benchmark.csv"):
-        first = ",".join(CSV_COLUMNS) if entry.name == "benchmark.csv" else TITLE
+    from drake_vs.tuning import TUNED_MARK, TUNING_TITLE
+
+    marks = {
+        "benchmark.csv": (",".join(CSV_COLUMNS), ",".join(EARLIER_CSV_COLUMNS)),
+        "BENCHMARK.md": (TITLE,),
+        "tuned.yaml": (TUNED_MARK,),
+        "TUNING.md": (TUNING_TITLE,),
+    }
+    if entry.name in marks:
         with open(entry, "rb") as f:
-            return f.read(len(first) + 1).decode(errors="replace").rstrip("\r\n") == first
+            first = f.readline(max(len(mark) for mark in marks[entry.name]) + 2)
+        return first.decode(errors="replace").rstrip("\r\n") in marks[entry.name]
     return True
 
 
@@ -308,14 +372,19 @@ def _starts_with_mark(path: Path) -> bool:
         return f.read(len(SWEEP_MARK)) == SWEEP_MARK.encode()
 
 
-def check_benchmark(bench_path, out, quick=False, laws=None, policy="") -> list[tuple[Part, str]]:
+def check_benchmark(bench_path, out, quick=False, laws=None, policy="", tune=False) -> list[tuple[Part, str]]:
     """Every check that can fail before a run: the benchmark file, each of its sweeps as
-    the sweep checks it (its laws and every fixed start too), and the output folder, with
-    the sweeps done so far in it. Returns each part with its sweep file's text. Raises
-    ScenarioError naming the problem; writes nothing."""
+    the sweep checks it (its laws and every fixed start too; with tune, --tune's sweeps
+    instead), and the output folder, with the sweeps done so far in it. Returns each part
+    with its sweep file's text. Raises ScenarioError naming the problem; writes nothing."""
+    from drake_vs.tuning import tuning_parts
+
     bench_path, out = Path(bench_path), Path(out)
     bench = load_benchmark(bench_path)
-    found = parts(bench, bench_path.parent, quick, laws, policy)
+    if tune:
+        found = tuning_parts(bench, bench_path.parent, laws)
+    else:
+        found = parts(bench, bench_path.parent, quick, laws, policy)
     check_benchmark_folder(out)
     checked = []
     for part in found:
@@ -341,36 +410,42 @@ def run_benchmark(
     out.mkdir(parents=True, exist_ok=True)
     with sweep_lock(out):
         checked = check_benchmark(bench_path, out, quick, laws, policy)  # again, now that no other can write
-        found = [part for part, _ in checked]
-        texts = [text for _, text in checked]
-        (out / "sweeps").mkdir(exist_ok=True)
-        for part, text in zip(found, texts, strict=True):
-            file = out / "sweeps" / f"{part.name}.yaml"
-            if not file.is_file() or file.read_text() != text:
-                write_file_atomically(file, lambda f, text=text: f.write(text))
-        total = sum(part.sweep.trials * len(part.sweep.laws) for part in found)
-        done = 0
-        for part in found:
-
-            def counted(finished, _, before=done):
-                if progress:
-                    progress(before + finished, total)
-
-            try:
-                run_sweep(
-                    out / "sweeps" / f"{part.name}.yaml",
-                    out / "sweeps" / part.name,
-                    executor,
-                    progress=counted,
-                    health=health,
-                    command=f"{command} (its sweep {part.name})",
-                )
-            except ScenarioError as e:
-                raise ScenarioError(f"its sweep {part.name}: {e}") from None
-            done += part.sweep.trials * len(part.sweep.laws)
+        found = run_parts(out, checked, executor, progress, health, command)
         rows = [row for part in found for row in part_rows(part, out / "sweeps" / part.name / "results.csv")]
         write_benchmark_outputs(out, rows, found, command)
     return rows
+
+
+def run_parts(out: Path, checked: list[tuple[Part, str]], executor, progress, health, command: str) -> list[Part]:
+    """Writes each checked part's sweep file into out/sweeps/ and runs the sweeps not done
+    (run_sweep, resumable); returns the parts. progress(done, total) counts runs."""
+    found = [part for part, _ in checked]
+    (out / "sweeps").mkdir(exist_ok=True)
+    for part, text in checked:
+        file = out / "sweeps" / f"{part.name}.yaml"
+        if not file.is_file() or file.read_text() != text:
+            write_file_atomically(file, lambda f, text=text: f.write(text))
+    total = sum(part.sweep.trials * len(part.sweep.laws) for part in found)
+    done = 0
+    for part in found:
+
+        def counted(finished, _, before=done):
+            if progress:
+                progress(before + finished, total)
+
+        try:
+            run_sweep(
+                out / "sweeps" / f"{part.name}.yaml",
+                out / "sweeps" / part.name,
+                executor,
+                progress=counted,
+                health=health,
+                command=f"{command} (its sweep {part.name})",
+            )
+        except ScenarioError as e:
+            raise ScenarioError(f"its sweep {part.name}: {e}") from None
+        done += part.sweep.trials * len(part.sweep.laws)
+    return found
 
 
 def part_rows(part: Part, table: Path) -> list[dict]:

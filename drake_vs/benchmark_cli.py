@@ -30,6 +30,15 @@ def parse_args(argv):
     parser.add_argument("--list", action="store_true", help="list the shipped benchmarks, one line each, and exit")
     parser.add_argument("--out", help="output folder: BENCHMARK.md, benchmark.csv, heatmap.png, sweeps/ (required)")
     parser.add_argument("--quick", action="store_true", help="the file's quick selection: a few tasks, in minutes")
+    parser.add_argument(
+        "--tune",
+        action="store_true",
+        help=(
+            "choose each law's speed instead (its gains times one of tuning.gain_scales, or speed fastest) by one "
+            "rule on the file's tuning starts, which the benchmark does not use: writes tuned.yaml (what the "
+            "benchmark file's `tuned` names) and TUNING.md"
+        ),
+    )
     parser.add_argument("--laws", type=_names, help="comma-separated laws in place of the file's (e.g. switching,ibvs)")
     parser.add_argument(
         "--policy",
@@ -46,6 +55,8 @@ def parse_args(argv):
     args = parser.parse_args(argv)
     if not args.list and not args.out:
         parser.error("--out is required (or --list)")
+    if args.tune and (args.quick or args.policy):
+        parser.error("--tune chooses the laws' speeds: it takes neither --quick nor --policy")
     args.out_path = output_path(args.out) if args.out else None
     return args
 
@@ -75,19 +86,26 @@ def main(argv=None) -> int:
 
         path = resolve(args.benchmark, "benchmark")
         policy = policy_reference(args.policy, Path.cwd()) if args.policy else ""
-        check_benchmark(path, args.out_path, args.quick, args.laws, policy)
+        check_benchmark(path, args.out_path, args.quick, args.laws, policy, tune=args.tune)
         return path, policy
 
     def job(checked, executor, progress, health):
         from drake_vs.benchmark import run_benchmark
+        from drake_vs.tuning import run_tuning
 
         path, policy = checked
+        if args.tune:
+            return run_tuning(path, args.out_path, executor, args.laws, progress, health, command)
         return run_benchmark(path, args.out_path, executor, args.quick, args.laws, policy, progress, health, command)
 
-    status, _ = run_on_workers(PROG, args, check, job, kept=Path(args.out) / "sweeps", noun="runs")
+    status, chosen = run_on_workers(PROG, args, check, job, kept=Path(args.out) / "sweeps", noun="runs")
     if status:
         return status
     out = Path(args.out)
+    if args.tune:
+        print("\n".join(f"{law}: {label}" for law, label in chosen.items()))
+        print(f"{out / 'tuned.yaml'}\n{out / 'TUNING.md'}")
+        return 0
     print(f"{out / 'BENCHMARK.md'}\n{out / 'benchmark.csv'}\n{out / 'heatmap.png'}")
     return 0
 

@@ -201,7 +201,8 @@ def _end_of_run(servo: ServoDiagram, scenario: Scenario, until_settled: bool):
         calm = ((modes == converged) | (modes == hold)) & (times >= last_occlusion)
         rows = np.arange(len(calm))
         since = np.maximum.accumulate(np.where(calm, 0, rows + 1))  # the first row of each calm stretch
-        settled = np.flatnonzero(calm & (times - times[np.minimum(since, len(calm) - 1)] >= window))
+        # The sample times carry the rounding of their sums: a window is reached within 1 ns.
+        settled = np.flatnonzero(calm & (times - times[np.minimum(since, len(calm) - 1)] >= window - 1e-9))
         return first + int(settled[0]) if len(settled) else None
 
     def end_row(context) -> int | None:

@@ -25,6 +25,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from drake_vs.carriers.renderer import check_renderer
 from drake_vs.core.camera import project
 from drake_vs.core.laws import NAMES
+from drake_vs.core.laws.partitioned import PartitionedConfig
 from drake_vs.core.rotation import rotation_from_exponential
 from drake_vs.diagram import simulate
 from drake_vs.policy import POLICY, load_policy, policy_reference, run_policy
@@ -45,6 +46,7 @@ from drake_vs.scenario.files import check_unquoted_numbers, parse_yaml, read_tex
 from drake_vs.scenario.quantities import hand_eye_transform, image_bands, target_points, true_intrinsics
 from drake_vs.scenario.schema import (
     HandEyeErrorConfig,
+    SPEEDS,
     InitialCameraConfig,
     OcclusionConfig,
     Scenario,
@@ -53,6 +55,7 @@ from drake_vs.scenario.schema import (
 
 MAX_DRAWS = 10_000  # rejection-sampling attempts per start
 MAX_TRIALS = 1_000_000  # random starts in one sweep
+MAX_GAIN_SCALE = 1000.0  # a law's gains times at most this (law_speeds)
 
 
 @dataclass
@@ -62,6 +65,22 @@ class StartConfig:
     max_angle_deg: float = 180.0  # rotation angle of R_WC, uniform in [0, max] about a uniform axis [deg]
     distance: list[float] = field(default_factory=lambda: [0.5, 2.0])  # camera to target centroid [m], uniform
     lateral: float = 0.1  # optical axis passes within lateral * distance of the centroid
+
+
+@dataclass
+class BudgetConfig:
+    """One actuation budget for every law (controller.max_twist and max_acceleration)."""
+
+    max_twist: list[float] = field(default_factory=lambda: [0.2, 0.1])  # |omega| [rad/s], |v| [m/s]
+    max_acceleration: list[float] | None = None  # [rad/s^2, m/s^2]; None: the base's
+
+
+@dataclass
+class LawSpeedConfig:
+    """How fast a law runs: its controller.speed, and a factor on every gain it has."""
+
+    speed: str = "paper"  # controller.speed: paper | fastest
+    gain_scale: float = 1.0  # controller.gains (and the partitioned law's own gains) times this
 
 
 @dataclass
@@ -108,6 +127,11 @@ class SweepConfig:
     hand_eye_error: list[float] = field(default_factory=lambda: [0.0])
     hand_eye_translation_per_deg: float = 0.005  # m per degree: 1 deg with 5 mm, 3 deg with 15 mm
     feature_loss: FeatureLossConfig = field(default_factory=FeatureLossConfig)  # when lost_points are hidden
+    # One actuation budget laid over the base's controller for every law; None: the base's.
+    budget: BudgetConfig | None = None
+    # Each law's speed (drake-vs-benchmark --tune chooses them), by name; a law not listed
+    # runs as the base says.
+    law_speeds: dict[str, LawSpeedConfig] = field(default_factory=dict)
 
 
 # The dimensions a sweep leaves out hold the base scenario's value: camera.NAME.
@@ -239,6 +263,21 @@ def _check_sweep_values(sweep: SweepConfig) -> None:
         raise ScenarioError("start.distance must be 0 < low <= high, start.max_angle_deg in (0, 180], lateral >= 0")
     if max(sweep.intrinsics_error) >= 1:
         raise ScenarioError("intrinsics_error is a fraction of K and must be below 1")
+    budget = sweep.budget
+    if budget is not None and (len(budget.max_twist) != 2 or not min(budget.max_twist) > 0):
+        raise ScenarioError(f"budget.max_twist must be [rad/s, m/s], both positive, got {budget.max_twist}")
+    if budget is not None and budget.max_acceleration is not None:
+        if len(budget.max_acceleration) != 2 or not min(budget.max_acceleration) > 0:
+            raise ScenarioError(
+                f"budget.max_acceleration must be [rad/s^2, m/s^2], both positive, got {budget.max_acceleration}"
+            )
+    for law, speed in sweep.law_speeds.items():
+        if law not in sweep.laws:
+            raise ScenarioError(f"law_speeds names {law!r}, which laws does not list")
+        if speed.speed not in SPEEDS or not 0 < speed.gain_scale <= MAX_GAIN_SCALE:
+            raise ScenarioError(
+                f"law_speeds.{law}: speed must be one of {', '.join(SPEEDS)} and gain_scale in (0, {MAX_GAIN_SCALE:g}]"
+            )
     if sweep.robots is not None and (not sweep.robots or len(set(sweep.robots)) != len(sweep.robots)):
         raise ScenarioError(f"robots needs at least one scenario file, each once, got {sweep.robots}")
     worst = math.radians(max(sweep.hand_eye_error)), max(sweep.hand_eye_error) * sweep.hand_eye_translation_per_deg
@@ -351,6 +390,29 @@ def _hand_eye(sweep: SweepConfig, index: int, size_deg: float) -> HandEyeErrorCo
     )
 
 
+def law_controller(controller, budget: BudgetConfig | None, speed: LawSpeedConfig | None):
+    """A scenario's controller section with the budget laid over it (None: as it is) and
+    a law's speed: controller.speed, and every gain times gain_scale (the laws' common
+    gains, and the partitioned law's own)."""
+    changes = {}
+    if budget is not None:
+        changes["max_twist"] = list(budget.max_twist)
+        if budget.max_acceleration is not None:
+            changes["max_acceleration"] = list(budget.max_acceleration)
+    if speed is not None:
+        k = speed.gain_scale
+        gains = controller.gains
+        changes["speed"] = speed.speed
+        changes["gains"] = dataclasses.replace(
+            gains, **{f.name: k * getattr(gains, f.name) for f in dataclasses.fields(gains)}
+        )
+        own = getattr(controller, "partitioned", None) or PartitionedConfig()
+        changes["partitioned"] = dataclasses.replace(
+            own, rotation_gain=k * own.rotation_gain, depth_gain=k * own.depth_gain
+        )
+    return dataclasses.replace(controller, **changes)
+
+
 def trial_scenario(base: Scenario, sweep: SweepConfig, trial: Trial) -> Scenario:
     """The base scenario with the trial's start, law and perturbations; its noise seed
     drawn from the base's, the sweep's and the trial's; all else the base's."""
@@ -368,11 +430,15 @@ def trial_scenario(base: Scenario, sweep: SweepConfig, trial: Trial) -> Scenario
         occlusions=base.camera.occlusions
         + ([OcclusionConfig(loss.start, loss.start + loss.duration, lost)] if lost else []),
     )
-    controller = dataclasses.replace(
-        base.controller,
-        law=trial.law,
-        stop_error=sweep.stop_error if sweep.stop_error is not None else base.controller.stop_error,
-        settle_time=sweep.settle_time,
+    controller = law_controller(
+        dataclasses.replace(
+            base.controller,
+            law=trial.law,
+            stop_error=sweep.stop_error if sweep.stop_error is not None else base.controller.stop_error,
+            settle_time=sweep.settle_time,
+        ),
+        sweep.budget,
+        sweep.law_speeds.get(trial.law),
     )
     simulation = dataclasses.replace(
         base.simulation,

@@ -359,11 +359,13 @@ def test_without_frames_the_servo_goes_on_from_its_prediction_then_holds(example
 
 
 def test_example2_at_150_ms_keeps_every_point_and_converges(example2):
+    """Brought forward over the latency and paced by the guard, Example 2 keeps every
+    point, holds assumption 1 over every window of 4 ticks, and switches no more than the
+    bound that no chattering asks of it without latency (tests/test_paper_claims.py)."""
     example2.camera.latency = 0.15
-    zero = summarize(simulate(load_scenario(DIAGRAMS / "example2.yaml")), example2)
     summary = summarize(simulate(example2), example2)
-    assert summary["fov_kept"] and summary["converged"]
-    assert summary["switches"] <= 1.5 * zero["switches"]
+    assert summary["fov_kept"] and summary["converged"] and summary["assumption_1_held"]
+    assert summary["switches"] <= 60
     # uncompensated, a point is lost: the controller assumes no latency
     example2.controller.latency = 0.0
     assert not summarize(simulate(example2), example2)["fov_kept"]
@@ -392,18 +394,14 @@ def test_terminal_error_auto_is_on_for_a_noisy_camera_only(example2):
     assert servo_spec(explicit).params.terminal_error == 0.0
 
 
-def test_the_start_check_and_the_summary_count_the_latency_in_assumption_1(example2, tmp_path):
-    from drake_vs.scenario import assumption_1_warning
-    from drake_vs.scenario.spec import first_tick_shift
-
-    one_tick = first_tick_shift(example2)
+def test_the_summary_counts_the_latency_in_assumption_1(example2):
+    """Over 0.15 s of latency a command acts 4 ticks after its image: the summary measures
+    every point's motion over windows of 4 ticks, which the guard keeps within the band."""
     example2.camera.latency = 0.15
-    assert first_tick_shift(example2) > 3.5 * one_tick  # the motion of four ticks
-    assert "latency (3 ticks)" in assumption_1_warning(example2)
     example2.simulation.duration = 5.0
     summary = summarize(simulate(example2), example2)
     assert summary["max_latency_shift_px"] > 3.5 * summary["max_tick_shift_px"]
-    assert not summary["assumption_1_held"]
+    assert summary["max_latency_shift_px"] <= example2.controller.outer_band
 
 
 # Bad values

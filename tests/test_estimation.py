@@ -17,7 +17,9 @@ from drake_vs.core.estimation import (
     decompose_essential,
     essential_matrix,
     estimate_relative_pose,
+    fit_homography,
     image_error,
+    rotation_like,
     signed_parallax,
 )
 from drake_vs.core.rotation import nearest_rotation, rotation_exp, rotation_log
@@ -366,3 +368,49 @@ def test_the_damped_solve_is_the_linear_solve_it_replaces(rng):
         for damping, ridge in ((0.0, 1e-12), (1e-3, 1e-15), (10.0, 1e-11)):
             expected = np.linalg.solve(H + damping * np.diag(np.diag(H)) + ridge * np.eye(k), g)
             np.testing.assert_allclose(_solve_damped(H, g, damping, ridge), expected, rtol=1e-10)
+
+
+K_WRONG = np.array([[352.0, 0.0, 150.0], [0.0, 185.0, 108.0], [0.0, 0.0, 1.0]])  # 10 % off in f, 10 px in c
+
+
+@pytest.mark.parametrize("angle, axis", [(1.2, [0.0, 0.0, 1.0]), (0.21, [0.0, 1.0, 0.0]), (0.7, [0.3, -0.5, 0.8])])
+def test_a_rotation_through_a_wrong_k_hat_is_the_nearest_rotation_of_its_homography(angle, axis, example2_points):
+    """Without parallax the true views are related by K R K^-1, the points normalised
+    through K_hat by G = K_hat^-1 K R K^-1 K_hat (closed form): the estimate is the rotation
+    nearest G, and with K_hat exact it is R itself."""
+    X_WC = RigidTransform(_turn(angle, axis), [0.0, 0.0, 0.0])
+    pixels, _ = project(example2_points, X_WC, K_PAPER)
+    desired, _ = project(example2_points, RigidTransform(), K_PAPER)
+    K_wrong_inv = np.linalg.inv(K_WRONG)
+    m, m_desired = normalize(pixels, K_wrong_inv), normalize(desired, K_wrong_inv)
+    R_CW = X_WC.rotation().inverse().matrix()
+    G = K_wrong_inv @ K_PAPER @ R_CW @ np.linalg.inv(K_PAPER) @ K_WRONG
+    fitted, cost = fit_homography(m, m_desired, np.diag([352.0, 185.0]))
+    np.testing.assert_allclose(fitted, G / np.cbrt(np.linalg.det(G)), atol=1e-9)
+    assert cost < 1e-12 and rotation_like(fitted)
+    pose = estimate_relative_pose(m, m_desired, K_WRONG)
+    assert pose.status == EstimateStatus.HOMOGRAPHY and not pose.t_dir.any()
+    np.testing.assert_allclose(_rotation(pose.r), nearest_rotation(G / np.cbrt(np.linalg.det(G))), atol=1e-9)
+    # The error is K_hat's times the rotation: a fraction of it, and none at the goal.
+    assert _angle_between(_rotation(pose.r), R_CW) < 0.25 * angle
+    exact = estimate_relative_pose(normalize(pixels, K_INV), normalize(desired, K_INV), K_PAPER)
+    assert exact.status == EstimateStatus.NO_TRANSLATION
+    np.testing.assert_allclose(exact.r, rotation_log(R_CW), atol=1e-9)
+
+
+def test_a_homography_is_no_rotation_with_translation_or_of_coplanar_points_moved(example2_points):
+    """Non-coplanar points moved by a translation fit no homography; coplanar points moved
+    far fit one that no rotation is similar to: both stay degenerate without an essential
+    matrix, never a rotation."""
+    X_WC = RigidTransform(_turn(0.3, [0.0, 1.0, 0.0]), [0.05, 0.0, 0.0])
+    pixels, _ = project(example2_points, X_WC, K_PAPER)
+    desired, _ = project(example2_points, RigidTransform(), K_PAPER)
+    G, cost = fit_homography(normalize(pixels, K_INV), normalize(desired, K_INV), np.diag([320.0, 200.0]))
+    assert cost > 1.0  # px^2: parallax
+    rng = np.random.default_rng(3)
+    xy = rng.uniform(-0.3, 0.3, (10, 2))
+    plane = np.column_stack((xy, 1.0 + 0.2 * xy[:, 0] - 0.1 * xy[:, 1]))
+    pose = estimate_relative_pose(*_two_views_of(plane, MOVED), K_WRONG)
+    assert pose.status == EstimateStatus.DEGENERATE
+    G, cost = fit_homography(*_two_views_of(plane, MOVED), np.diag([352.0, 185.0]))
+    assert cost < 1e-12 and not rotation_like(G)

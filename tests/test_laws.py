@@ -47,7 +47,8 @@ def test_the_layout_generates_the_offsets_the_logged_vectors_have():
     assert ESTIMATE.seen.slice(8) == slice(30 + 3 * 8, 30 + 4 * 8)
     assert Estimate.size(8) == ESTIMATE.size(8) == 30 + 6 * 8 and ESTIMATE.points(ESTIMATE.size(12)) == 12
     assert (COMMAND.twist.fixed, COMMAND.mode.fixed, COMMAND.estimate.fixed) == (0, 6, 7)
-    assert Command.size(8, 10) == 7 + Estimate.size(8) + 1 + 6 * 9
+    assert COMMAND.scale.slice(8).start == 7 + Estimate.size(8)  # the twist's scaling after the estimate
+    assert Command.size(8, 10) == 7 + Estimate.size(8) + 2 + 1 + 6 * 9
 
 
 def test_the_cbf_filter_wraps_any_law_and_todays_names_keep_working():
@@ -134,12 +135,12 @@ def refused_in_one_line(tmp_path, text, expected) -> None:
 
 
 def compiles_nothing_more(s, kernels) -> None:
-    """Asserts that after the start check (one step of the core), a run of `s` compiles
+    """Asserts that after compile_servo (one step of the core), a run of `s` compiles
     none of the kernels again."""
-    from drake_vs.scenario import assumption_1_warning
+    from drake_vs.scenario import compile_servo
 
     s.simulation.duration = 0.5
-    assumption_1_warning(s)
+    compile_servo(s)
     before = [len(kernel.signatures) for kernel in kernels]
     simulate(s)
     assert [len(kernel.signatures) for kernel in kernels] == before
@@ -169,7 +170,7 @@ def test_bad_law_parameters_get_one_line_and_exit_2(tmp_path, text, expected):
     refused_in_one_line(tmp_path, text, expected)
 
 
-def test_a_two_half_d_run_compiles_no_kernel_that_the_start_check_did_not():
+def test_a_two_half_d_run_compiles_no_kernel_that_compile_servo_did_not():
     from drake_vs.core import layout, servo
 
     kernels = (servo._estimate, servo.brought_forward, layout.span, two_half_d.reference, two_half_d.two_half_d_twist)
@@ -234,3 +235,21 @@ def test_the_switching_laws_compiled_tick_is_its_step():
         modes.add(mode)
         X = integrate_body_twist(X, twist, fast.period)
     assert {Mode.S1, Mode.S2R, Mode.S3, Mode.TERMINAL, Mode.CONVERGED} <= modes
+
+
+@pytest.mark.parametrize("law", ["switching", "pbvs", "cbf", "ibvs", "partitioned"])
+@pytest.mark.parametrize("rotation", [[0.0, 0.0, 1.5708], [0.0, 0.21, 0.0]], ids=["optical_axis_90", "pan_12"])
+def test_a_pure_rotation_through_a_wrong_k_hat_converges(law, rotation):
+    """No parallax and K_hat 10 % off: the laws on the pose servo the homography's
+    rotation (EstimateStatus.HOMOGRAPHY) and those on the image the points, and every one
+    converges on the true camera with every point kept (each held still before)."""
+    s = _scenario(law=law)
+    s.camera.K_estimate = [[352.0, 0.0, 150.0], [0.0, 185.0, 108.0], [0.0, 0.0, 1.0]]
+    s.initial_camera.rotation, s.initial_camera.position = rotation, [0.0, 0.0, 0.0]
+    s.simulation.duration = 200.0
+    tr = simulate(s, until_settled=True)
+    summary = summarize(tr, s)
+    assert summary["converged"] and summary["fov_kept"]
+    assert summary["final_rotation_error"] < 2e-3 and summary["ticks"]["HOLD"] == 0
+    if law != "ibvs" and law != "partitioned":
+        assert summary["estimates"]["HOMOGRAPHY"] > 0

@@ -2,6 +2,8 @@
 
 import dataclasses
 
+import numpy as np
+
 import pytest
 from conftest import DIAGRAMS
 
@@ -74,3 +76,51 @@ def test_ibvs_baseline_runs_on_the_same_start():
     summary = run("example2.yaml", law="ibvs")
     assert summary["ticks"]["S1"] > 0
     assert not summary["converged"]  # IBVS cannot undo a 146 deg rotation here
+
+
+def test_the_example_points_start_where_the_scenario_files_say():
+    """Inside A0 in the desired view (>= 56 px from the border), and in both initial views
+    >= 19 px from it but for Example 1's fourth point, in A1 (5.6 px)."""
+    from drake_vs.core.camera import border_distance, project
+    from drake_vs.scenario.quantities import desired_view, initial_pose, target_points, true_intrinsics
+
+    starts = {}
+    for name in ("example1", "example2"):
+        s = load_scenario(DIAGRAMS / f"{name}.yaml")
+        starts[name] = border_distance(project(target_points(s), initial_pose(s), true_intrinsics(s))[0], 320, 200)
+        assert border_distance(desired_view(s), 320, 200).min() >= 56.0
+    assert starts["example1"][3] == pytest.approx(5.6, abs=0.05)
+    assert min(np.delete(starts["example1"], 3).min(), starts["example2"].min()) >= 19.0
+
+
+@pytest.fixture(scope="module")
+def example2_run():
+    scenario = load_scenario(DIAGRAMS / "example2.yaml")
+    trajectory = simulate(scenario)
+    return trajectory, summarize(trajectory, scenario)
+
+
+def _zero_and_back(omega: np.ndarray, period: float, within: float = 1.0) -> int:
+    """How often the commanded rotation falls to zero and comes back within `within` [s]."""
+    still = np.linalg.norm(omega, axis=1) < 1e-12
+    starts = np.flatnonzero(still[1:] & ~still[:-1]) + 1
+    ends = np.flatnonzero(~still[1:] & still[:-1]) + 1
+    return sum(1 for a in starts for b in ends[ends > a][:1] if (b - a) * period <= within)
+
+
+def test_example2_does_not_chatter(example2_run):
+    """The paper's stated drawback, removed at Example 2's shipped settings: at most 30
+    switches and at most three falls of the rotation to zero and back within a second
+    (106 and 48 with the hard zeros, the dwell alone and no acceleration bound)."""
+    trajectory, summary = example2_run
+    assert summary["switches"] <= 30
+    assert _zero_and_back(trajectory.omega, 0.05) <= 3
+    assert summary["converged"] and summary["fov_kept"] and summary["ticks"]["S3"] > 0
+    assert summary["peak_commanded_acceleration_rotation"] <= 2.0 + 1e-9  # the bound on by default
+
+
+def test_the_zero_and_back_count_counts_what_it_says():
+    omega = np.zeros((10, 3))
+    omega[[0, 1, 4, 5, 9]] = 0.1  # at zero over ticks 2-3 (back at 4) and 6-8 (back at 9)
+    assert _zero_and_back(omega, 0.05) == 2
+    assert _zero_and_back(omega, 0.05, within=0.12) == 1

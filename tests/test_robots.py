@@ -257,8 +257,11 @@ def test_the_earlier_form_of_the_robot_section_is_the_pa10_welded_at_its_base():
         scenario.simulation.duration = 5.0
     a, b = simulate(earlier), simulate(now)
     np.testing.assert_array_equal(a.state, b.state)
-    np.testing.assert_allclose(a.arm.q, b.arm.q, atol=1e-8)
-    np.testing.assert_allclose(a.camera_position, b.camera_position, atol=1e-9)
+    # The two welds' rotations differ in their last bits (exponential coordinates against
+    # an angle in degrees), and the IK that finds the start converges to its own tolerance
+    # (1e-6 of orientation): the starts, and so the runs, agree to that (1.5e-6 rad measured).
+    np.testing.assert_allclose(a.arm.q, b.arm.q, atol=1e-5)
+    np.testing.assert_allclose(a.camera_position, b.camera_position, atol=1e-5)
 
 
 def test_an_earlier_robot_section_that_is_empty_is_the_pa10_at_the_origin(tmp_path):

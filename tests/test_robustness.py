@@ -50,14 +50,19 @@ def test_noisy_example2_settles_on_the_goal_with_the_terminal_phase():
     assert summary["ticks"]["TERMINAL"] > 0
 
 
-def test_without_the_terminal_phase_noise_no_longer_drives_the_camera_away():
-    """Without the terminal phase the servo keeps a few millimetres of error (the
-    essential matrix of 8 points at 0.25 px), but it no longer wanders off: it used to be
-    5 mm off at 160 s and 37 mm off at 260 s."""
+@pytest.mark.parametrize("seed", [0, 1])
+def test_without_the_terminal_phase_noise_keeps_the_camera_within_centimetres(seed):
+    """Without the terminal phase the servo keeps millimetres to centimetres of error:
+    5 mm from the goal, the essential matrix of 8 points at 0.25 px gives the translation
+    a noisy direction, and the camera wanders. Over the noise seeds 0-11 it stayed within
+    5 mm in 8 and went to 16-18 mm in 4 (and before the guard and the blended states, in
+    8 and to 18-25 mm in 4); it used to reach 37 mm at 260 s. The terminal phase, the
+    default with noise, holds it within 2 mm (above)."""
     scenario = _controller(load_scenario(DIAGRAMS / "example2_noise.yaml"), terminal_error=0.0)
+    scenario.simulation.seed = seed
     tr = simulate(scenario)
     assert summarize(tr, scenario)["fov_kept"]
-    assert _true_errors(tr, last=150.0)[0] < 8e-3
+    assert _true_errors(tr, last=150.0)[0] < 30e-3
 
 
 def test_a_start_that_never_leaves_s1_goes_straight_to_the_goal():

@@ -43,7 +43,7 @@ def _estimate(pixels, visible, r=(0.0, -0.5, 0.0), t_dir=(-1.0, 0.0, 0.0), error
 def _decide(spec, memory, estimate):
     """(mode, twist, next memory) of one control decision at time 0 on that estimate."""
     command, memory = control(spec, memory, estimate, Command.initial(spec.n, spec.history, spec.period), 0.0)
-    np.testing.assert_array_equal(command[Command.ESTIMATE : Command.logged(spec.n)], estimate)  # carried
+    np.testing.assert_array_equal(command[Command.ESTIMATE : Command.ESTIMATE + Estimate.size(spec.n)], estimate)  # carried
     return *Command.split(command), memory
 
 
@@ -225,3 +225,52 @@ def test_the_core_is_deterministic(spec):
         return np.array([core.step(p, np.ones(8, bool))[1] for p in pixels])
 
     np.testing.assert_array_equal(run(), run())
+
+
+def test_s2t_turns_as_much_as_keeps_the_points_in_the_bands_moving_inward(spec):
+    """S2T (rotation pushing the point at the left side out, translation bringing it in)
+    blends in the largest part of the rotation that takes back at most half of the
+    translation's inward motion there: the rotation never falls to zero while some of it
+    can go on."""
+    from drake_vs.core.laws.switching import BLEND_SHARE
+
+    mode, twist, _ = _tick(spec, Memory.initial(8), [7, 100], r=[0.0, 0.5, 0.0], t_dir=[-1.0, 0.0, 0.0])
+    assert mode == Mode.S2T
+    full = spec.gains.rotation * 0.5
+    assert 0.0 < twist[1] < full and twist[3] < 0.0
+    # The point's pixel velocity: at most half of the translation's inward motion taken back.
+    x, y = spec.K_hat_inv[:2] @ np.array([7.0, 100.0, 1.0])
+    depth = spec.depths_desired[7]
+    inward_v = -twist[3] / depth  # x' = -v_x / Z
+    outward_w = (1 + x * x) * twist[1]  # x' = -(1 + x^2) omega_y
+    assert outward_w == pytest.approx(BLEND_SHARE * inward_v, rel=1e-6)
+
+
+def test_a_relaxed_state_is_taken_only_if_it_keeps_the_points_out_of_the_bands_for_the_dwell(spec):
+    """S2R, then the point deep in A0 after the dwell: S1 if S1 keeps it there for the
+    dwell, else S2R stays (the rotation alone is what brought it in)."""
+    ticks = spec.params.dwell_ticks
+    # r along -y turns every point right: S1's translation to the left (t_dir +x: v_x > 0
+    # moves points left) brings the eighth point back to the left band within the dwell.
+    toward = dict(r=[0.0, -0.5, 0.0], t_dir=[1.0, 0.0, 0.0], error=2.0)
+    modes, _ = _run(spec, Memory.initial(8), [[7, 100]] + [[16, 100]] * (ticks + 2), **toward)
+    assert modes[0] == Mode.S2R and set(modes[1:]) == {Mode.S2R}
+    away = dict(r=[0.0, -0.5, 0.0], t_dir=[-1.0, 0.0, 0.0], error=2.0)
+    modes, _ = _run(spec, Memory.initial(8), [[7, 100]] + [[16, 100]] * (ticks + 2), **away)
+    assert modes[ticks + 1] == Mode.S1
+
+
+def test_a_wrong_match_let_through_near_the_border_counts_where_the_point_was_predicted(spec):
+    """The point at the left border (2 px, in A2), measured 7 px further in (a wrong match
+    within the prediction's gate, taken as consistent): Table I counts it where the frame
+    before put it, and backs off (S3) as it would for the true point."""
+    pixels = np.vstack((INTERIOR, [[9.0, 100.0]]))
+    predicted = np.vstack((INTERIOR, [[2.0, 100.0]]))
+    pose = RelativePose(EstimateStatus.OK, np.array([0.0, 0.5, 0.0]), np.array([-1.0, 0.0, 0.0]), parallax=1.0)
+    estimate = Estimate(pose, 0.2, None, pixels, np.full(8, CONSISTENT), predicted=predicted).as_vector()
+    mode, _, _ = _decide(spec, Memory.initial(8), estimate)
+    assert mode == Mode.S3
+    # Seen where it was predicted (within the noise), the point is where it was seen.
+    near = np.vstack((INTERIOR, [[9.5, 100.0]]))
+    estimate = Estimate(pose, 0.2, None, pixels, np.full(8, CONSISTENT), predicted=near).as_vector()
+    assert _decide(spec, Memory.initial(8), estimate)[0] == Mode.S2T

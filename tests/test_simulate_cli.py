@@ -61,6 +61,8 @@ def test_default_run_is_example2_and_writes_every_output(tmp_path):
         "state": (n_ticks,),
         "omega": (n_ticks, 3),
         "v": (n_ticks, 3),
+        "speed_factor": (n_ticks,),
+        "speed_limit": (n_ticks,),
         "image_error": (n_ticks,),
         "estimate_status": (n_ticks,),
         "estimate_residual": (n_ticks,),
@@ -293,12 +295,19 @@ def test_bad_arguments_are_one_line_and_exit_2(args, expected, previous_results)
     _assert_rejected(simulate(*args, "--out", previous_results), previous_results, expected)
 
 
-def test_gains_that_break_assumption_1_warn(tmp_path):
+def test_gains_that_would_break_assumption_1_are_paced_by_the_guard(tmp_path):
+    """A rotation gain five times the paper's would move a point 20 px a tick: the guard
+    paces it to the band, the summary says how often and by how much, and no warning is
+    due; without the guard, the end-of-run check says assumption 1 did not hold."""
     path = tmp_path / "fast.yaml"
     path.write_text(EXAMPLE2_TEXT.replace("rotation: 0.1, translation", "rotation: 0.5, translation"))
     result = simulate(path, "--duration", 2, "--out", tmp_path / "out")
-    assert result.returncode == 0
-    assert "warning: gains may break assumption 1" in result.stderr
+    assert result.returncode == 0 and "warning" not in result.stderr, result.stderr
+    assert "the guard of assumption 1" in result.stdout and "least factor 0.2" in result.stdout
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["assumption_1_held"] and summary["guard_ticks"] > 0 and summary["least_guard_factor"] < 0.3
+    result = simulate(path, "--duration", 2, "--out", tmp_path / "off", "--set", "{controller: {guard: false}}")
+    assert result.returncode == 0 and "warning: assumption 1 did not hold" in result.stderr
 
 
 @pytest.mark.parametrize("after", [0.5, 4.0])  # while importing or compiling; while simulating

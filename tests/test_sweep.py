@@ -194,6 +194,7 @@ def test_a_table_with_other_columns_is_refused_and_left_untouched(small_sweep, t
     "earlier",
     EARLIER_COLUMNS,
     ids=[
+        "before how a run ended and the guard",
         "before the benchmark's figures",
         "before the arm's previewed room",
         "before the arm's columns",
@@ -221,6 +222,8 @@ def test_a_table_of_earlier_columns_is_resumed_and_migrated(small_sweep, tmp_pat
     assert (out / "results.csv").read_text().splitlines()[0].split(",") == COLUMNS
     kept = [{name: row[name] for name in earlier if name != "wall_time"} for row in resumed[:7]]
     assert kept == [{name: row[name] for name in earlier if name != "wall_time"} for row in reference[:7]]
+    if "guard_ticks" not in earlier:
+        assert all(row["end_mode"] == row["guard_ticks"] == "" for row in resumed[:7])  # not measured
     if "image_path_px" not in earlier:
         assert all(row["image_path_px"] == row["time_to_5_percent"] == "" for row in resumed[:7])  # not measured
     if "max_frame_age" not in earlier:
@@ -237,6 +240,7 @@ def _row(trial, law, converged, fov_kept, time, wall_time, filtered=0):
     row |= {"converged": str(converged), "fov_kept": str(fov_kept), "time_to_converge": str(time) if converged else ""}
     row |= {"path_ratio": "1.0", "final_position_error": "0.001", "final_rotation_error": "0.001"}
     row |= {"ticks_S1": str(100 - filtered), "ticks_FILTERED": str(filtered), "wall_time": str(wall_time)}
+    row |= {"end_mode": "CONVERGED" if converged else "S1", "least_guard_factor": "1.0"}
     return row
 
 

@@ -119,3 +119,18 @@ def test_ibvs_recovers_a_pure_translation_to_first_order():
     twist = ibvs_twist(m, m_desired, np.ones(5), gain=1.0)
     assert twist[3] == pytest.approx(0.01, rel=0.05)
     assert np.abs(twist[[4, 5]]).max() < 1e-3
+
+
+def test_the_blend_takes_back_at_most_its_share_of_the_inward_motion():
+    """A point 7 px from the left side: its own motion 2 px/tick inward, the other -3
+    px/tick (outward): the other may join at 0.5 * 2 / 3 of itself; a second motion that
+    moves it inward too, or a side it is not near, bounds nothing."""
+    from drake_vs.core.switching import blend_fraction
+
+    pixels, own = np.array([[7.0, 100.0]]), np.array([[2.0, 0.0]])
+    assert blend_fraction(pixels, own, np.array([[-3.0, 0.0]]), BANDS, 12.0, 0.5) == pytest.approx(1.0 / 3.0)
+    assert blend_fraction(pixels, own, np.array([[3.0, 5.0]]), BANDS, 12.0, 0.5) == 1.0
+    assert blend_fraction(pixels, own, np.array([[0.0, -9.0]]), BANDS, 12.0, 0.5) == 1.0  # far from top and bottom
+    # At a corner, both sides count: the smaller fraction.
+    corner, own2 = np.array([[7.0, 7.0]]), np.array([[2.0, 4.0]])
+    assert blend_fraction(corner, own2, np.array([[-1.0, -8.0]]), BANDS, 12.0, 0.5) == pytest.approx(0.25)

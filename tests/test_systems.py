@@ -23,7 +23,7 @@ from drake_vs.core.servo import CONSISTENT, Command, Estimate, ServoCore
 from drake_vs.core.switching import Mode
 from drake_vs.diagram import build_diagram, simulate
 from drake_vs.results.trajectory import CarrierStatus
-from drake_vs.scenario import assumption_1_warning, load_scenario, servo_spec
+from drake_vs.scenario import compile_servo, load_scenario, servo_spec
 from drake_vs.systems.servo_systems import CameraProjection, PoseEstimator
 
 DATA = ROOT / "tests" / "data"
@@ -72,14 +72,14 @@ def test_each_logged_tick_is_the_servo_core_stepped_on_that_ticks_view(name):
     np.testing.assert_allclose(X_next.translation(), tr.camera_position[58], atol=1e-12)
 
 
-def test_a_run_compiles_no_kernel_that_the_start_check_did_not():
-    """The start check steps the servo core once, outside the simulation, where a first
+def test_a_run_compiles_no_kernel_that_compile_servo_did_not():
+    """compile_servo steps the servo core once, outside the simulation, where a first
     run's compile can be interrupted; the Diagram's systems hand the kernels arrays of
     the same types (writable copies of the state's read-only values), so the run
     compiles nothing more."""
     scenario = load_scenario(DIAGRAMS / "example2_cbf.yaml")
     scenario.simulation.duration = 0.5
-    assumption_1_warning(scenario)  # the start check of drake-vs-simulate: one step of the core
+    compile_servo(scenario)  # drake-vs-simulate steps the core once before the run
     kernels = (servo._estimate, servo.brought_forward, switching_math.pose_twist, barrier.barrier_rows)
     kernels += (barrier.shortfall,)
     before = [len(kernel.signatures) for kernel in kernels]
@@ -89,7 +89,7 @@ def test_a_run_compiles_no_kernel_that_the_start_check_did_not():
 
 def test_an_arm_run_compiles_no_kernel_once_its_diagram_is_built():
     """The arm's carrier compiles the kernels its ticks call as it is built (outside the
-    simulation), and the start check compiles the servo's (the acceleration bound's too):
+    simulation), and compile_servo compiles the servo's (the acceleration bound's too):
     the run compiles nothing more."""
     from drake_vs.carriers import arm_systems
     from drake_vs.core import motion
@@ -98,7 +98,7 @@ def test_an_arm_run_compiles_no_kernel_once_its_diagram_is_built():
     scenario = load_scenario(DIAGRAMS / "arm_example2.yaml")
     scenario.simulation.duration = 0.5
     scenario.controller.max_acceleration = [0.5, 0.25]
-    assumption_1_warning(scenario)
+    compile_servo(scenario)
     build_diagram(scenario)
     kernels = (servo._estimate, switching._tick, servo.brought_forward, motion.rate_limited)
     kernels += (motion.body_twist, arm_systems.follows, arm_systems.manipulability)
@@ -109,14 +109,14 @@ def test_an_arm_run_compiles_no_kernel_once_its_diagram_is_built():
 
 def test_a_cbf_run_with_the_acceleration_bound_compiles_no_kernel_once_its_diagram_is_built():
     """The CBF filter's anticipation (prediction.ahead, called from Python at every tick with
-    the bound) is compiled by the start check, with the types of the run."""
+    the bound) is compiled by compile_servo, with the types of the run."""
     from drake_vs.core import motion
     from drake_vs.diagram import build_diagram
 
     scenario = load_scenario(DIAGRAMS / "example2_cbf.yaml")
     scenario.simulation.duration = 0.5
     scenario.controller.max_acceleration = [0.5, 0.25]
-    assumption_1_warning(scenario)
+    compile_servo(scenario)
     build_diagram(scenario)
     kernels = (servo.brought_forward, prediction.ahead, switching_math.pose_twist, motion.rate_limited)
     kernels += (barrier.barrier_rows, barrier.shortfall)
@@ -202,7 +202,7 @@ def test_the_controller_keeps_the_estimate_as_the_estimators_next_prior(example2
         computed = estimator.GetOutputPort("estimate").Eval(estimator.GetMyContextFromRoot(context))
         simulator.AdvanceTo(t + 0.01)
         command = controller.GetOutputPort("command").Eval(controller.GetMyContextFromRoot(context))
-        kept = command[Command.ESTIMATE : Command.logged(servo.spec.n)]
+        kept = command[Command.ESTIMATE : Command.ESTIMATE + Estimate.size(servo.spec.n)]
         np.testing.assert_allclose(kept, computed, rtol=0, atol=1e-12)  # AdvanceTo(t) may stop a hair off t
         prior = estimator.GetInputPort("prior").Eval(estimator.GetMyContextFromRoot(context))
         np.testing.assert_array_equal(prior, command)

@@ -68,7 +68,7 @@ def test_vpc_keeps_its_constraints_at_the_solution():
     tolerance = vpc.CHECK_TOLERANCE_PX
     assert np.all(predicted >= lower - tolerance) and np.all(predicted <= upper + tolerance)
     assert np.min(predicted - lower) < 1.0  # the margin binds: the goal lies beyond it
-    assert np.all(np.abs(plan) <= np.tile(np.repeat(p.config.max_twist, 3), 2).reshape(2, 6) + 1e-9)
+    assert np.all(np.abs(plan) <= np.tile(np.repeat(vpc.VPC_MAX_TWIST, 3), 2).reshape(2, 6) + 1e-9)
 
 
 def test_vpc_falls_back_to_backward_motion_when_its_qp_fails(monkeypatch):
@@ -96,7 +96,7 @@ def test_vpc_keeps_every_point_and_converges_on_the_papers_examples(name):
         (EXAMPLE2.replace("law: switching", "law: vpc\n  vpc: {horizon: 0}"), "controller.vpc: horizon"),
         (EXAMPLE2.replace("law: switching", "law: vpc\n  vpc: {margin: -1}"), "controller.vpc: margin"),
         (EXAMPLE2.replace("law: switching", "law: vpc\n  vpc: {model: magic}"), "controller.vpc: model"),
-        (EXAMPLE2.replace("law: switching", "law: vpc\n  vpc: {max_twist: [0.1]}"), "controller.vpc: max_twist"),
+        (EXAMPLE2.replace("law: switching", "law: vpc\n  vpc: {max_twist: [0.1]}"), "controller.max_twist must be"),
         (EXAMPLE2.replace("law: switching", "law: vpc\n  vpc: {solver: magic}"), "solver one of osqp, snopt"),
     ],
 )

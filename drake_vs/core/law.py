@@ -36,6 +36,9 @@ class View(NamedTuple):
     error: float  # eq. (2) over the consistent points now [normalised units]; inf if none
     status: int  # the estimate's EstimateStatus
     motion: np.ndarray  # (6,) the camera's present twist [omega; v] (C), as the carrier achieved it
+    # (n, 2) [px] each point now where the frame before and the camera's motion put it (nan:
+    # no prediction): a seen point far from it may be a wrong match the gate let through
+    predicted: np.ndarray
 
 
 def no_memory(n: int, params) -> int:

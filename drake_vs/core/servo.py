@@ -248,6 +248,7 @@ ESTIMATE = Layout(
     depths=(0, 1),
     seen=(0, 1),
     measured=(0, 2),
+    predicted=(0, 2),
 )
 # Where each part begins, as the kernels read them: the fixed part's offsets, and the
 # points' parts (layout.Part, for layout.span).
@@ -261,6 +262,7 @@ _EXPOSURE, _STAMP, _FRESH, _T_FULL, _POINTS = (
     getattr(ESTIMATE, name).fixed for name in ("exposure", "stamp", "fresh", "t", "pixels")
 )
 _PIXELS, _DEPTHS, _SEEN, _MEASURED = ESTIMATE.pixels, ESTIMATE.depths, ESTIMATE.seen, ESTIMATE.measured
+_PREDICTED = ESTIMATE.predicted
 _ESTIMATE_SIZE = ESTIMATE.total
 NOT_SEEN, CONSISTENT, INCONSISTENT = 0, 1, 2
 
@@ -297,6 +299,7 @@ class Estimate:
     stamp: float = 0.0  # [s], the exposure time the frame carried
     t: np.ndarray | None = None  # (3,) [m]; None: unknown
     measured: np.ndarray | None = None  # (n, 2) [px] as the frame gave them, nan where not seen; None: pixels
+    predicted: np.ndarray | None = None  # (n, 2) [px] where the last frame and the motion put them; None: nowhere
 
     @staticmethod
     def size(n: int) -> int:
@@ -314,7 +317,8 @@ class Estimate:
         measured = (
             np.where((self.seen != NOT_SEEN)[:, None], self.pixels, np.nan) if self.measured is None else self.measured
         )
-        x[_POINTS:] = np.concatenate((np.ravel(self.pixels), depths, self.seen, np.ravel(measured)))
+        predicted = np.full((n, 2), np.nan) if self.predicted is None else self.predicted
+        x[_POINTS:] = np.concatenate((np.ravel(self.pixels), depths, self.seen, np.ravel(measured), np.ravel(predicted)))
         return x
 
     @staticmethod
@@ -325,7 +329,7 @@ class Estimate:
             fit = EssentialFit(x[_FIT_R : _FIT_R + 9].reshape(3, 3), x[_FIT_T : _FIT_T + 3], float(x[_FIT_COST]))
         status, parallax, residual = EstimateStatus(int(x[_STATUS])), float(x[_PARALLAX]), float(x[_RESIDUAL])
         pose = RelativePose(status, x[_R : _R + 3], x[_T_DIR : _T_DIR + 3], parallax, residual, fit)
-        pixels, depths, seen, measured = _points_of_estimate(x)
+        pixels, depths, seen, measured, predicted = _points_of_estimate(x)
         t = x[_T_FULL : _T_FULL + 3]
         known = t[0] != 0.0 or t[1] != 0.0 or t[2] != 0.0
         exposure, fresh, stamp = float(x[_EXPOSURE]), bool(x[_FRESH] > 0.5), float(x[_STAMP])
@@ -361,11 +365,12 @@ class Estimate:
 
 
 def _points_of_estimate(x: np.ndarray):
-    """(pixels (n, 2) [px], depths (n,) [m], seen (n,), measured (n, 2) [px]) of an
-    estimate vector: views, not copies."""
+    """(pixels (n, 2) [px], depths (n,) [m], seen (n,), measured (n, 2) [px], predicted
+    (n, 2) [px]) of an estimate vector: views, not copies."""
     n = (x.shape[0] - _ESTIMATE_SIZE.size_fixed) // _ESTIMATE_SIZE.size_per_point
     (a, b), (c, d), (e, f), (g, h) = span(_PIXELS, n), span(_DEPTHS, n), span(_SEEN, n), span(_MEASURED, n)
-    return x[a:b].reshape(n, 2), x[c:d], x[e:f], x[g:h].reshape(n, 2)
+    i, j = span(_PREDICTED, n)
+    return x[a:b].reshape(n, 2), x[c:d], x[e:f], x[g:h].reshape(n, 2), x[i:j].reshape(n, 2)
 
 
 _estimate_points = numba.njit(cache=CACHE_KERNELS)(_points_of_estimate)  # the same, in the kernels
@@ -382,6 +387,8 @@ def _estimate_vector(n, status, r, t_dir, parallax, residual, error) -> np.ndarr
     x[a:b] = np.nan
     a, b = span(_MEASURED, n)
     x[a:b] = np.nan
+    a, b = span(_PREDICTED, n)
+    x[a:b] = np.nan
     return x
 
 
@@ -390,16 +397,16 @@ def _set_warm_start(x, R_CW, t_dir, cost) -> None:
     x[_HAS_FIT], x[_FIT_R : _FIT_R + 9], x[_FIT_T : _FIT_T + 3], x[_FIT_COST] = 1.0, R_CW.ravel(), t_dir, cost
 
 
-# The command vector: the twist, the mode, the factor the core scaled the law's twist by
-# and what set it (core.speed), the estimate the twist was computed from, the time it was
+# The command vector: the twist, the mode, the estimate the twist was computed from, the
+# factor the core scaled the law's twist by and what set it (core.speed), the time it was
 # decided at, then the twists held before it (newest first; as achieved): COMMAND's
 # parts, then 6 (history - 1) entries.
 COMMAND = Layout(
-    twist=6, mode=1, scale=1, limit=1, estimate=(_ESTIMATE_SIZE.size_fixed, _ESTIMATE_SIZE.size_per_point), time=1
+    twist=6, mode=1, estimate=(_ESTIMATE_SIZE.size_fixed, _ESTIMATE_SIZE.size_per_point), scale=1, limit=1, time=1
 )
 _TWIST, _MODE, _USED = COMMAND.twist.fixed, COMMAND.mode.fixed, COMMAND.estimate.fixed
-_SCALE, _LIMIT = COMMAND.scale.fixed, COMMAND.limit.fixed
-_TIME, _HISTORY = COMMAND.time, COMMAND.total
+_SCALE, _LIMIT = COMMAND.scale, COMMAND.limit
+_TIME, _HISTORY, COMMAND_ESTIMATE = COMMAND.time, COMMAND.total, COMMAND.estimate
 
 
 @numba.njit(cache=CACHE_KERNELS)
@@ -410,9 +417,9 @@ def command_size(n: int, history: int) -> int:
 class Command:
     """What the controller decides at a tick, as one vector (size(n, history)), the form
     its discrete state and its output hold: [twist [omega; v] (frame C) [rad/s; m/s] (6),
-    mode (a Mode), the factor the core scaled the law's twist by and what set it (a
-    core.speed limit: LAW, GUARD, BUDGET, STEP), the estimate vector it was computed from
-    (Estimate.size(n)), the time of the tick [s], the twists of the history - 1 ticks
+    mode (a Mode), the estimate vector it was computed from (Estimate.size(n)), the
+    factor the core scaled the law's twist by and what set it (a core.speed limit: LAW,
+    GUARD, BUDGET, STEP), the time of the tick [s], the twists of the history - 1 ticks
     before (newest first)]. The next
     tick's estimate starts from it: the twists say how the camera moved since the
     estimate's exposure. logged(n) entries, up to the time, are what a run records."""
@@ -425,15 +432,15 @@ class Command:
 
     @staticmethod
     def logged(n: int) -> int:
-        """The entries a run logs: the twist, the mode, its scaling and the estimate."""
-        return COMMAND.estimate.slice(n).stop
+        """The entries a run logs: the twist, the mode, the estimate and the twist's scaling."""
+        return COMMAND.limit.slice(n).stop
 
     @staticmethod
     def initial(n: int, history: int, period: float) -> np.ndarray:
         """The command before the first tick: no twist, S1, no estimate (no frame, no
         warm start), decided a period before time 0."""
         x = np.zeros(command_size(n, history))
-        x[_MODE], x[_SCALE] = S1, 1.0
+        x[_MODE], x[_SCALE.slice(n)] = S1, 1.0
         x[COMMAND.estimate.slice(n)] = _estimate_vector(n, 0, np.zeros(3), np.zeros(3), 0.0, 0.0, np.inf)
         x[COMMAND.time.slice(n)] = -period
         return x
@@ -446,13 +453,14 @@ class Command:
     @staticmethod
     def unpack(rows: np.ndarray) -> dict:
         """The logged vectors (N, logged(n)) as named arrays (the Trajectory's fields)."""
+        n = COMMAND.points(rows.shape[1] + 1)  # the logged entries are all but the time
         return {
             "state": rows[:, _MODE].astype(int),
             "omega": rows[:, _TWIST : _TWIST + 3].copy(),
             "v": rows[:, _TWIST + 3 : _TWIST + 6].copy(),
-            "speed_factor": rows[:, _SCALE].copy(),
-            "speed_limit": rows[:, _LIMIT].astype(np.int8),
-            **Estimate.unpack(rows[:, _USED:]),
+            "speed_factor": rows[:, _SCALE.slice(n)].ravel().copy(),
+            "speed_limit": rows[:, _LIMIT.slice(n)].ravel().astype(np.int8),
+            **Estimate.unpack(rows[:, COMMAND.estimate.slice(n)]),
         }
 
 
@@ -463,8 +471,9 @@ def command_vector(mode, twist, estimate, time, previous) -> np.ndarray:
     x = np.empty(previous.shape[0])
     n = (estimate.shape[0] - _ESTIMATE_SIZE.size_fixed) // _ESTIMATE_SIZE.size_per_point
     time_at, history = span(_TIME, n)
-    x[_TWIST : _TWIST + 6], x[_MODE], x[_USED:time_at], x[time_at] = twist, mode, estimate, time
-    x[_SCALE], x[_LIMIT] = 1.0, LAW
+    estimate_end = span(COMMAND_ESTIMATE, n)[1]
+    x[_TWIST : _TWIST + 6], x[_MODE], x[_USED:estimate_end], x[time_at] = twist, mode, estimate, time
+    x[estimate_end], x[estimate_end + 1] = 1.0, LAW  # the scale and the limit
     if x.shape[0] > history:
         x[history : history + 6] = previous[_TWIST : _TWIST + 6]
         x[history + 6 :] = previous[history : x.shape[0] - 6]
@@ -534,7 +543,7 @@ def _estimate(
 ):
     n = m_desired_all.shape[0]
     time_at = span(_TIME, n)[0]
-    prior = command[_USED:time_at]
+    prior = command[_USED : span(COMMAND_ESTIMATE, n)[1]]
     stamp, arrived = frame_stamp(measurement)
     if not arrived:  # no new frame: the last estimate, carried
         x = prior.copy()
@@ -555,7 +564,7 @@ def _estimate(
     for j in range(twists.shape[0]):
         R_turn = rotation_exp(-period * twists[j, :3])
         R_prior, t_prior = product_3x3(R_turn, R_prior), R_turn @ t_prior
-    prior_pixels, prior_depths, prior_seen, prior_measured = _estimate_points(prior)
+    prior_pixels, prior_depths, prior_seen, prior_measured, _ = _estimate_points(prior)
     predicted = np.full((n, 2), np.nan)
     predicted_depths = np.full(n, np.nan)
     flagged, tracked = prior_seen == INCONSISTENT, predicted
@@ -571,6 +580,10 @@ def _estimate(
     # the fit may have drifted from it. Two views of one point a tick apart differ by the
     # noise and the depth's error over one tick: the fit's gate.
     has_prediction = predicted_depths > 0.0
+    frame_prediction = np.full((n, 2), np.nan)  # where the last frame and the motion put each point
+    for i in range(n):
+        if has_prediction[i]:
+            frame_prediction[i] = predicted[i]
     candidates = visible.copy()
     for i in range(n):
         if visible[i] and has_prediction[i]:
@@ -640,7 +653,8 @@ def _estimate(
         for i in range(n):
             if not visible[i]:
                 predicted[i], predicted_depths[i] = modelled[i], modelled_depths[i]
-    points_pixels, points_depths, points_seen, points_measured = _estimate_points(x)
+    points_pixels, points_depths, points_seen, points_measured, points_predicted = _estimate_points(x)
+    points_predicted[:] = frame_prediction
     for i in range(n):
         if visible[i]:
             points_measured[i] = pixels[i]
@@ -877,7 +891,7 @@ def _window(estimate, previous, view, constants, width, height):
     pixels, depths, fresh, time = view
     K_hat, K_hat_inv, period = constants[0], constants[1], constants[4]
     n = pixels.shape[0]
-    exposed, exposed_depths, seen, _ = _estimate_points(estimate)
+    exposed, exposed_depths, seen, _, _ = _estimate_points(estimate)
     known, twists = _twists_since(previous, n, estimate[_EXPOSURE], time, period)
     places = np.empty((twists.shape[0] + 1 if known else 1, n, 2))
     places[0] = exposed
@@ -912,7 +926,8 @@ def shape_command(command, told, fastest, estimate, previous, view, constants, w
     pixels, depths = view[0], view[1]
     twist = np.ascontiguousarray(command[_TWIST : _TWIST + 6])
     shaped_twist, factor, limit = shaped(twist, told, moved, pixels, depths, kept, consistent, fastest, constants)
-    command[_TWIST : _TWIST + 6], command[_SCALE], command[_LIMIT] = shaped_twist, factor, limit
+    at = span(_SCALE, pixels.shape[0])[0]
+    command[_TWIST : _TWIST + 6], command[at], command[at + 1] = shaped_twist, factor, limit
 
 
 @numba.njit(cache=CACHE_KERNELS)
@@ -925,26 +940,27 @@ def settled(mode: int, error: float, stop_threshold: float) -> int:
 def law_view(spec: ServoSpec, estimate: np.ndarray, command: np.ndarray, time: float) -> View:
     """The View a law steps on at `time` [s]: the estimate vector brought forward over the
     twists of the command (with_achieved) since its frame's exposure."""
-    fresh, pixels, visible, consistent, r, t_dir, t, error, depths = brought_forward(
+    fresh, pixels, visible, consistent, r, t_dir, t, error, depths, predicted = brought_forward(
         estimate, command, time, *spec._view_constants
     )
     status, parallax = int(estimate[_STATUS]), float(estimate[_PARALLAX])
     motion = command[_TWIST : _TWIST + 6].copy()
-    return View(time, fresh, pixels, visible, consistent, depths, r, t_dir, t, parallax, error, status, motion)
+    return View(time, fresh, pixels, visible, consistent, depths, r, t_dir, t, parallax, error, status, motion, predicted)
 
 
 @numba.njit(cache=CACHE_KERNELS)
 def brought_forward(estimate, command, time, period, K_hat, K_hat_inv, m_desired, squared, max_age):
     """The estimate brought forward to `time` [s]: (fresh enough, pixels (n, 2) [px] of
     the points now, seen (n,, consistent or not), consistent (n,), r, t_dir, t [m]
-    (zeros: unknown), image error, depths (n,) [m] now). A frame exposed `age` ticks
-    before is moved by the twists held over those ticks (prediction: the rotation
-    exactly, the translation at each point's estimated depth; the pose by the same
-    motion, its translation scaled by the desired depths). Not fresh enough when there
-    is no frame, or it is older than max_age ticks: nothing seen."""
+    (zeros: unknown), image error, depths (n,) [m] now, predicted (n, 2) [px]: where the
+    frame before it and the motion since put each point, now; nan: nowhere). A frame
+    exposed `age` ticks before is moved by the twists held over those ticks (prediction:
+    the rotation exactly, the translation at each point's estimated depth; the pose by the
+    same motion, its translation scaled by the desired depths). Not fresh enough when
+    there is no frame, or it is older than max_age ticks: nothing seen."""
     n = m_desired.shape[0]
-    pixels, depths, seen, _ = _estimate_points(estimate)
-    pixels = pixels.copy()
+    pixels, depths, seen, _, predicted = _estimate_points(estimate)
+    pixels, predicted = pixels.copy(), predicted.copy()
     r, t_dir = estimate[_R : _R + 3].copy(), estimate[_T_DIR : _T_DIR + 3].copy()
     t_full = estimate[_T_FULL : _T_FULL + 3].copy()
     error = estimate[_IMAGE_ERROR]
@@ -954,9 +970,10 @@ def brought_forward(estimate, command, time, period, K_hat, K_hat_inv, m_desired
     age = round((time - exposure) / period) if exposure > -np.inf else max_age + 1
     known, twists = _twists_since(command, n, exposure, time, period)
     if age > max_age or not known:
-        return False, pixels, np.zeros(n, np.bool_), consistent, r, t_dir, t_full, error, depths
+        return False, pixels, np.zeros(n, np.bool_), consistent, r, t_dir, t_full, error, depths, predicted
     if age > 0:
         X = camera_motion(twists, period)
+        predicted = move_points(predicted, depths, X, K_hat, K_hat_inv)[0]
         pixels, depths = move_points(pixels, depths, X, K_hat, K_hat_inv)
         status = int(estimate[_STATUS])
         scaled = t_full.any()
@@ -968,7 +985,7 @@ def brought_forward(estimate, command, time, period, K_hat, K_hat_inv, m_desired
             t_dir = unit(t_now) if scaled else np.ascontiguousarray(X[:, :3].T) @ t_dir
         m = normalize_visible(pixels, consistent, K_hat_inv)
         error = image_error(m, m_desired[consistent], squared) if m.shape[0] > 0 else np.inf
-    return True, pixels, visible, consistent, r, t_dir, t_full, error, depths
+    return True, pixels, visible, consistent, r, t_dir, t_full, error, depths, predicted
 
 
 def _filter(spec: ServoSpec, mode: int, nominal: np.ndarray, view: View) -> tuple:

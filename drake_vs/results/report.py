@@ -188,38 +188,75 @@ def markdown_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def write_report(table: Path, out_dir: Path, command: str) -> Path:
-    """Writes out_dir/report.md and out_dir/figures/{outcomes,convergence_times}.png."""
-    rows = read_table(Path(table))
-    laws = sorted({row["law"] for row in rows}, key=lambda law: (law_order(law), law))
-    figures = Path(out_dir) / "figures"
-    figures.mkdir(parents=True, exist_ok=True)
-    fig = Figure(figsize=(10, 0.4 + 2.4 * len(laws)), layout="constrained")
-    axes = fig.subplots(len(laws), 2, squeeze=False)
-    for (ax_angle, ax_distance), law in zip(axes, laws, strict=True):
+def _laws(rows: list[dict]) -> list[str]:
+    return sorted({row["law"] for row in rows}, key=lambda law: (law_order(law), law))
+
+
+def _wilson(successes: np.ndarray, trials: np.ndarray, z: float = 1.96) -> tuple[np.ndarray, np.ndarray]:
+    """The Wilson score interval (95 % for z = 1.96) of a share of successes among trials."""
+    middle = (successes + 0.5 * z**2) / (trials + z**2)
+    half = z * np.sqrt(successes * (trials - successes) / trials + 0.25 * z**2) / (trials + z**2)
+    return middle - half, middle + half
+
+
+def outcomes_figure(rows: list[dict]) -> Figure:
+    """outcomes.png: each law's success (converged with every point kept) against the
+    start's rotation angle, over every swept value: the share in equal bins of 0 to 180
+    deg (the square root of the trials per law of them, 3 to 12) with its 95 % Wilson
+    interval, the laws side by side within a bin, each bin's count of trials under it."""
+    laws = _laws(rows)
+    per_law = max(sum(row["law"] == law for row in rows) for law in laws)
+    bins = int(np.clip(round(np.sqrt(per_law)), 3, 12))
+    edges = np.linspace(0.0, 180.0, bins + 1)
+    width = edges[1] - edges[0]
+    fig = Figure(figsize=(9, 5.2), layout="constrained")
+    ax = fig.subplots()
+    counts = []
+    for k, law in enumerate(laws):
         group = [row for row in rows if row["law"] == law]
         success = _truth(group, "converged") & _truth(group, "fov_kept")
-        lost = ~_truth(group, "fov_kept")
-        for ax, name, label in (
-            (ax_angle, "start_angle_deg", "initial rotation [deg]"),
-            (ax_distance, "start_distance", "initial distance [m]"),
-        ):
-            x = _numbers(group, name)
-            y = np.random.default_rng(0).uniform(-0.3, 0.3, len(group))  # jitter, for visibility only
-            outcomes = ((lost, "a point lost", "tab:red"), (~success & ~lost, "kept, not converged", "tab:orange"))
-            outcomes += ((success, "success", "tab:green"),)
-            for row, (which, _, colour) in enumerate(outcomes):
-                ax.scatter(x[which], y[which] + row, s=4, alpha=0.5, lw=0, color=colour)  # one dot a trial
-            ax.set_yticks(range(3), [f"{what} ({np.count_nonzero(which)})" for which, what, _ in outcomes])
-            ax.set_ylim(-0.6, 2.6)
-            ax.set_xlabel(label)
-            ax.set_title(f"{law}: outcome against the {label.split(' [')[0]}", fontsize="small")
-    fig.suptitle(
-        "one dot per trial, in the row of its outcome (spread vertically within the row so that dots do not hide "
-        "each other)",
+        which = np.clip(np.digitize(_numbers(group, "start_angle_deg"), edges) - 1, 0, bins - 1)
+        trials = np.bincount(which, minlength=bins)
+        won = np.bincount(which, weights=success, minlength=bins)
+        counts.append(trials)
+        seen = trials > 0
+        share = won[seen] / trials[seen]
+        low, high = _wilson(won[seen], trials[seen])
+        x = edges[:-1][seen] + width * (0.5 + 0.7 * ((k + 0.5) / len(laws) - 0.5))  # the laws side by side
+        ax.errorbar(
+            x, 100 * share, yerr=100 * np.vstack((share - low, high - share)), fmt="o-", ms=4, lw=1.2,
+            elinewidth=0.8, color=law_color(law), label=f"{law}: {int(success.sum())}/{len(group)}",
+        )  # fmt: skip
+    counts = np.array(counts)
+    least, most = counts.min(axis=0), counts.max(axis=0)
+    trials = [f"{a}" if a == b else f"{a}–{b}" for a, b in zip(least, most, strict=True)]
+    ax.set_xticks(
+        edges[:-1] + 0.5 * width,
+        [f"{a:.0f}–{b:.0f}°\n{n}" for a, b, n in zip(edges[:-1], edges[1:], trials, strict=True)],
         fontsize="small",
     )
-    _save(fig, figures / "outcomes.png")
+    ax.set_xticks(edges, minor=True)
+    ax.tick_params(axis="x", which="major", length=0)
+    ax.grid(axis="x", which="minor", alpha=0.4)
+    ax.grid(axis="y", alpha=0.3)
+    ax.set_xlim(0.0, 180.0)
+    ax.set_ylim(-4, 104)
+    ax.set_xlabel("initial rotation angle (bins), and the trials of a law in each bin")
+    ax.set_ylabel("success [%]")
+    ax.set_title(
+        "each law's success (converged, every point kept) against the initial rotation: the share in each bin, "
+        "with its 95 % interval",
+        fontsize="small",
+    )
+    fig.legend(loc="outside lower center", ncol=min(len(laws), 4), fontsize="small", title="law: successes/trials",
+               title_fontsize="small")  # fmt: skip
+    return fig
+
+
+def convergence_times_figure(rows: list[dict]) -> Figure:
+    """convergence_times.png: the time to converge of each law's successful trials, their
+    median, quartiles and 5th to 95th percentiles."""
+    laws = _laws(rows)
     fig = Figure(figsize=(7, 1.2 + 0.45 * len(laws)), layout="constrained")
     ax = fig.subplots()
     times = []
@@ -237,7 +274,16 @@ def write_report(table: Path, out_dir: Path, command: str) -> Path:
     ax.set_xlabel("time to converge [s]: median (tick), quartiles (box), 5th to 95th percentile (line)")
     ax.set_title("time to converge of each law's successful trials (their number in brackets)", fontsize="small")
     ax.grid(alpha=0.3, axis="x")
-    _save(fig, figures / "convergence_times.png")
+    return fig
+
+
+def write_report(table: Path, out_dir: Path, command: str) -> Path:
+    """Writes out_dir/report.md and out_dir/figures/{outcomes,convergence_times}.png."""
+    rows = read_table(Path(table))
+    figures = Path(out_dir) / "figures"
+    figures.mkdir(parents=True, exist_ok=True)
+    _save(outcomes_figure(rows), figures / "outcomes.png")
+    _save(convergence_times_figure(rows), figures / "convergence_times.png")
     report = Path(out_dir) / "report.md"
     text = (
         "# Sweep report\n\n"
@@ -252,7 +298,7 @@ def write_report(table: Path, out_dir: Path, command: str) -> Path:
         "every law: a law that fails the hard starts is timed on the easy ones.\n\n"
         + leaders(rows)
         + arm_section(rows)
-        + "\n\n![outcome against the initial rotation and distance](figures/outcomes.png)\n\n"
+        + "\n\n![each law's success against the initial rotation](figures/outcomes.png)\n\n"
         "![convergence times](figures/convergence_times.png)\n"
     )
     write_file_atomically(report, lambda f: f.write(text))

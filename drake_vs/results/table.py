@@ -62,7 +62,7 @@ ADDED_MODES = (Mode.FILTERED, Mode.FALLBACK)
 _BEFORE_GUARD = [name for name in COLUMNS if name not in GUARD_COLUMNS]
 _BEFORE_MOTION = [name for name in _BEFORE_GUARD if name not in MOTION_COLUMNS]
 _BEFORE_PATH_ROOM = [name for name in _BEFORE_MOTION if name != "path_room"]
-_BEFORE_ARM = [name for name in COLUMNS if name not in (*ARM_DIMENSIONS, *ARM_COLUMNS)]
+_BEFORE_ARM = [name for name in _BEFORE_GUARD if name not in (*ARM_DIMENSIONS, *ARM_COLUMNS)]
 _BEFORE_CHAIN = [name for name in _BEFORE_ARM if name not in (*CHAIN_DIMENSIONS, *CHAIN_COLUMNS)]
 EARLIER_COLUMNS = (
     _BEFORE_GUARD,

@@ -128,6 +128,7 @@ def constants(spec, p: SwitchingParams) -> tuple:
         spec._max_acceleration,
         spec.period,
         -spec.pace if spec.fastest else spec.pace,
+        spec.gates[1],
         p.rotation_threshold,
         p.hysteresis,
         p.dwell_ticks,
@@ -160,14 +161,14 @@ def back_in_bands(pixels, depths, fallback_depths, twist, ticks, period, pace, e
 
 def step(spec, p: SwitchingParams, view: View, memory: np.ndarray):
     """Table I's state and twist (servo.control describes the missing points' rules)."""
-    seen = (view.fresh, view.pixels, view.visible, view.consistent, view.depths, view.r, view.t_dir)
+    seen = (view.fresh, view.pixels, view.visible, view.consistent, view.depths, view.predicted, view.r, view.t_dir)
     return _step(memory, *seen, view.parallax, view.error, view.status, view.motion, constants(spec, p))
 
 
 @numba.njit(cache=CACHE_KERNELS)
-def _step(memory, fresh, pixels, visible, consistent, depths, r, t_dir, parallax, error, status, motion, constants):
-    K_hat, K_hat_inv, m_desired, depths_desired, bands, gains, max_acceleration, period, pace = constants[:9]
-    rotation_threshold, hysteresis, dwell_ticks, retreat_ticks, terminal_error = constants[9:]
+def _step(memory, fresh, pixels, visible, consistent, depths, predicted, r, t_dir, parallax, error, status, motion, constants):
+    K_hat, K_hat_inv, m_desired, depths_desired, bands, gains, max_acceleration, period, pace, suspect_px = constants[:10]
+    rotation_threshold, hysteresis, dwell_ticks, retreat_ticks, terminal_error = constants[10:]
     bands = ImageBands(bands[0], bands[1], bands[2], bands[3])
     gains = Gains(gains[0], gains[1], gains[2], gains[3])
     last_state, held, retreat, last_margin, last_zones, given_up = _memory_parts(memory)
@@ -175,8 +176,16 @@ def _step(memory, fresh, pixels, visible, consistent, depths, r, t_dir, parallax
     # acceleration bound, will have carried it: a switch is decided early enough for the
     # blend to end inside the band.
     seen_ahead = ahead(pixels, depths, motion, max_acceleration, K_hat, K_hat_inv)
-    # A missing point is where the estimate predicts it, else where it was last seen.
+    # A missing point is where the estimate predicts it, else where it was last seen. A
+    # seen point farther from where the frame before put it than the noise and the
+    # prediction explain (the fit's gate) counts at the nearer the border of the two: a
+    # wrong match the gate let through may put it well inside A0 while it is in the bands.
     distances = border_distance(seen_ahead, bands.width, bands.height)
+    suspect = np.sqrt(((pixels - predicted) ** 2).sum(axis=1)) > suspect_px  # nan (no prediction): False
+    if suspect.any():
+        predicted_ahead = ahead(predicted, depths, motion, max_acceleration, K_hat, K_hat_inv)
+        nearer = np.minimum(distances, border_distance(predicted_ahead, bands.width, bands.height))
+        distances = np.where(suspect, nearer, distances)
     margins = np.where(visible | (distances > -np.inf), distances, last_margin)
     zones = np.where(visible, point_zones(margins, last_zones, bands, hysteresis), last_zones)
     escaping = ~visible & (last_margin < a0_edge(bands)) & ~given_up
@@ -239,11 +248,11 @@ def tick(spec, p: SwitchingParams, memory, estimate, command, time, told):
 
 @numba.njit(cache=CACHE_KERNELS)
 def _tick(memory, estimate, command, time, told, view_constants, constants, stop_threshold, shaping):
-    fresh, pixels, visible, consistent, r, t_dir, _, error, depths = brought_forward(
+    fresh, pixels, visible, consistent, r, t_dir, _, error, depths, predicted = brought_forward(
         estimate, command, time, *view_constants
     )
     status, parallax, motion = int(estimate[_STATUS]), estimate[_PARALLAX], command[_TWIST : _TWIST + 6].copy()
-    seen = (fresh, pixels, visible, consistent, depths, r, t_dir)
+    seen = (fresh, pixels, visible, consistent, depths, predicted, r, t_dir)
     mode, twist, memory = _step(memory, *seen, parallax, error, status, motion, constants)
     result = command_vector(settled(mode, error, stop_threshold), twist, estimate, time, command)
     fastest, shape_constants, width, height = shaping

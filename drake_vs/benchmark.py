@@ -207,8 +207,14 @@ def _check(bench: BenchmarkConfig) -> None:
     tuning = bench.tuning
     if tuning.seed == bench.seed or tuning.seed < 0 or not 1 <= tuning.starts <= 10_000:
         raise ScenarioError("tuning.seed must be non-negative and not the benchmark's seed, tuning.starts in 1..10,000")
-    if 1.0 not in tuning.gain_scales or min(tuning.gain_scales) <= 0 or len(set(tuning.gain_scales)) != len(tuning.gain_scales):
-        raise ScenarioError(f"tuning.gain_scales must be positive, each once, with 1 among them, got {tuning.gain_scales}")
+    if (
+        1.0 not in tuning.gain_scales
+        or min(tuning.gain_scales) <= 0
+        or len(set(tuning.gain_scales)) != len(tuning.gain_scales)
+    ):
+        raise ScenarioError(
+            f"tuning.gain_scales must be positive, each once, with 1 among them, got {tuning.gain_scales}"
+        )
 
 
 def task_start(task: TaskConfig, base: Scenario) -> RigidTransform:

@@ -45,8 +45,8 @@ from drake_vs.scenario.checks import (
 from drake_vs.scenario.files import check_unquoted_numbers, parse_yaml, read_text, regular_file
 from drake_vs.scenario.quantities import hand_eye_transform, image_bands, target_points, true_intrinsics
 from drake_vs.scenario.schema import (
-    HandEyeErrorConfig,
     SPEEDS,
+    HandEyeErrorConfig,
     InitialCameraConfig,
     OcclusionConfig,
     Scenario,

@@ -88,7 +88,9 @@ def choose(figures: dict[str, tuple[int, int, float]]) -> str:
     """The rule: of the candidates' (successes, kept, median time) in preference order, the
     first one (the baseline paper_x1 among them) that qualifies with the least time."""
     baseline = figures["paper_x1"]
-    qualified = [label for label, (success, kept, _) in figures.items() if success >= baseline[0] and kept >= baseline[1]]
+    qualified = [
+        label for label, (success, kept, _) in figures.items() if success >= baseline[0] and kept >= baseline[1]
+    ]
     return min(qualified, key=lambda label: figures[label][2])  # min keeps the first among equals
 
 
@@ -123,9 +125,7 @@ def tuning_markdown(figures: dict, chosen: dict[str, str], bench: BenchmarkConfi
     """TUNING.md: the rule, and every law's candidates with their figures, the chosen one
     in bold."""
     budget = bench.budget
-    said = (
-        f"|ω| ≤ {budget.max_twist[0]:g} rad/s, |v| ≤ {budget.max_twist[1]:g} m/s" if budget else "each base's own"
-    )
+    said = f"|ω| ≤ {budget.max_twist[0]:g} rad/s, |v| ≤ {budget.max_twist[1]:g} m/s" if budget else "each base's own"
     lines = [
         TUNING_TITLE,
         "",

@@ -243,7 +243,7 @@ def test_a_pure_rotation_through_a_wrong_k_hat_converges(law, rotation):
     """No parallax and K_hat 10 % off: the laws on the pose servo the homography's
     rotation (EstimateStatus.HOMOGRAPHY) and those on the image the points, and every one
     converges on the true camera with every point kept (each held still before)."""
-    s = _scenario(law=law)
+    s = _scenario(law=law, stop_error=2e-4)  # the benchmark's: about 0.06 px
     s.camera.K_estimate = [[352.0, 0.0, 150.0], [0.0, 185.0, 108.0], [0.0, 0.0, 1.0]]
     s.initial_camera.rotation, s.initial_camera.position = rotation, [0.0, 0.0, 0.0]
     s.simulation.duration = 200.0

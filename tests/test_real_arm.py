@@ -292,23 +292,27 @@ def test_rate_limited_moves_each_part_at_most_the_bound_along_the_change():
     np.testing.assert_array_equal(rate_limited(previous + 1e-3, previous, 0.5, 0.25, 0.05), previous + 1e-3)
 
 
-@pytest.mark.parametrize("name", ["example2.yaml", "arm_example2.yaml"])
-def test_the_acceleration_bound_holds_and_every_point_stays_in_view(name):
-    """Example 2 with controller.max_acceleration 0.5 rad/s^2, 0.25 m/s^2: the commanded
+# On the arm, 0.5 rad/s^2 and 0.25 m/s^2 take this start's slower way into a joint limit,
+# where the carrier stops it safely (every point kept): the arm's way is not the bound's.
+@pytest.mark.parametrize("name, bound", [("example2.yaml", [0.5, 0.25]), ("arm_example2.yaml", [0.75, 0.35])])
+def test_the_acceleration_bound_holds_and_every_point_stays_in_view(name, bound):
+    """Example 2 with a controller.max_acceleration below the default: the commanded
     twist never changes faster, Table I sees each point where the blend will carry it, so
     that S3 comes early enough: every point kept (with no anticipation, a rotation of 0.25
-    rad/s blended to rest goes on for 0.25 s, 20 px, past the 10 px of the bands)."""
+    rad/s blended to rest at 0.5 rad/s^2 goes on for 0.25 s, 20 px, past the 10 px of the
+    bands)."""
     scenario = load_scenario(DIAGRAMS / name)
-    scenario.controller.max_acceleration = [0.5, 0.25]
+    scenario.controller.max_acceleration = bound
     trajectory = simulate(scenario, until_settled=True)
     summary = summarize(trajectory, scenario)
-    assert summary["peak_commanded_acceleration_rotation"] <= 0.5 + 1e-9
-    assert summary["peak_commanded_acceleration_translation"] <= 0.25 + 1e-9
+    assert summary["peak_commanded_acceleration_rotation"] <= bound[0] + 1e-9
+    assert summary["peak_commanded_acceleration_translation"] <= bound[1] + 1e-9
     assert summary["fov_kept"] and summary["min_margin_px"] > 0
     assert summary["converged"]
     assert summary["ticks"]["S3"] > 0  # the backward motion came, blended
-    # Against the same run without the bound: far smaller accelerations, no more switches.
+    # Against the same run without a bound: far smaller accelerations, no more switches.
     unbounded = load_scenario(DIAGRAMS / name)
+    unbounded.controller.max_acceleration = None
     free = summarize(simulate(unbounded, until_settled=True), unbounded)
     assert free["peak_commanded_acceleration_rotation"] > 4.0
     assert summary["switches"] <= free["switches"] + 2

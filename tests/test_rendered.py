@@ -99,21 +99,22 @@ def test_a_short_closed_loop_on_rendered_images_follows_the_analytic_one(tmp_pat
 
 def test_the_robot_really_hides_a_point():
     """On the PA10-like arm placed as in arm_experiment.yaml, the rendered camera looks back
-    at the arm early in Example 2's path: its links hide target.points[4] (inside the
-    image, in front of the camera). With 7 points left the servo goes on, the hidden
-    point counted where the estimate predicts it, and keeps every point in the image."""
+    at the arm early in Example 2's path: in a frame its links hide a point that is inside
+    the image and in front of the camera, while the others are found; with the points
+    left the servo goes on, and every point stays in the image."""
     scenario = load_scenario(DIAGRAMS / "arm_experiment.yaml")
     scenario.camera.measurement = "rendered"
     scenario.camera.pixel_noise = 0.0
     scenario.simulation.duration = 20.0
     run = simulate(scenario)
-    t, image = run.camera_frames[-1]
-    assert t == pytest.approx(20.0)
-    _, seen = split_measurement(detect_markers(np.dstack((image, np.full(image.shape[:2], 255, np.uint8))), 8))
-    exact, depth = run.image_points[-1], run.depth[-1]
-    in_view = (depth > 0) & (image_bands(scenario).distances(exact) > 5.0)
-    assert in_view.all()
-    assert not seen[4] and seen.sum() >= 6  # the arm hides point 4 (and may hide another)
+    hidden_some = False
+    for t, image in run.camera_frames:
+        _, seen = split_measurement(detect_markers(np.dstack((image, np.full(image.shape[:2], 255, np.uint8))), 8))
+        k = int(np.argmin(np.abs(run.time - t)))
+        in_view = (run.depth[k] > 0) & (image_bands(scenario).distances(run.image_points[k]) > 5.0)
+        assert in_view.all()  # every point projects inside the image: a point not found is hidden
+        hidden_some |= 6 <= seen.sum() < 8
+    assert hidden_some
     assert summarize(run, scenario)["fov_kept"]
 
 

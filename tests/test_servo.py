@@ -43,7 +43,9 @@ def _estimate(pixels, visible, r=(0.0, -0.5, 0.0), t_dir=(-1.0, 0.0, 0.0), error
 def _decide(spec, memory, estimate):
     """(mode, twist, next memory) of one control decision at time 0 on that estimate."""
     command, memory = control(spec, memory, estimate, Command.initial(spec.n, spec.history, spec.period), 0.0)
-    np.testing.assert_array_equal(command[Command.ESTIMATE : Command.ESTIMATE + Estimate.size(spec.n)], estimate)  # carried
+    np.testing.assert_array_equal(
+        command[Command.ESTIMATE : Command.ESTIMATE + Estimate.size(spec.n)], estimate
+    )  # carried
     return *Command.split(command), memory
 
 

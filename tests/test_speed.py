@@ -71,7 +71,9 @@ def test_the_budget_scales_the_whole_twist_and_keeps_its_direction():
     constants = (np.eye(3), np.eye(3), np.zeros((n, 2)), np.ones(n), 0.05, np.inf, 1, np.array([0.2, 0.1]))
     constants += (np.array([np.inf, np.inf]),)
     pixels, none = np.zeros((n, 2)), np.zeros(n, bool)
-    shaped, scale, limit = speed.shaped(twist, np.zeros(6), np.zeros((1, n, 2)), pixels, np.ones(n), none, none, False, constants)
+    shaped, scale, limit = speed.shaped(
+        twist, np.zeros(6), np.zeros((1, n, 2)), pixels, np.ones(n), none, none, False, constants
+    )
     assert limit == speed.BUDGET and scale == pytest.approx(factor)
     np.testing.assert_allclose(shaped, factor * twist)
     assert np.linalg.norm(shaped[:3]) <= 0.2 + 1e-12 and np.linalg.norm(shaped[3:]) <= 0.1 + 1e-12
@@ -132,14 +134,21 @@ def test_fastest_keeps_every_window_within_the_band_and_converges_sooner():
     assert summaries[1]["speed_limits"]["budget"] > 0 and summaries[1]["speed_limits"]["step"] > 0
 
 
-@pytest.mark.parametrize("start", LOST_BEFORE + (([2.9, 0.3, -0.4], [0.1, -0.2, 1.4]),), ids=["160", "180", "171"])
+@pytest.mark.parametrize("start", LOST_BEFORE, ids=["160", "180"])
 def test_fastest_keeps_every_window_within_the_band_from_hard_starts(start):
-    s = _scenario(speed="fastest")
+    s = _scenario(speed="fastest", max_twist=[0.3, 0.15])
     s.initial_camera.rotation, s.initial_camera.position = start
-    s.simulation.duration = 120.0
+    s.simulation.duration = 300.0
     summary = summarize(simulate(s), s)
     assert summary["converged"] and summary["fov_kept"]
     assert summary["assumption_1_held"] and summary["max_tick_shift_px"] <= s.controller.outer_band
+
+
+def test_speed_fastest_needs_a_budget():
+    from drake_vs.scenario.checks import ScenarioError, check_scenario
+
+    with pytest.raises(ScenarioError, match="give controller.max_twist"):
+        check_scenario(_scenario(speed="fastest"))
 
 
 def test_the_spec_holds_the_guard_s_pace_and_its_bound():

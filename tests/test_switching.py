@@ -121,16 +121,22 @@ def test_ibvs_recovers_a_pure_translation_to_first_order():
     assert np.abs(twist[[4, 5]]).max() < 1e-3
 
 
-def test_the_blend_takes_back_at_most_its_share_of_the_inward_motion():
-    """A point 7 px from the left side: its own motion 2 px/tick inward, the other -3
-    px/tick (outward): the other may join at 0.5 * 2 / 3 of itself; a second motion that
-    moves it inward too, or a side it is not near, bounds nothing."""
+def test_the_blend_takes_back_at_most_its_share_of_the_inward_motion_and_of_the_room():
+    """A point 7 px from the left side (in A1: no room beyond A0's edge at 10 px): its own
+    motion 2 px/tick inward, the other -3 px/tick (outward): the other may join at
+    0.5 * 2 / 3 of itself. Farther in, the room beyond the edge lets in more, a fifth of
+    it a tick, smoothly; a second motion that moves it inward bounds nothing, and deep
+    inside a side (90 px of room from top and bottom) a large motion toward it is free."""
     from drake_vs.core.switching import blend_fraction
 
     pixels, own = np.array([[7.0, 100.0]]), np.array([[2.0, 0.0]])
-    assert blend_fraction(pixels, own, np.array([[-3.0, 0.0]]), BANDS, 12.0, 0.5) == pytest.approx(1.0 / 3.0)
-    assert blend_fraction(pixels, own, np.array([[3.0, 5.0]]), BANDS, 12.0, 0.5) == 1.0
-    assert blend_fraction(pixels, own, np.array([[0.0, -9.0]]), BANDS, 12.0, 0.5) == 1.0  # far from top and bottom
+    assert blend_fraction(pixels, own, np.array([[-3.0, 0.0]]), BANDS, 0.5, 0.2) == pytest.approx(1.0 / 3.0)
+    assert blend_fraction(pixels, own, np.array([[3.0, 5.0]]), BANDS, 0.5, 0.2) == 1.0
+    assert blend_fraction(pixels, own, np.array([[0.0, -9.0]]), BANDS, 0.5, 0.2) == 1.0
+    room = blend_fraction(np.array([[15.0, 100.0]]), own, np.array([[-3.0, 0.0]]), BANDS, 0.5, 0.2)
+    assert room == pytest.approx((0.5 * 2.0 + 0.2 * 5.0) / 3.0)
+    nearer = blend_fraction(np.array([[14.0, 100.0]]), own, np.array([[-3.0, 0.0]]), BANDS, 0.5, 0.2)
+    assert nearer < room and nearer == pytest.approx((1.0 + 0.2 * 4.0) / 3.0)  # no jump at any distance
     # At a corner, both sides count: the smaller fraction.
     corner, own2 = np.array([[7.0, 7.0]]), np.array([[2.0, 4.0]])
-    assert blend_fraction(corner, own2, np.array([[-1.0, -8.0]]), BANDS, 12.0, 0.5) == pytest.approx(0.25)
+    assert blend_fraction(corner, own2, np.array([[-1.0, -8.0]]), BANDS, 0.5, 0.2) == pytest.approx(0.25)

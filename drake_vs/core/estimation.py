@@ -54,10 +54,6 @@ RANK_TOLERANCE = 1e-12  # 8-point system rank-deficient below this relative sing
 NOISE_FLOOR_PX = 1e-3  # assumed noise never below this: exact data still carries rounding
 SIGNIFICANCE = 0.01  # false-alarm probability of the chi-squared tests on the residuals
 RESTART_SIGNIFICANCE = 0.001  # the same, for abandoning a warm start (a restart costs 15 refinements)
-# The same, for a rotation alone refuted beyond what noise does by chance, as a wrong K_hat
-# refutes it (the homography is then tried): the rotation-only fit stays the estimate
-# near the goal, where the noise alone refutes it at SIGNIFICANCE.
-REFUTED_SIGNIFICANCE = 1e-9
 RESOLVED_PARALLAX = 3.0  # noise standard deviations beyond which a parallax angle shows its sign
 REFINE_ITERATIONS = 12
 
@@ -498,21 +494,19 @@ def chi2_quantile(dof: int, significance: float = SIGNIFICANCE) -> float:
 
 
 def chi2_thresholds(n: int) -> np.ndarray:
-    """The five quantiles `relative_pose` tests with, for n points: [translation
+    """The four quantiles `relative_pose` tests with, for n points: [translation
     significant (n + 2 dof), warm start abandoned (n - 5 dof, at RESTART_SIGNIFICANCE),
     rotation-only fit within the noise (2n - 3 dof), homography within the noise (2n - 8
-    dof, at RESTART_SIGNIFICANCE: the DLT is not the likeliest fit), rotation-only fit
-    refuted beyond chance (2n - 3 dof, at REFUTED_SIGNIFICANCE)]; zeros below
+    dof, at RESTART_SIGNIFICANCE: the DLT is not the likeliest fit)]; zeros below
     MIN_TRACKED_POINTS (unused)."""
     if n < MIN_TRACKED_POINTS:
-        return np.zeros(5)
+        return np.zeros(4)
     return np.array(
         (
             chi2_quantile(n + 2),
             chi2_quantile(n - 5, RESTART_SIGNIFICANCE),
             chi2_quantile(2 * n - 3),
             chi2_quantile(2 * n - 8, RESTART_SIGNIFICANCE),
-            chi2_quantile(2 * n - 3, REFUTED_SIGNIFICANCE),
         )
     )
 
@@ -620,14 +614,13 @@ def relative_pose(m, m_desired, K2, A, variance, angle_noise, chi2, has_prior, R
             t, parallax = -t, -parallax
         return _OK, rotation_log(R), t, parallax, math.sqrt(cost / n), True, R, t, cost
     if not found and not rotation_cost <= variance * chi2[2]:
-        # No essential matrix, and no rotation explains the views beyond chance: a rotation
-        # seen through a wrong K_hat, whose homography is similar to a rotation.
-        if rotation_cost > variance * chi2[4]:
-            G, homography_cost = fit_homography(m, m_desired, K2)
-            if homography_cost <= variance * chi2[3] and rotation_like(G):  # the fit's slot holds G
-                residual = math.sqrt(homography_cost / (2 * n))
-                R_homography = nearest_rotation(G)
-                return _HOMOGRAPHY, rotation_log(R_homography), zero, 0.0, residual, False, G, zero, homography_cost
+        # No essential matrix, and no rotation explains the views: a rotation seen through a
+        # wrong K_hat, whose homography is similar to a rotation.
+        G, homography_cost = fit_homography(m, m_desired, K2)
+        if homography_cost <= variance * chi2[3] and rotation_like(G):  # the fit's slot holds G
+            residual = math.sqrt(homography_cost / (2 * n))
+            R_homography = nearest_rotation(G)
+            return _HOMOGRAPHY, rotation_log(R_homography), zero, 0.0, residual, False, G, zero, homography_cost
         return _DEGENERATE, zero, zero, 0.0, 0.0, False, R, t, cost
     residual = math.sqrt(rotation_cost / (2 * n))
     return _NO_TRANSLATION, rotation_log(R_rotation), zero, 0.0, residual, found, R, t, cost

@@ -318,7 +318,9 @@ class Estimate:
             np.where((self.seen != NOT_SEEN)[:, None], self.pixels, np.nan) if self.measured is None else self.measured
         )
         predicted = np.full((n, 2), np.nan) if self.predicted is None else self.predicted
-        x[_POINTS:] = np.concatenate((np.ravel(self.pixels), depths, self.seen, np.ravel(measured), np.ravel(predicted)))
+        x[_POINTS:] = np.concatenate(
+            (np.ravel(self.pixels), depths, self.seen, np.ravel(measured), np.ravel(predicted))
+        )
         return x
 
     @staticmethod
@@ -945,7 +947,9 @@ def law_view(spec: ServoSpec, estimate: np.ndarray, command: np.ndarray, time: f
     )
     status, parallax = int(estimate[_STATUS]), float(estimate[_PARALLAX])
     motion = command[_TWIST : _TWIST + 6].copy()
-    return View(time, fresh, pixels, visible, consistent, depths, r, t_dir, t, parallax, error, status, motion, predicted)
+    return View(
+        time, fresh, pixels, visible, consistent, depths, r, t_dir, t, parallax, error, status, motion, predicted
+    )
 
 
 @numba.njit(cache=CACHE_KERNELS)

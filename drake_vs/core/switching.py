@@ -139,27 +139,32 @@ def switching_mode(pixels, m, zones, r, t_dir, bands: ImageBands, K_hat, rotatio
 
 
 @numba.njit(cache=CACHE_KERNELS)
-def blend_fraction(pixels, own, other, bands: ImageBands, margin: float, share: float) -> float:
-    """The largest fraction in [0, 1] of a second motion that may join a state's own: for
-    each point at pixels (n, 2) [px] and each image side it is within `margin` [px] of,
-    the second motion `other` (n, 2) [px] may take back at most `share` of the inward
-    motion that the state's own motion `own` (n, 2) [px] gives it there."""
+def blend_fraction(pixels, own, other, bands: ImageBands, share: float, rate: float) -> float:
+    """The largest fraction in [0, 1] of a second motion that may join a state's own, for
+    points at pixels (n, 2) [px], their motion in a tick under the state's own twist
+    `own` (n, 2) [px] and under the second one `other`: toward each image side, the second
+    motion may move a point at most `share` of the inward motion its own gives it there,
+    plus `rate` of the room it has beyond A0's edge on that side (a point in A1 has none).
+    The bound grows with the room, so that the fraction changes smoothly as a point
+    nears A0's edge: a point on it cannot be pushed out by the second motion alone, and
+    one deep in A0 bounds nothing."""
     fraction = 1.0
+    edge = a0_edge(bands)
     for i in range(pixels.shape[0]):
         u, v = pixels[i, 0], pixels[i, 1]
-        # each near side: its inward direction's (u, v) components
-        for near, nu, nv in (
-            (u < margin, 1.0, 0.0),
-            (u > bands.width - margin, -1.0, 0.0),
-            (v < margin, 0.0, 1.0),
-            (v > bands.height - margin, 0.0, -1.0),
+        # each side: the point's distance to it, and its inward direction's (u, v) components
+        for distance, nu, nv in (
+            (u, 1.0, 0.0),
+            (bands.width - u, -1.0, 0.0),
+            (v, 0.0, 1.0),
+            (bands.height - v, 0.0, -1.0),
         ):
-            if not near:
+            taken = -(other[i, 0] * nu + other[i, 1] * nv)
+            if taken <= 0.0:
                 continue
             inward = own[i, 0] * nu + own[i, 1] * nv
-            taken = -(other[i, 0] * nu + other[i, 1] * nv)
-            if taken > 0.0:
-                fraction = min(fraction, max(share * inward, 0.0) / taken)
+            allowed = share * max(inward, 0.0) + rate * max(distance - edge, 0.0)
+            fraction = min(fraction, allowed / taken)
     return fraction
 
 

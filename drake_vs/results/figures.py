@@ -135,8 +135,7 @@ def draw_velocities(axes, trajectory, settle_time: float = 0.0) -> None:
     """The commanded twist's six components over time, camera frame C (Figs. 2-3 (b), (c)):
     v_x, v_y, v_z [m/s] on the second-last axes and omega_x, omega_y, omega_z [rad/s] on
     the last; on a first one, if given, the state at each tick as a strip (shown_states).
-    A law that commands no rotation (S2T, S3) or no translation (S2R) draws those
-    components at zero; S3 backs off along the optical axis, v_z < 0."""
+    Signed, as commanded: backing off along the optical axis (S3) is v_z < 0."""
     tr = trajectory
     *strip, v_ax, omega_ax = axes
     if strip:
@@ -161,7 +160,7 @@ def start_title(scenario) -> str:
     theta = ", ".join(f"{np.degrees(a):.0f}".replace("-", "−") for a in start.rotation)
     c = ", ".join(f"{100 * x:.0f}".replace("-", "−") for x in start.position)
     robot = scenario.robot
-    carrier = "" if robot is None else f", on the arm {robot.model_instance}" if robot.model_instance else ", on an arm"
+    carrier = "" if robot is None else f", on the {robot.model_instance} arm" if robot.model_instance else ", on an arm"
     return f"{scenario.controller.law} law from θ = [{theta}]°, c = [{c}] cm{carrier}"
 
 

@@ -194,7 +194,12 @@ def format_summary(summary: dict) -> str:
 def _speed_line(s: dict) -> str:
     """What set the speed of the twists: the law, the guard of assumption 1 (and its least
     factor), the budget, speed fastest's step."""
-    said = {"law": "the law's own", "guard": "the guard of assumption 1", "budget": "the budget", "step": "fastest's step"}
+    said = {
+        "law": "the law's own",
+        "guard": "the guard of assumption 1",
+        "budget": "the budget",
+        "step": "fastest's step",
+    }
     counts = [f"{said[name]} {count}" for name, count in s["speed_limits"].items() if count]
     line = f"ticks per speed set by: {', '.join(counts) or 'none'}"
     if s["guard_ticks"]:

@@ -42,8 +42,9 @@ MOTION_COLUMNS = (
     "wall_time_per_tick",
 )
 # How the run ended (the last tick's Mode), and the guard of assumption 1 (core.speed):
-# the ticks it set the twist's factor, and its least factor there (1: it never acted).
-GUARD_COLUMNS = ("end_mode", "guard_ticks", "least_guard_factor")
+# the ticks it set the twist's factor, its least factor there (1: it never acted), and a
+# point's largest motion over the latency and one tick on the true image [px].
+GUARD_COLUMNS = ("end_mode", "guard_ticks", "least_guard_factor", "max_latency_shift_px")
 COLUMNS = (
     ["trial", "law", *DIMENSIONS, "start_angle_deg", "start_distance"]
     + ["fov_kept", "converged", "time_to_converge", "min_margin_px", "path_ratio", "max_distance_to_target"]

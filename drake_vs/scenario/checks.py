@@ -45,8 +45,8 @@ from drake_vs.scenario.quantities import (
 from drake_vs.scenario.schema import (
     IMAGE_ERRORS,
     MEASUREMENTS,
-    SPEEDS,
     PA10_URL,
+    SPEEDS,
     STANDARD_GRAVITY,
     GainsConfig,
     RobotConfig,
@@ -340,6 +340,10 @@ def check_scenario(s: Scenario) -> None:
         raise ScenarioError(f"controller.max_twist must be [rad/s, m/s], both positive, got {ctl.max_twist}")
     if ctl.speed not in SPEEDS:
         raise ScenarioError(f"controller.speed must be one of {', '.join(SPEEDS)}, got {ctl.speed!r}")
+    if ctl.speed == "fastest" and ctl.max_twist is None:
+        raise ScenarioError(
+            "controller.speed fastest runs as fast as the budget allows: give controller.max_twist [rad/s, m/s]"
+        )
     for f in dataclasses.fields(GainsConfig):
         if getattr(ctl.gains, f.name) <= 0:
             raise ScenarioError(f"controller.gains.{f.name} must be positive")

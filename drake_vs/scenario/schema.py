@@ -146,11 +146,12 @@ class ControllerKeys:
     # this much per second, so that a switch blends over a few ticks; null: no bound.
     max_acceleration: list[float] | None = field(default_factory=lambda: list(DEFAULT_MAX_ACCELERATION))
     # The budget of every law's twist, [rad/s, m/s]: |omega| and |v| at most this, the
-    # whole twist scaled (its direction kept); default: no bound (vpc: VPC_MAX_TWIST).
+    # whole twist scaled (its direction kept); default: no bound (vpc's plan: [0.2, 0.1]).
     max_twist: list[float] | None = None
     # paper: the law's own twist, slowed only by the guard and the budget; fastest: the
     # law's twist scaled, at each tick, by the largest factor the guard and the budget
-    # allow, with no tick covering more than a fifth of the image error left (core.speed).
+    # allow, with no tick covering more than a fifth of the image error left (core.speed;
+    # it needs max_twist: far from the target, the image barely moves at any speed).
     speed: str = "paper"
     # Assumption 1 enforced on every twist: scaled so that no point in view moves more
     # than the outer band (less three standard deviations of the assumed pixel noise and

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from drake_vs.scenario.files import ScenarioError
 
-KINDS = ("scenario", "sweep", "benchmark")
+KINDS = ("scenario", "sweep", "benchmark")  # and "tuned": a benchmark's tuned speeds, listed with none
 
 
 def shipped_files() -> Path:
@@ -17,9 +17,12 @@ def shipped_files() -> Path:
 
 
 def kind_of(text: str) -> str:
-    """What a shipped file is, from its top-level keys: a benchmark (tasks), a sweep (base), or a scenario."""
+    """What a shipped file is, from its top-level keys: a benchmark (tasks), a sweep (base),
+    a benchmark's tuned speeds (laws alone), or a scenario."""
     if re.search(r"^tasks:", text, re.MULTILINE):
         return "benchmark"
+    if re.search(r"^laws:", text, re.MULTILINE) and not re.search(r"^base:", text, re.MULTILINE):
+        return "tuned"
     return "sweep" if re.search(r"^base:", text, re.MULTILINE) else "scenario"
 
 

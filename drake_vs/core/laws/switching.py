@@ -18,8 +18,8 @@ from drake_vs.core.camera import border_distance, normalize_visible
 from drake_vs.core.estimation import EstimateStatus
 from drake_vs.core.law import Law, View
 from drake_vs.core.prediction import ahead
-from drake_vs.core.speed import tick_motion
 from drake_vs.core.servo import COMMAND, ESTIMATE, brought_forward, command_vector, settled, shape_command
+from drake_vs.core.speed import tick_motion
 from drake_vs.core.switching import (
     S1,
     S2R,
@@ -121,13 +121,15 @@ def _memory_vector(state, held, retreat, last_margin, zones, given_up) -> np.nda
 
 def constants(spec, p: SwitchingParams) -> tuple:
     """What the compiled step takes besides the view: the spec's intrinsics estimate, goal
-    view, bands, gains and acceleration bound, and Table I's constants."""
+    view, bands, gains and acceleration bound; the period [s], the guard's pace [px a
+    tick], the fit's gate [px] (a seen point farther from its prediction is suspect); and
+    Table I's constants."""
     spec_part = (spec.K_hat, spec.K_hat_inv, spec.m_desired, spec.depths_desired, spec._bands, spec._gains)
     return (
         *spec_part,
         spec._max_acceleration,
         spec.period,
-        -spec.pace if spec.fastest else spec.pace,
+        spec.pace,
         spec.gates[1],
         p.rotation_threshold,
         p.hysteresis,
@@ -137,25 +139,27 @@ def constants(spec, p: SwitchingParams) -> tuple:
     )
 
 
-REENTRY = True
-BLEND = True
+# A blended S2 state's other component may take back at most this share of the inward
+# motion its own gives each point (at the estimated depths): the points outside A0 still
+# move toward it with a depth off by up to 1 / (1 - share), a factor of 2 ...
 BLEND_SHARE = 0.5
+# ... and move a point toward a side by at most this fraction of its room beyond A0's edge
+# in a tick: a point nears the edge no faster than that room shrinks by a fifth a tick.
+BLEND_RATE = 0.2
 
 
 @numba.njit(cache=CACHE_KERNELS)
 def back_in_bands(pixels, depths, fallback_depths, twist, ticks, period, pace, edge, bands, K_hat, K_hat_inv) -> bool:
-    """Whether the twist [omega; v] (frame C), sent for `ticks` ticks of `period` [s] as
-    the core sends it (its fastest point at most `pace` px a tick, the guard's; at that
-    pace with speed fastest, pace then negative), carries a point at pixels (n, 2) [px]
-    (depths (n,) [m], fallback_depths where unknown) nearer the border than `edge` [px],
-    to first order."""
+    """Whether the law's twist [omega; v] (frame C), held for `ticks` ticks of `period` [s]
+    with its fastest point at most `pace` px a tick (the guard's), carries a point at
+    pixels (n, 2) [px] (depths (n,) [m], fallback_depths where unknown) nearer the border
+    than `edge` [px], to first order. The law's own twist, whatever the speed: speed
+    fastest runs the same way, faster, and switches where the paper's speed would."""
     motion = tick_motion(pixels, depths, fallback_depths, twist, period, K_hat, K_hat_inv)
     fastest = 0.0
     for i in range(motion.shape[0]):
         fastest = max(fastest, math.sqrt(motion[i, 0] ** 2 + motion[i, 1] ** 2))
-    scale = float(ticks)
-    if fastest > 0.0 and (pace < 0.0 or fastest > pace):
-        scale *= abs(pace) / fastest
+    scale = float(ticks) * (min(1.0, pace / fastest) if fastest > 0.0 else 1.0)
     return bool((border_distance(pixels + scale * motion, bands.width, bands.height) < edge).any())
 
 
@@ -166,8 +170,11 @@ def step(spec, p: SwitchingParams, view: View, memory: np.ndarray):
 
 
 @numba.njit(cache=CACHE_KERNELS)
-def _step(memory, fresh, pixels, visible, consistent, depths, predicted, r, t_dir, parallax, error, status, motion, constants):
-    K_hat, K_hat_inv, m_desired, depths_desired, bands, gains, max_acceleration, period, pace, suspect_px = constants[:10]
+def _step(
+    memory, fresh, pixels, visible, consistent, depths, predicted, r, t_dir, parallax, error, status, motion, constants
+):
+    K_hat, K_hat_inv, m_desired, depths_desired, bands, gains, max_acceleration = constants[:7]
+    period, pace, suspect_px = constants[7:10]
     rotation_threshold, hysteresis, dwell_ticks, retreat_ticks, terminal_error = constants[10:]
     bands = ImageBands(bands[0], bands[1], bands[2], bands[3])
     gains = Gains(gains[0], gains[1], gains[2], gains[3])
@@ -214,7 +221,7 @@ def _step(memory, fresh, pixels, visible, consistent, depths, predicted, r, t_di
         if state != last_state and relaxes and held < dwell_ticks:
             state = last_state
         at = seen_ahead[visible], depths[visible], depths_desired[visible]
-        if REENTRY and state != last_state and restriction(state) < restriction(last_state):
+        if state != last_state and restriction(state) < restriction(last_state):
             relaxed = pose_twist(state, r, t_dir, parallax, error, gains)
             edge = a0_edge(bands) if state == S1 else bands.outer
             if back_in_bands(*at, relaxed, dwell_ticks, period, pace, edge, bands, K_hat, K_hat_inv):
@@ -224,13 +231,13 @@ def _step(memory, fresh, pixels, visible, consistent, depths, predicted, r, t_di
             mode = _TERMINAL
             m = normalize_visible(pixels, consistent, K_hat_inv)
             twist = ibvs_twist(m, m_desired[consistent], depths_desired[consistent], gains.image)
-        elif BLEND and (state == S2R or state == S2T):
+        elif state == S2R or state == S2T:
             own = pose_twist(state, r, t_dir, parallax, error, gains)
             other = pose_twist(S2T if state == S2R else S2R, r, t_dir, parallax, error, gains)
             pixels_at, depths_at, fallback = at
-            by_own = tick_motion(pixels_at, depths_at, fallback, own, 1.0, K_hat, K_hat_inv)
-            by_other = tick_motion(pixels_at, depths_at, fallback, other, 1.0, K_hat, K_hat_inv)
-            share = blend_fraction(pixels_at, by_own, by_other, bands, a0_edge(bands) + hysteresis, BLEND_SHARE)
+            by_own = tick_motion(pixels_at, depths_at, fallback, own, period, K_hat, K_hat_inv)
+            by_other = tick_motion(pixels_at, depths_at, fallback, other, period, K_hat, K_hat_inv)
+            share = blend_fraction(pixels_at, by_own, by_other, bands, BLEND_SHARE, BLEND_RATE)
             twist = own + share * other
         else:
             twist = pose_twist(state, r, t_dir, parallax, error, gains)
@@ -243,7 +250,9 @@ def tick(spec, p: SwitchingParams, memory, estimate, command, time, told):
     """servo.control's view, step, settled, command vector and shaping in one kernel: the
     same values (a test replays both)."""
     shaping = (spec.fastest, *spec._shape_constants)
-    return _tick(memory, estimate, command, time, told, spec._view_constants, constants(spec, p), spec.stop_threshold, shaping)
+    return _tick(
+        memory, estimate, command, time, told, spec._view_constants, constants(spec, p), spec.stop_threshold, shaping
+    )
 
 
 @numba.njit(cache=CACHE_KERNELS)
@@ -256,7 +265,9 @@ def _tick(memory, estimate, command, time, told, view_constants, constants, stop
     mode, twist, memory = _step(memory, *seen, parallax, error, status, motion, constants)
     result = command_vector(settled(mode, error, stop_threshold), twist, estimate, time, command)
     fastest, shape_constants, width, height = shaping
-    shape_command(result, told, fastest, estimate, command, (pixels, depths, fresh, time), shape_constants, width, height)
+    shape_command(
+        result, told, fastest, estimate, command, (pixels, depths, fresh, time), shape_constants, width, height
+    )
     return result, memory
 
 

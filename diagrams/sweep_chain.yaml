@@ -1,0 +1,18 @@
+# The guarantee under a real camera's whole chain at once: 0.1 s of latency, 10 % of the
+# frames lost, 2 % wrong matches and 0.25 px of noise, on 1,000 random starts of the
+# global sweep's draws; the switching law, its guard of assumption 1 on. Each run may take
+# 600 s (the report's times say how many converged within 300 s). sweep_chain_unseen.yaml
+# is the same on another seed's starts.
+base: example2_noise.yaml
+trials: 1000
+seed: 0
+laws: [switching]
+duration: 600
+settle_time: 20.0            # s: converged this long, so that the final errors show where it settles
+latency: [0.1]               # s
+frame_drop: [0.1]
+outliers: [0.02]
+start:
+  max_angle_deg: 180
+  distance: [0.5, 2.0]
+  lateral: 0.1

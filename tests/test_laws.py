@@ -45,7 +45,8 @@ def test_the_layout_generates_the_offsets_the_logged_vectors_have():
     fixed = {"status": 0, "r": 1, "t_dir": 4, "image_error": 9, "has_fit": 10, "fit_R": 11, "exposure": 24, "t": 27}
     assert {name: getattr(ESTIMATE, name).fixed for name in fixed} == fixed
     assert ESTIMATE.seen.slice(8) == slice(30 + 3 * 8, 30 + 4 * 8)
-    assert Estimate.size(8) == ESTIMATE.size(8) == 30 + 6 * 8 and ESTIMATE.points(ESTIMATE.size(12)) == 12
+    assert ESTIMATE.predicted.slice(8) == slice(30 + 6 * 8, 30 + 8 * 8)  # appended: older offsets stay
+    assert Estimate.size(8) == ESTIMATE.size(8) == 30 + 8 * 8 and ESTIMATE.points(ESTIMATE.size(12)) == 12
     assert (COMMAND.twist.fixed, COMMAND.mode.fixed, COMMAND.estimate.fixed) == (0, 6, 7)
     assert COMMAND.scale.slice(8).start == 7 + Estimate.size(8)  # the twist's scaling after the estimate
     assert Command.size(8, 10) == 7 + Estimate.size(8) + 2 + 1 + 6 * 9

@@ -99,7 +99,7 @@ def test_a_short_closed_loop_on_rendered_images_follows_the_analytic_one(tmp_pat
 
 def test_the_robot_really_hides_a_point():
     """On the PA10-like arm placed as in arm_experiment.yaml, the rendered camera looks back
-    at the arm early in Example 2's path: in a frame its links hide a point that is inside
+    at the arm early in Example 2's path: at some ticks its links hide a point that is inside
     the image and in front of the camera, while the others are found; with the points
     left the servo goes on, and every point stays in the image."""
     scenario = load_scenario(DIAGRAMS / "arm_experiment.yaml")
@@ -107,14 +107,11 @@ def test_the_robot_really_hides_a_point():
     scenario.camera.pixel_noise = 0.0
     scenario.simulation.duration = 20.0
     run = simulate(scenario)
-    hidden_some = False
-    for t, image in run.camera_frames:
-        _, seen = split_measurement(detect_markers(np.dstack((image, np.full(image.shape[:2], 255, np.uint8))), 8))
-        k = int(np.argmin(np.abs(run.time - t)))
-        in_view = (run.depth[k] > 0) & (image_bands(scenario).distances(run.image_points[k]) > 5.0)
-        assert in_view.all()  # every point projects inside the image: a point not found is hidden
-        hidden_some |= 6 <= seen.sum() < 8
-    assert hidden_some
+    distances = image_bands(scenario).distances(run.image_points.reshape(-1, 2)).reshape(run.depth.shape)
+    in_view = (run.depth > 0) & (distances > 5.0)
+    assert in_view.all()  # every point projects inside the image: a point not found is hidden
+    hidden = (run.point_status == 0).sum(axis=1)  # no frame drops, no latency: the frame of the tick
+    assert ((1 <= hidden) & (hidden <= 2)).any() and hidden.max() <= 2
     assert summarize(run, scenario)["fov_kept"]
 
 

@@ -1,5 +1,5 @@
 # Each law's speed, chosen by drake-vs-benchmark --tune (drake_vs.tuning states the rule).
-# Made by `drake-vs-benchmark benchmark --tune --out tune_full`.
+# Made by `drake-vs-benchmark benchmark --tune --out results/tuning`.
 laws:
   cbf:
     speed: fastest

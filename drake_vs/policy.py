@@ -216,6 +216,16 @@ def load_policy(reference: str):
     return policy
 
 
+def policy_file(reference: str) -> Path | None:
+    """The file a loaded policy's code was read from: its file.py, or its module's file
+    (None for a module without one)."""
+    module_name = reference.rpartition(":")[0]
+    if module_name.endswith(".py"):
+        return Path(module_name)
+    file = getattr(sys.modules.get(module_name), "__file__", None)
+    return Path(file) if file else None
+
+
 def policy_reference(text: str, folder: Path) -> str:
     """A policy "module:callable", or "file.py:callable" with the file made absolute
     (relative to folder)."""

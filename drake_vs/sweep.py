@@ -10,7 +10,9 @@ import contextlib
 import dataclasses
 import fcntl
 import functools
+import hashlib
 import itertools
+import json
 import math
 import os
 from concurrent.futures import FIRST_COMPLETED, wait
@@ -28,10 +30,18 @@ from drake_vs.core.laws import NAMES
 from drake_vs.core.laws.partitioned import PartitionedConfig
 from drake_vs.core.rotation import rotation_from_exponential
 from drake_vs.diagram import simulate
-from drake_vs.policy import POLICY, load_policy, policy_reference, run_policy
+from drake_vs.policy import POLICY, load_policy, policy_file, policy_reference, run_policy
 from drake_vs.results.report import write_report
 from drake_vs.results.summary import summarize
-from drake_vs.results.table import DIMENSIONS, GUARD_COLUMNS, MOTION_COLUMNS, GrowingTable, read_table, row_key
+from drake_vs.results.table import (
+    DIMENSIONS,
+    GUARD_COLUMNS,
+    MOTION_COLUMNS,
+    GrowingTable,
+    check_row,
+    read_table,
+    row_key,
+)
 from drake_vs.results.writing import write_file_atomically
 from drake_vs.scenario.checks import (
     MAX_HAND_EYE_ROTATION,
@@ -507,12 +517,57 @@ LOCK = ".lock"
 
 
 def resolved_sweep_text(sweep: SweepConfig, bases: dict[str, Scenario]) -> str:
-    """The sweep as run: its settings and its bases' content (load_sweep; not file names
-    but the robots' names). A table is resumed only by the sweep whose text this is."""
+    """The sweep as run: its settings, its bases' content (load_sweep; not file names
+    but the robots' names) and the content hash of each user file its trials run
+    (user_files). A table is resumed only by the sweep whose text this is."""
     text = "# sweep\n" + yaml_dump_typed(dataclasses.replace(sweep, base=""))
     if list(bases) == [""]:
-        return text + "# base\n" + yaml_dump_typed(bases[""])
-    return text + "".join(f"# base with robots: {name}\n" + yaml_dump_typed(b) for name, b in bases.items())
+        text += "# base\n" + yaml_dump_typed(bases[""])
+    else:
+        text += "".join(f"# base with robots: {name}\n" + yaml_dump_typed(b) for name, b in bases.items())
+    return text + "".join(f"# file {file_digest(path)} {json.dumps(path)}\n" for path in user_files(sweep, bases))
+
+
+def user_files(sweep: SweepConfig, bases: dict[str, Scenario]) -> list[str]:
+    """The user's Python files that the trials run: the policy's and each base's
+    controller.law_file."""
+    files = {b.controller.law_file for b in bases.values() if b.controller.law_file}
+    files.add(policy_file(sweep.policy) if sweep.policy else None)
+    return sorted(str(file) for file in files if file)
+
+
+def file_digest(path: str) -> str:
+    """The SHA-256 of a file's content; ScenarioError if it cannot be read."""
+    digest = hashlib.sha256()
+    try:
+        with open(regular_file(path, "a file the trials run"), "rb") as f:
+            for chunk in iter(lambda: f.read(2**20), b""):
+                digest.update(chunk)
+    except OSError as e:
+        raise ScenarioError(f"{path}: cannot read a file the trials run: {e.strerror}") from None
+    return digest.hexdigest()
+
+
+def file_digests(resolved_text: str) -> dict[str, str]:
+    """{path: SHA-256} of the user files a resolved sweep's text records."""
+    found = {}
+    for line in resolved_text.splitlines():
+        if line.startswith("# file "):
+            digest, _, path = line.removeprefix("# file ").partition(" ")
+            with contextlib.suppress(ValueError):
+                found[json.loads(path)] = digest
+    return found
+
+
+def _check_files(recorded: bytes, resolved_text: str, out_dir: Path) -> None:
+    """ScenarioError naming a user file whose content is not the one the recorded sweep
+    (its resolved_sweep.yaml) ran."""
+    before = file_digests(recorded.decode(errors="replace"))
+    for path, digest in file_digests(resolved_text).items():
+        if before.get(path, digest) != digest:
+            raise ScenarioError(
+                f"{path} has changed since the sweep in {out_dir} started; restore it or use another --out"
+            )
 
 
 def _same_sweep(recorded: bytes, resolved_text: str) -> bool:
@@ -525,9 +580,9 @@ def _same_sweep(recorded: bytes, resolved_text: str) -> bool:
         sweep_text, _, base_text = recorded.decode().removeprefix("# sweep\n").partition("# base\n")
         sweep = yaml_load_typed(schema=SweepConfig, data=sweep_text)
         base = yaml_load_typed(schema=Scenario, data=base_text)
-    except Exception:  # anything that does not read as a sweep is another one
+        return resolved_sweep_text(with_base_values(sweep, base), {"": base}) == resolved_text
+    except Exception:  # anything that does not read as a sweep (or names a file gone) is another one
         return False
-    return resolved_sweep_text(with_base_values(sweep, base), {"": base}) == resolved_text
 
 
 def check_sweep(sweep_path, out_dir, text: str | None = None) -> tuple[SweepConfig, dict[str, Scenario]]:
@@ -545,6 +600,7 @@ def check_sweep(sweep_path, out_dir, text: str | None = None) -> tuple[SweepConf
     if table.exists():
         if not resolved.exists():
             raise ScenarioError(f"{table} has no {RESOLVED_SWEEP} beside it; use another --out")
+        _check_files(resolved.read_bytes(), resolved_text, out_dir)
         if not _same_sweep(resolved.read_bytes(), resolved_text):
             raise ScenarioError(f"{table} holds another sweep's trials (see {resolved}); use another --out")
     for number, row in enumerate(rows, start=2):
@@ -598,6 +654,8 @@ def check_sweep_folder(out_dir: Path, resolved_text: str) -> None:
         raise ScenarioError(f"{out_dir / LOCK} is not a sweep's lock (it holds data); use another --out")
     if not (out_dir / "results.csv").exists():
         resolved = out_dir / RESOLVED_SWEEP
+        if resolved.is_file():
+            _check_files(resolved.read_bytes(), resolved_text, out_dir)
         if resolved.is_file() and not _same_sweep(resolved.read_bytes(), resolved_text):
             raise ScenarioError(f"{resolved} is another sweep's, and there is no table beside it; use another --out")
         for name in ("report.md", "figures"):
@@ -666,13 +724,15 @@ def run_sweep(sweep_path, out_dir, executor, limit=None, progress=None, command=
     with sweep_lock(out_dir):
         sweep, bases = check_sweep(sweep_path, out_dir)  # again, now that no other sweep can write
         path = out_dir / "results.csv"
-        write_file_atomically(out_dir / RESOLVED_SWEEP, lambda f: f.write(resolved_sweep_text(sweep, bases)))
+        resolved_text = resolved_sweep_text(sweep, bases)
+        write_file_atomically(out_dir / RESOLVED_SWEEP, lambda f: f.write(resolved_text))
+        files = file_digests(resolved_text)
         todo = trials(sweep, limit)
         belongs = lambda key: _position(sweep, key) is not None  # noqa: E731
         with GrowingTable(path, belongs) as table:
             missing = [t for t in todo if t.key not in table.rows]
             base_texts = {name: yaml_dump_typed(base) for name, base in bases.items()}
-            futures = {executor.submit(run_trial_of_text, base_texts[t.robot], sweep, t): t for t in missing}
+            futures = {executor.submit(run_trial_of_text, base_texts[t.robot], sweep, t, files): t for t in missing}
             done = len(todo) - len(missing)
             if progress:
                 progress(done, len(todo))
@@ -692,10 +752,14 @@ def _base(text: str) -> Scenario:
     return scenario_from_yaml(text)
 
 
-def run_trial_of_text(base_text: str, sweep: SweepConfig, trial: Trial) -> dict:
+def run_trial_of_text(base_text: str, sweep: SweepConfig, trial: Trial, files: dict | None = None) -> dict:
     """run_trial on the trial's base scenario (its robot's) given as its YAML
     (yaml_dump_typed), as run_sweep sends it to the workers: a few kB, parsed once a
-    worker, not at every trial."""
+    worker, not at every trial. `files` ({path: SHA-256}, file_digests) are the user
+    files as the sweep started: one changed since is a ScenarioError."""
+    for path, digest in (files or {}).items():
+        if file_digest(path) != digest:
+            raise ScenarioError(f"{path} has changed since the sweep started")
     return run_trial(_base(base_text), sweep, trial)
 
 
@@ -710,10 +774,12 @@ def _as_completed(futures, health):
 
 
 def _result(future, trial: Trial, health) -> dict:
-    """A finished trial's row; its failure as one ScenarioError (the executor's health
-    first: a lost cluster is the cause, not the trial)."""
+    """A finished trial's row, checked as the table reads it back (check_row); its
+    failure, or a row the table would not read (a value beyond any float), as one
+    ScenarioError (the executor's health first: a lost cluster is the cause, not the
+    trial)."""
     try:
-        return future.result()
+        row = future.result()
     except ScenarioError as e:
         raise ScenarioError(f"trial {trial.index} ({trial.law}): {e}") from None
     except Exception as e:  # a worker killed, a cluster lost, or a fault: each stops the sweep
@@ -721,3 +787,8 @@ def _result(future, trial: Trial, health) -> dict:
             health()
         what = " ".join(str(e).split()) or "no message"
         raise ScenarioError(f"trial {trial.index} ({trial.law}) failed: {type(e).__name__}: {what}") from None
+    try:
+        check_row(row)
+    except ValueError as e:  # not appended: the table stays one that resumes
+        raise ScenarioError(f"trial {trial.index} ({trial.law}): its row cannot be recorded: {e}") from None
+    return row

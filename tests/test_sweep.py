@@ -1,13 +1,15 @@
 """Monte Carlo sweeps: the sampler, the perturbations, resuming, and Dask against processes."""
 
 import csv
+import math
 import subprocess
 import sys
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 import numpy as np
 import pytest
 from conftest import DIAGRAMS, ROOT
+from pydrake.common.yaml import yaml_dump_typed
 
 from drake_vs.core.camera import project
 from drake_vs.core.switching import Mode
@@ -15,8 +17,9 @@ from drake_vs.diagram import simulate
 from drake_vs.results.report import leaders, markdown_table
 from drake_vs.results.table import COLUMNS, EARLIER_COLUMNS, read_table
 from drake_vs.scenario import servo_spec
+from drake_vs.scenario.checks import ScenarioError
 from drake_vs.scenario.quantities import image_bands, intrinsics_estimate, target_points, true_intrinsics
-from drake_vs.sweep import Trial, load_sweep, run_sweep, run_trial, sample_start, trial_scenario
+from drake_vs.sweep import Trial, load_sweep, run_sweep, run_trial, run_trial_of_text, sample_start, trial_scenario
 
 SMALL_SWEEP = f"""
 base: {DIAGRAMS / "example2.yaml"}
@@ -140,6 +143,66 @@ def test_the_sweep_command_writes_the_table_and_the_report(small_sweep, tmp_path
     assert "| switching |" in report and "| pbvs |" in report
     assert (out / "figures" / "outcomes.png").exists()
     assert "100%" in result.stderr  # the progress bar
+
+
+def test_a_policy_or_law_file_changed_since_the_sweep_started_is_refused_naming_it(tmp_path):
+    law = tmp_path / "saturated_ibvs.py"
+    law.write_text((DIAGRAMS / "saturated_ibvs.py").read_text())
+    (tmp_path / "own_law.yaml").write_text((DIAGRAMS / "own_law.yaml").read_text())
+    policy = tmp_path / "still.py"
+    policy.write_text("def p(obs):\n    return [0.0] * 6\n")
+    sweep = tmp_path / "sweep.yaml"
+    sweep.write_text("base: own_law.yaml\ntrials: 1\nlaws: [saturated_ibvs, policy]\npolicy: still.py:p\nduration: 1\n")
+    out = tmp_path / "out"
+    with ProcessPoolExecutor(2) as executor:
+        table = run_sweep(sweep, out, executor)
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    for file in (law, policy):
+        text = file.read_text()
+        file.write_text(text + "# edited\n")
+        result = subprocess.run(
+            [sys.executable, str(ROOT / "diagrams" / "sweep.py"), str(sweep), "--out", str(out)],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
+        assert f"{file} has changed since the sweep in {out} started" in result.stderr, result.stderr
+        file.write_text(text)
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before
+    # A worker checks them too: one changed after the checks stops the sweep at its next trial.
+    loaded, bases = load_sweep(sweep)
+    files = {str(policy): "0" * 64}
+    with pytest.raises(ScenarioError, match=f"{policy} has changed since the sweep started"):
+        run_trial_of_text(yaml_dump_typed(bases[""]), loaded, Trial(0, "policy"), files)
+    with ProcessPoolExecutor(2) as executor:  # both as they were: it resumes, nothing to run
+        assert len(read_table(run_sweep(sweep, out, executor))) == len(read_table(table)) == 2
+
+
+def test_a_trial_whose_row_the_table_would_refuse_stops_the_sweep_and_the_rest_resumes(tmp_path, monkeypatch):
+    # A twist of 1e300 can leave a figure of the run beyond any float: such a row is not
+    # appended (the table would refuse it at every resume), the sweep stops in one line.
+    from drake_vs import sweep as sweep_module
+
+    path = tmp_path / "sweep.yaml"
+    path.write_text(f"base: {DIAGRAMS / 'example2.yaml'}\ntrials: 3\nseed: 3\nlaws: [pbvs]\nduration: 2\n")
+    real = sweep_module.run_trial
+
+    def beyond_any_float(base, sweep, trial):
+        row = real(base, sweep, trial)
+        return row | {"final_position_error": math.inf} if trial.index == 1 else row
+
+    monkeypatch.setattr(sweep_module, "run_trial", beyond_any_float)
+    out = tmp_path / "out"
+    with ThreadPoolExecutor(1) as executor, pytest.raises(ScenarioError) as error:
+        run_sweep(path, out, executor)
+    assert str(error.value) == (
+        "trial 1 (pbvs): its row cannot be recorded: final_position_error is inf, not a finite number"
+    )
+    assert [row["trial"] for row in read_table(out / "results.csv")] == ["0"]
+    monkeypatch.undo()
+    with ThreadPoolExecutor(1) as executor:
+        assert [row["trial"] for row in read_table(run_sweep(path, out, executor))] == ["0", "1", "2"]
 
 
 ARM_BASE = f"base: {DIAGRAMS / 'arm7_example2.yaml'}\n"

@@ -125,6 +125,14 @@ def _check_value(name: str, text: str) -> None:
             raise ValueError(f"{name} is {text}, not a finite number")
 
 
+def check_row(row: dict) -> None:
+    """Raises ValueError unless the row (values as a sweep makes them), as the table
+    writes it, is one read_table reads back."""
+    for name in COLUMNS:
+        value = row[name]
+        _check_value(name, "" if value is None else str(value))  # as csv.DictWriter writes it
+
+
 def row_key(row: dict) -> tuple:
     """The Trial.key of a row read back from the table (all values as text)."""
     dimensions = (

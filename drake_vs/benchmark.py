@@ -391,6 +391,10 @@ def check_benchmark(bench_path, out, quick=False, laws=None, policy="", tune=Fal
         found = tuning_parts(bench, bench_path.parent, laws)
     else:
         found = parts(bench, bench_path.parent, quick, laws, policy)
+    if quick and not found:
+        raise ScenarioError(
+            f"{bench_path}: --quick selects no run: its quick section names the tasks and random_starts it runs"
+        )
     check_benchmark_folder(out)
     checked = []
     for part in found:

@@ -5,7 +5,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from drake_vs.command_line import OneLineParser, output_path
+from drake_vs.command_line import OneLineParser, output_path, print_listing
 from drake_vs.sweep_cli import add_worker_arguments, run_on_workers
 
 PROG = "drake-vs-benchmark"
@@ -75,7 +75,7 @@ def main(argv=None) -> int:
     if args.list:
         from drake_vs.scenario.shipped import listing
 
-        print(listing("benchmark"))
+        print_listing(listing("benchmark"))
         return 0
     command = " ".join([PROG, *(argv if argv is not None else sys.argv[1:])])
 

@@ -29,6 +29,14 @@ def fail(prog: str, message: str) -> int:
     return 2
 
 
+def print_listing(text: str) -> None:
+    """Prints text on stdout; a reader that closes early (`| head -1`) ends it quietly."""
+    try:
+        print(text, flush=True)
+    except BrokenPipeError:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # nothing left to flush at exit
+
+
 def positive(kind=float, at_most=float("inf")):
     """An argparse type: a finite, positive number of `kind`, at most `at_most`."""
 

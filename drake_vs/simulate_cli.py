@@ -13,6 +13,7 @@ from drake_vs.command_line import (
     lasting_imports,
     output_path,
     positive,
+    print_listing,
     run_interruptible,
 )
 
@@ -143,7 +144,7 @@ def _run(argv, stops: StopRequest) -> int:
 
     args = parse_args(argv, NAMES)
     if args.list:
-        print(listing("scenario"))
+        print_listing(listing("scenario"))
         return 0
     compile_notice(PROG)  # compile_servo steps the servo core once, which compiles it on a first run
     try:

@@ -18,6 +18,7 @@ from drake_vs.command_line import (
     one_line,
     output_path,
     positive,
+    print_listing,
     restore_signals,
 )
 from drake_vs.scenario.checks import ScenarioError
@@ -237,7 +238,7 @@ def main(argv=None) -> int:
     if args.list:
         from drake_vs.scenario.shipped import listing
 
-        print(listing("sweep"))
+        print_listing(listing("sweep"))
         return 0
     command = " ".join(["drake-vs-sweep", *(argv if argv is not None else sys.argv[1:])])
 

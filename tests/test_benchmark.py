@@ -291,6 +291,15 @@ def test_a_policy_that_fails_or_answers_nonsense_stops_the_benchmark_in_one_line
         assert expected in last, result.stderr
 
 
+def test_quick_on_a_benchmark_whose_quick_section_selects_no_run_is_one_line(tmp_path):
+    bench = tmp_path / "tasks_only.yaml"
+    bench.write_text(TINY.split("random:")[0] + "random: {starts: 0}\n")  # no quick section: no task of it
+    result = _benchmark(bench, "--quick", "--out", tmp_path / "out")
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert "--quick selects no run" in result.stderr, result.stderr
+    assert not (tmp_path / "out").exists()
+
+
 def test_a_folder_that_is_not_a_benchmark_is_refused(tmp_path):
     out = tmp_path / "out"
     out.mkdir()

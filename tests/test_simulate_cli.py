@@ -173,6 +173,10 @@ BAD_SCENARIOS = {
     "unknown key": (EXAMPLE2_TEXT.replace("  pixel_noise: 0.0", "  pixel_nosie: 0.0"), "unknown"),
     "wrong type": (EXAMPLE2_TEXT.replace("width: 320", "width: wide"), "width"),
     "float for an int": (EXAMPLE2_TEXT.replace("width: 320", "width: 320.5"), "width"),
+    "an integer beyond Python's digits": (
+        EXAMPLE2_TEXT.replace("  seed: 0", "  seed: " + "1" * 4400),
+        "line 42: an integer of 4,400 digits; at most 4,300 are read",
+    ),
     "not a mapping": ("- 1\n- 2\n", "dict"),
     "empty file": ("", "empty scenario file"),
     "fewer than 8 points": (_with(lambda s: s.target.points.pop()), "7 points"),
@@ -361,6 +365,15 @@ def test_list_names_each_shipped_file_of_its_kind_on_one_line():
     assert "Example 2 of Chesi et al." in example2
 
 
+@pytest.mark.parametrize("command", ["drake_vs.simulate_cli", "drake_vs.sweep_cli", "drake_vs.benchmark_cli"])
+def test_list_into_a_reader_that_closes_early_ends_quietly(command):
+    listing = [sys.executable, "-m", command, "--list"]
+    process = subprocess.Popen(listing, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    process.stdout.close()  # as `| head -1` does, before the listing is written
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 0 and stderr == b"", stderr.decode()
+
+
 def lines_of(command):
     return subprocess.run([sys.executable, "-m", command, "--list"], capture_output=True, text=True).stdout.splitlines()
 
@@ -403,7 +416,13 @@ def test_set_layers_keys_over_the_file_and_a_bad_one_is_one_line(tmp_path):
 
     layered = load_scenario(DIAGRAMS / "example1.yaml", "{controller: {gains: {rotation: 0.2}}}")
     assert layered.controller.gains.rotation == 0.2 and layered.controller.gains.translation == 0.15  # the file's
-    for text, expected in (("{controler: {}}", "--set: invalid scenario: controler"), ("[1, 2", "--set: invalid YAML")):
+    for text, expected in (
+        ("{controler: {}}", "--set: invalid scenario: controler"),
+        ("[1, 2", "--set: invalid YAML"),
+        ("", "--set is empty"),
+        ("{simulation: {duration: -1}}", "error: --set: simulation.duration must be positive"),
+        ("{simulation: {seed: " + "1" * 4400 + "}}", "--set: line 1: an integer of 4,400 digits"),
+    ):
         bad = simulate("example1", "--out", tmp_path / "bad", "--set", text)
         assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1, bad.stderr
         assert expected in bad.stderr, bad.stderr

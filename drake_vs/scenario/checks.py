@@ -76,6 +76,8 @@ def load_scenario(path, overrides: str | None = None) -> Scenario:
     text = read_text(path, "scenario file")
     if not text.strip():
         raise ScenarioError(f"{path}: empty scenario file")
+    if overrides is not None and not overrides.strip():
+        raise ScenarioError(f"{OVERRIDES} is empty: give scenario keys as YAML, e.g. {{simulation: {{duration: 30}}}}")
     scenario, raws = None, []
     for where, layer in ((path, text), (OVERRIDES, overrides)):
         if layer is None:
@@ -84,18 +86,35 @@ def load_scenario(path, overrides: str | None = None) -> Scenario:
         raws.append(_raw_yaml(where, layer))
         scenario = _typed(where, layer, raws[-1], scenario)
     try:
-        for raw in raws:
-            _check_render_keys(raw)
-        _migrate_controller(scenario.controller)
-        if scenario.robot is not None:
-            _migrate_robot(scenario.robot)
-            scenario.robot.packages = [str((path.parent / p).resolve()) for p in scenario.robot.packages]
-        if scenario.controller.law_file is not None:
-            scenario.controller.law_file = str((path.parent / scenario.controller.law_file).resolve())
-        check_scenario(scenario)
+        return _completed(path, scenario, raws)
     except ScenarioError as e:
-        raise ScenarioError(f"{path}: {e}") from None
+        # the file alone without the error: the overrides' error
+        blamed = OVERRIDES if overrides is not None and _passes(path, text, raws[0]) else path
+        raise ScenarioError(f"{blamed}: {e}") from None
+
+
+def _completed(path: Path, scenario: Scenario, raws: list) -> Scenario:
+    """The scenario read from the file at path (and overrides: raws, their YAML data)
+    with its earlier fields moved and its files made absolute, checked."""
+    for raw in raws:
+        _check_render_keys(raw)
+    _migrate_controller(scenario.controller)
+    if scenario.robot is not None:
+        _migrate_robot(scenario.robot)
+        scenario.robot.packages = [str((path.parent / p).resolve()) for p in scenario.robot.packages]
+    if scenario.controller.law_file is not None:
+        scenario.controller.law_file = str((path.parent / scenario.controller.law_file).resolve())
+    check_scenario(scenario)
     return scenario
+
+
+def _passes(path: Path, text: str, raw) -> bool:
+    """Whether the scenario file alone is one that load_scenario accepts."""
+    try:
+        _completed(path, _typed(path, text, raw, None), [raw])
+    except ScenarioError:
+        return False
+    return True
 
 
 RENDER_INTRINSICS = ("width", "height", "focal", "center_x", "center_y")

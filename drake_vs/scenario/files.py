@@ -8,7 +8,9 @@ twice silently loses its first value. Each is a ScenarioError naming it in one l
 
 import dataclasses
 import os
+import re
 import stat
+import sys
 import types
 import typing
 from pathlib import Path
@@ -94,6 +96,8 @@ def _check_shape(path, events) -> None:
             nodes += 1
             if event.anchor:
                 anchors[event.anchor] = 1
+            if not event.style:  # plain: it may be read as a number
+                _check_digits(path, event)
         elif isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
             open_anchors.append((event.anchor, nodes))
             nodes += 1
@@ -110,6 +114,21 @@ def _check_shape(path, events) -> None:
             raise ScenarioError(
                 f"{path}: line {event.start_mark.line + 1}: more than {MAX_YAML_NODES:,} values once its aliases "
                 "are expanded"
+            )
+
+
+_INTEGER = re.compile(r"[-+]?[0-9][0-9_]*(:[0-9_]+)*")  # YAML's decimal (and base 60) integers
+
+
+def _check_digits(path, event) -> None:
+    """Raises ScenarioError for an integer of more digits than Python reads
+    (sys.get_int_max_str_digits)."""
+    limit = sys.get_int_max_str_digits()
+    if limit and len(event.value) > limit and _INTEGER.fullmatch(event.value):
+        digits = max(len(part.replace("_", "").lstrip("+-")) for part in event.value.split(":"))
+        if digits > limit:
+            raise ScenarioError(
+                f"{path}: line {event.start_mark.line + 1}: an integer of {digits:,} digits; at most {limit:,} are read"
             )
 
 

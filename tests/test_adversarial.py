@@ -816,6 +816,21 @@ def test_r3_9_a_fifo_as_a_file_is_refused_at_once(tmp_path):
     assert time.monotonic() - start < 60
 
 
+def test_a_mesh_beyond_the_file_bound_is_refused_before_drake_reads_it(tmp_path):
+    from drake_vs.scenario.files import MAX_FILE_BYTES
+
+    with open(tmp_path / "huge.obj", "wb") as f:
+        f.truncate(32 * MAX_FILE_BYTES)  # 512 MiB, sparse: a renderer would parse it whole
+    model = tmp_path / "model.urdf"
+    mesh = '<visual><geometry><mesh filename="huge.obj"/></geometry></visual>'
+    model.write_text(f'<robot name="r"><link name="l">{mesh}</link></robot>')
+    text = with_model(f"file://{model}")
+    start = time.monotonic()
+    result = run(SIMULATE, scenario_file(tmp_path, text), "--out", tmp_path / "out")
+    assert_one_line(result, f"huge.obj: mesh or texture file is {32 * MAX_FILE_BYTES:,} bytes; at most")
+    assert time.monotonic() - start < 60
+
+
 @pytest.mark.parametrize(
     "text, expected",
     [

@@ -5,8 +5,9 @@ files include (SDFormat's and MJCF's <include>, and the meshes they name), and s
 Some of it they cannot survive: a FIFO blocks the open for ever, a model that includes
 itself recurses until the process crashes, and files that each include the next twice
 double the work per level. Every file is therefore looked at first: it must be a
-regular file, and the files, followed through every reference, must form no cycle and
-at most MAX_LOADS loads in all.
+regular file (a mesh or a texture of at most MAX_FILE_BYTES, as a model file), and the
+files, followed through every reference, must form no cycle and at most MAX_LOADS loads
+in all.
 """
 
 import re
@@ -14,7 +15,7 @@ from pathlib import Path
 
 from pydrake.multibody.parsing import PackageMap
 
-from drake_vs.scenario.files import MAX_YAML_DEPTH, ScenarioError, parse_yaml, read_text, regular_file
+from drake_vs.scenario.files import MAX_FILE_BYTES, MAX_YAML_DEPTH, ScenarioError, parse_yaml, read_text, regular_file
 
 MAX_LOADS = 256  # model and directive files Drake would parse, counted with repeats
 MODEL_SUFFIXES = (".sdf", ".urdf", ".xml", ".yaml", ".yml")  # files that name other files
@@ -59,6 +60,7 @@ def _count(package_map: PackageMap, path: Path, stack: list[Path], loads: dict) 
         return loads[path]
     regular_file(path, "model file")
     if path.suffix.lower() not in MODEL_SUFFIXES:
+        _check_size(path)
         loads[path] = 0  # a mesh or a texture: opened, not parsed for more
         return 0
     if len(stack) >= MAX_YAML_DEPTH:
@@ -72,6 +74,14 @@ def _count(package_map: PackageMap, path: Path, stack: list[Path], loads: dict) 
                 break
     loads[path] = total
     return total
+
+
+def _check_size(path: Path) -> None:
+    """Raises ScenarioError for a mesh or texture file of more than MAX_FILE_BYTES, which
+    Drake would read whole."""
+    size = path.stat().st_size
+    if size > MAX_FILE_BYTES:
+        raise ScenarioError(f"{path}: mesh or texture file is {size:,} bytes; at most {MAX_FILE_BYTES:,} are read")
 
 
 def _references(path: Path) -> list[str]:

@@ -77,16 +77,21 @@ def _ignore_stop_signals():
 
 
 class LocalPool(ProcessPoolExecutor):
-    """Local worker processes that leave Ctrl-C and SIGTERM to the sweep, and that stop(),
-    at once, kills: a trial under way is lost (its row is not written), the finished rows
-    are in the table."""
+    """Local worker processes that leave Ctrl-C and SIGTERM to the sweep, and that stop()
+    kills, at once or after a grace period: a trial under way is lost (its row is not
+    written), the finished rows are in the table."""
 
     def __init__(self, workers: int):
         super().__init__(max_workers=workers, initializer=_ignore_stop_signals)
 
-    def stop(self) -> None:
+    def stop(self, grace: float = 0.0) -> None:
+        """Ends the workers: each has `grace` seconds to exit on its own (a thread that a
+        policy left running keeps it), then is killed."""
         processes = list((self._processes or {}).values())
         self.shutdown(wait=False, cancel_futures=True)
+        deadline = time.monotonic() + grace
+        for process in processes:
+            process.join(max(0.0, deadline - time.monotonic()))
         for process in processes:
             process.kill()
         for process in processes:
@@ -226,7 +231,7 @@ def run_on_workers(prog: str, args, check, job, kept: Path, noun: str = "trials"
         for bar in bars:
             bar.close()
         if pool is not None:
-            pool.shutdown(wait=True) if finished else pool.stop()
+            pool.stop(WORKER_GRACE if finished else 0.0)
         if client_close is not None:
             client_close()
         restore_signals(stops, previous)

@@ -402,6 +402,21 @@ def test_a_policy_that_exits_mid_run_stops_the_benchmark_in_one_line(tmp_path):
     assert "its sweep example2-nominal: trial 0 (policy): the policy failed: SystemExit" in last, result.stderr
 
 
+def test_a_policy_that_leaves_a_thread_running_does_not_keep_the_benchmark_from_ending(tmp_path):
+    (tmp_path / "p.py").write_text(
+        "import threading, time\n"
+        "def p(obs):\n"
+        "    threading.Thread(target=time.sleep, args=(1e9,)).start()  # not a daemon: it keeps its process\n"
+        "    return [0.0] * 6\n"
+    )
+    bench = tmp_path / "tiny.yaml"
+    bench.write_text(TINY)
+    start = time.monotonic()
+    result = _benchmark(bench, "--quick", "--out", tmp_path / "out", "--policy", f"{tmp_path}/p.py:p")
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "out" / "BENCHMARK.md").is_file() and time.monotonic() - start < 200
+
+
 @pytest.mark.parametrize(
     "action, expected",
     [(None, "got None"), (np.zeros((2, 3)), "of shape (2, 3)"), (np.zeros(6, complex), "complex128")],

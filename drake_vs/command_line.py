@@ -78,10 +78,12 @@ class StopRequest:
     unwinds cleanly. Inside, it only sets the request, which the simulation polls
     between its stretches of ticks (`is_set`): an exception must not unwind Drake's C++
     simulator or a compiled kernel; leaving `deferred()` with a request pending raises
-    it. Later signals, while the command stops, are only counted, as they are after
-    `silence()`."""
+    it. A second signal inside, when the first has not stopped it (a law whose step
+    blocks), ends the process at once, saying so in one line as `prog`. Later signals,
+    while the command stops, are only counted, as they are after `silence()`."""
 
-    def __init__(self):
+    def __init__(self, prog: str = ""):
+        self.prog = prog
         self.received: list[int] = []
         self._deferring = False
         self._raised = False
@@ -90,6 +92,10 @@ class StopRequest:
         self.received.append(signum)
         if not self._deferring:
             self.check()
+        elif len(self.received) > 1 and not self._raised:
+            what, status = STOP_SIGNALS[signum]
+            print(f"{self.prog}: {what} again; stopped at once, no results written", file=sys.stderr, flush=True)
+            os._exit(status)  # nothing is written inside deferred(), and nothing can unwind from here
 
     def is_set(self) -> bool:
         return bool(self.received)
@@ -118,7 +124,7 @@ def run_interruptible(prog: str, run) -> int:
     """run(stops) -> exit status, where stops is the StopRequest of Ctrl-C and SIGTERM.
     One line and exit status 130 or 143 when a signal stops it. The handlers are in place
     before the heavy imports, which `run` therefore makes."""
-    stops = StopRequest()
+    stops = StopRequest(prog)
     previous = {signum: signal.signal(signum, stops.handle) for signum in STOP_SIGNALS}
     try:
         return run(stops)

@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -321,6 +322,39 @@ def test_interrupt_writes_nothing(tmp_path, after):
     assert status == 130, stderr
     assert "Traceback" not in stderr
     assert not out.exists() or not any(out.iterdir())
+
+
+def test_a_second_signal_ends_a_run_whose_law_blocks_at_once(tmp_path):
+    blocked = tmp_path / "blocked"
+    law = (DIAGRAMS / "saturated_ibvs.py").read_text()
+    (tmp_path / "saturated_ibvs.py").write_text(
+        "import time\nCALLS = []\n"
+        + law.replace(
+            "    seen = view.consistent\n",
+            f"    CALLS.append(1)\n    if len(CALLS) > 5:\n        open({str(blocked)!r}, 'w').close()\n"
+            "        time.sleep(1e9)\n    seen = view.consistent\n",
+        )
+    )
+    (tmp_path / "own_law.yaml").write_text((DIAGRAMS / "own_law.yaml").read_text())
+    out = tmp_path / "out"
+    process = subprocess.Popen(
+        [sys.executable, str(SCRIPT), str(tmp_path / "own_law.yaml"), "--out", str(out)],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 120
+    while not blocked.exists():
+        assert time.monotonic() < deadline and process.poll() is None
+        time.sleep(0.2)
+    process.send_signal(signal.SIGINT)  # only requests the stop, which the blocked law never gives a chance
+    time.sleep(1.0)
+    assert process.poll() is None
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=30)
+    assert process.returncode == 143, stderr
+    assert stderr.strip().splitlines()[-1] == "drake-vs-simulate: terminated again; stopped at once, no results written"
+    assert "Traceback" not in stderr
+    assert not out.exists()
 
 
 def test_unwritable_output_is_one_line(tmp_path):

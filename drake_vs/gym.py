@@ -16,7 +16,8 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from drake_vs.policy import POLICY, PolicyRun, checked_twist, with_policy
+from drake_vs.core.law import checked_twist
+from drake_vs.policy import POLICY, PolicyRun, with_policy
 from drake_vs.scenario.quantities import target_points
 from drake_vs.scenario.schema import Scenario
 

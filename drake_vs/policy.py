@@ -25,7 +25,6 @@ stepped from one thread.
 
 import dataclasses
 import importlib
-import importlib.util
 import queue
 import sys
 import threading
@@ -35,10 +34,10 @@ import numpy as np
 
 from drake_vs.command_line import Interrupted
 from drake_vs.core.camera import normalize_visible
-from drake_vs.core.law import KNOWN, Law, View
+from drake_vs.core.law import KNOWN, Law, View, checked_twist
 from drake_vs.core.switching import S1, Mode, ibvs_twist
 from drake_vs.diagram import simulate
-from drake_vs.scenario.checks import ScenarioError
+from drake_vs.scenario.files import ScenarioError, error_line, python_module
 from drake_vs.scenario.quantities import desired_view
 from drake_vs.scenario.schema import Scenario
 
@@ -154,15 +153,6 @@ class PolicyRun:
         return self._last, True
 
 
-def checked_twist(action) -> np.ndarray:
-    """An action as a twist (6,); ValueError unless it is 6 finite real numbers."""
-    raw = np.asarray(action) if action is not None else None
-    if raw is None or raw.shape != (6,) or raw.dtype.kind not in "iuf" or not np.all(np.isfinite(raw)):
-        said = "None" if raw is None else f"{raw.dtype} of shape {raw.shape}: {raw.tolist()}"
-        raise ValueError(f"an action is a finite twist [omega; v] of 6 real numbers, got {said}"[:300])
-    return raw.astype(float)
-
-
 def run_policy(scenario: Scenario, policy):
     """The scenario run with the policy (observation -> twist) for its law: its
     Trajectory. A policy that fails, or answers with what is not a twist, is a
@@ -174,8 +164,7 @@ def run_policy(scenario: Scenario, policy):
             try:
                 action = policy(obs)
             except (Exception, SystemExit, KeyboardInterrupt) as e:  # a policy may fail in any way; each in a line
-                said = str(e).strip().splitlines()
-                raise ScenarioError(f"the policy failed: {type(e).__name__}{': ' + said[0] if said else ''}") from None
+                raise ScenarioError(f"the policy failed: {error_line(e)}") from None
             try:
                 twist = checked_twist(action)
             except (ValueError, TypeError) as e:
@@ -194,22 +183,16 @@ def load_policy(reference: str):
         raise ValueError(f"{reference!r} is not module:callable (or file.py:callable)")
     if module_name.endswith(".py") and not Path(module_name).is_file():
         raise ValueError(f"{module_name} is not a file")
-    try:
-        if module_name.endswith(".py"):
-            key = "drake_vs_policy_" + str(abs(hash(module_name)))
-            if key not in sys.modules:
-                spec = importlib.util.spec_from_file_location(key, module_name)
-                module = importlib.util.module_from_spec(spec)
-                spec.loader.exec_module(module)
-                sys.modules[key] = module
-            module = sys.modules[key]
-        else:
+    if module_name.endswith(".py"):
+        key = "drake_vs_policy_" + str(abs(hash(module_name)))
+        module = sys.modules.get(key) or python_module(module_name, key, "policy file")
+    else:
+        try:
             module = importlib.import_module(module_name)
-    except Interrupted:
-        raise
-    except (Exception, SystemExit, KeyboardInterrupt) as e:  # a policy's module may fail in any way; each in a line
-        said = str(e).strip().splitlines()
-        raise ValueError(f"{module_name}: {type(e).__name__}{': ' + said[0] if said else ''}") from None
+        except Interrupted:
+            raise
+        except (Exception, SystemExit, KeyboardInterrupt) as e:  # a policy's module may fail in any way; each in a line
+            raise ValueError(f"{module_name}: {error_line(e)}") from None
     policy = getattr(module, name, None)
     if not callable(policy):
         raise ValueError(f"{module_name} has no callable {name}")

@@ -108,7 +108,7 @@ class Law:
 
 FILTER_PREFIX = "cbf_"
 # Every law this process knows, by name: the registered ones (core.laws fills it) and
-# those loaded from a file of one's own (laws.law_from_file).
+# those loaded from a file of one's own (scenario.own_law.law_from_file).
 KNOWN: dict[str, Law] = {}
 
 
@@ -124,3 +124,21 @@ def find_law(name: str) -> Law | None:
         return KNOWN[name]
     base = KNOWN.get(name.removeprefix(FILTER_PREFIX)) if name.startswith(FILTER_PREFIX) else None
     return with_safety_filter(name, base) if base is not None and base.filters is None else None
+
+
+# The largest component of a twist that a law of one's own or a policy may answer [rad/s,
+# m/s]: no camera moves so fast, and a twist of 1e300 would overflow the camera's motion.
+MAX_SPEED = 1000.0
+
+
+def checked_twist(value, what: str = "an action") -> np.ndarray:
+    """value as a twist (6,); ValueError naming `what` unless it is 6 finite real numbers,
+    each at most MAX_SPEED in magnitude."""
+    raw = np.asarray(value) if value is not None else None
+    if raw is None or raw.shape != (6,) or raw.dtype.kind not in "iuf" or not np.all(np.isfinite(raw)):
+        said = "None" if raw is None else f"{raw.dtype} of shape {raw.shape}: {raw.tolist()}"
+        raise ValueError(f"{what} must be a finite twist [omega; v] of 6 real numbers, got {said}"[:300])
+    if np.max(np.abs(raw)) > MAX_SPEED:
+        said = f"{what} must be at most {MAX_SPEED:g} in every component [rad/s, m/s], got {raw.tolist()}"
+        raise ValueError(said[:300])
+    return raw.astype(float)

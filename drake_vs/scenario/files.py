@@ -3,10 +3,12 @@ depth and expansion, without duplicate keys or quoted numbers.
 
 A FIFO, a device or a folder given as a file would block or never end; a YAML file of
 nested aliases (a "billion laughs") expands a few kilobytes into gigabytes; a key given
-twice silently loses its first value. Each is a ScenarioError naming it in one line.
+twice silently loses its first value; a Python file of one's own (a law, a policy) may
+fail in any way when run. Each is a ScenarioError naming it in one line.
 """
 
 import dataclasses
+import importlib.util
 import os
 import re
 import stat
@@ -61,6 +63,28 @@ def read_text(path, what: str) -> str:
         return data.decode("utf-8")
     except UnicodeDecodeError:
         raise ScenarioError(f"{path}: cannot read {what}: not UTF-8 text") from None
+
+
+def error_line(error: BaseException) -> str:
+    """An exception as one line: its type and the first line of its message."""
+    said = str(error).strip().splitlines()
+    return f"{type(error).__name__}{': ' + said[0] if said else ''}"
+
+
+def python_module(path, name: str, what: str):
+    """The module `name` (put in sys.modules) that a Python file of at most MAX_FILE_BYTES
+    defines, run once (read_text). Running it may fail in any way, SystemExit and
+    KeyboardInterrupt too: a ScenarioError naming the file in one line."""
+    source = read_text(path, what)
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # for the dataclasses and kernels it defines
+    try:
+        exec(compile(source, str(path), "exec"), module.__dict__)
+    except (Exception, SystemExit, KeyboardInterrupt) as e:  # each told in a line
+        sys.modules.pop(name, None)
+        raise ScenarioError(f"{path}: {error_line(e)}") from None
+    return module
 
 
 def parse_yaml(path, text: str):

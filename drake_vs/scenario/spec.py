@@ -6,9 +6,10 @@ import numpy as np
 
 from drake_vs.core.barrier import Barrier, depth_interval
 from drake_vs.core.camera import normalize, project
-from drake_vs.core.laws import NAMES, Law, find_law, law_from_file
+from drake_vs.core.laws import NAMES, Law, find_law
 from drake_vs.core.servo import ServoCore, ServoSpec, noise_image_error
 from drake_vs.core.switching import Gains
+from drake_vs.scenario.own_law import law_from_file
 from drake_vs.scenario.quantities import (
     assumed_latency,
     assumed_pixel_noise,

@@ -60,7 +60,7 @@ class TaskConfig:
     rotation_deg: float = 0.0  # the camera turned this much [deg] ...
     axis: list[float] = field(default_factory=lambda: [0.0, 0.0, 1.0])  # ... about this axis (in C*) ...
     about: str = "camera"  # ... through the camera's centre, or the target's centroid ("target": an orbit)
-    # then moved by this (in C*), in units of the goal's distance to the target's centroid
+    # then moved by this (in C*) [goal distances]: in units of the goal's distance to the target's centroid
     translation: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
 
 

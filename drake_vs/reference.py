@@ -45,7 +45,8 @@ class Key:
 @cache
 def _comments(cls: type) -> dict[str, str]:
     """{field: its comment} from a dataclass's source: the comment ending its line, or
-    the comment lines just above it."""
+    else the comment lines just above it (above a field with a comment of its own, they
+    head a group of fields, and belong to none)."""
     try:
         source = textwrap.dedent(inspect.getsource(cls))
     except (OSError, TypeError):  # made at run time (make_dataclass): no source of its own
@@ -66,7 +67,7 @@ def _comments(cls: type) -> dict[str, str]:
             own = found.get(number)
             if own is None and line.rstrip().endswith("("):  # a value over lines: its comment on the next
                 own = found.get(number + 1)
-            comments[match.group(1)] = " ".join(part for part in (" ".join(above), own or "") if part)
+            comments[match.group(1)] = own if own else " ".join(part for part in above if part)
         above = []
     return comments
 

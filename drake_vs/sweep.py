@@ -74,7 +74,7 @@ class StartConfig:
 
     max_angle_deg: float = 180.0  # rotation angle of R_WC, uniform in [0, max] about a uniform axis [deg]
     distance: list[float] = field(default_factory=lambda: [0.5, 2.0])  # camera to target centroid [m], uniform
-    lateral: float = 0.1  # optical axis passes within lateral * distance of the centroid
+    lateral: float = 0.1  # optical axis passes within lateral times the distance of the centroid [fraction]
 
 
 @dataclass
@@ -111,8 +111,8 @@ class SweepConfig:
     stop_error: float | None = None  # override the base scenario's
     settle_time: float = 2.0  # overrides controller.settle_time: a trial ends once converged this long [s]
     start: StartConfig = field(default_factory=StartConfig)  # how a random start is drawn
-    # Fixed starts in place of random ones: start k is starts[k] (X_WC: rotation as
-    # exponential coordinates [rad], position [m]), and trials must be their number. Each
+    # Fixed starts in place of random ones: start k is starts[k] (X_WC, as a scenario's
+    # initial_camera), and trials must be their number. Each
     # is checked as a random draw is (in view, reached by the robot with room).
     starts: list[InitialCameraConfig] | None = None
     # A policy scored as the law named `policy` (drake_vs.policy): "module:callable", or
@@ -121,8 +121,8 @@ class SweepConfig:
     # Sweep dimensions: every combination of these values is run for every start and law.
     # Every other setting of the base scenario is kept: a dimension left out is the base's.
     # The dimensions (results.table.DIMENSIONS), in the order of the table's columns.
-    intrinsics_error: list[float] = field(default_factory=lambda: [0.0])  # K_hat off by up to +-X (fraction)
-    pixel_noise: list[float] | None = None  # px; default: the base's camera.pixel_noise
+    intrinsics_error: list[float] = field(default_factory=lambda: [0.0])  # K_hat off by up to +-X [fraction]
+    pixel_noise: list[float] | None = None  # [px]; default: the base's camera.pixel_noise
     lost_points: list[int] = field(default_factory=lambda: [0])  # points hidden during feature_loss, beside the base's
     latency: list[float] | None = None  # camera.latency [s]; default: the base's
     frame_drop: list[float] | None = None  # camera.frame_drop; default: the base's
@@ -135,7 +135,7 @@ class SweepConfig:
     # a random axis, and moved hand_eye_translation_per_deg times it along a random
     # direction, off the robot's model (robot.hand_eye_error); each start draws its own.
     hand_eye_error: list[float] = field(default_factory=lambda: [0.0])
-    hand_eye_translation_per_deg: float = 0.005  # m per degree: 1 deg with 5 mm, 3 deg with 15 mm
+    hand_eye_translation_per_deg: float = 0.005  # [m/deg]: 1 deg with 5 mm, 3 deg with 15 mm
     feature_loss: FeatureLossConfig = field(default_factory=FeatureLossConfig)  # when lost_points are hidden
     # One actuation budget laid over the base's controller for every law; None: the base's.
     budget: BudgetConfig | None = None

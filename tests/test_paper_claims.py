@@ -7,6 +7,7 @@ import pytest
 from conftest import DIAGRAMS
 
 from drake_vs.diagram import simulate
+from drake_vs.results.claims import zero_and_back
 from drake_vs.results.summary import summarize
 from drake_vs.scenario import load_scenario
 
@@ -99,21 +100,13 @@ def example2_run():
     return trajectory, summarize(trajectory, scenario)
 
 
-def _zero_and_back(omega: np.ndarray, period: float, within: float = 1.0) -> int:
-    """How often the commanded rotation falls to zero and comes back within `within` [s]."""
-    still = np.linalg.norm(omega, axis=1) < 1e-12
-    starts = np.flatnonzero(still[1:] & ~still[:-1]) + 1
-    ends = np.flatnonzero(~still[1:] & still[:-1]) + 1
-    return sum(1 for a in starts for b in ends[ends > a][:1] if (b - a) * period <= within)
-
-
 def test_example2_does_not_chatter(example2_run):
     """The paper's stated drawback, removed at Example 2's shipped settings: at most 30
     switches and at most three falls of the rotation to zero and back within a second
     (106 and 48 with the hard zeros, the dwell alone and no acceleration bound)."""
     trajectory, summary = example2_run
     assert summary["switches"] <= 30
-    assert _zero_and_back(trajectory.omega, 0.05) <= 3
+    assert zero_and_back(trajectory.omega, 0.05) <= 3
     assert summary["converged"] and summary["fov_kept"] and summary["ticks"]["S3"] > 0
     assert summary["peak_commanded_acceleration_rotation"] <= 2.0 + 1e-9  # the bound on by default
 
@@ -121,5 +114,5 @@ def test_example2_does_not_chatter(example2_run):
 def test_the_zero_and_back_count_counts_what_it_says():
     omega = np.zeros((10, 3))
     omega[[0, 1, 4, 5, 9]] = 0.1  # at zero over ticks 2-3 (back at 4) and 6-8 (back at 9)
-    assert _zero_and_back(omega, 0.05) == 2
-    assert _zero_and_back(omega, 0.05, within=0.12) == 1
+    assert zero_and_back(omega, 0.05) == 2
+    assert zero_and_back(omega, 0.05, within=0.12) == 1

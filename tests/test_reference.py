@@ -39,3 +39,27 @@ def test_the_schema_is_plain_data():
         for section in sections:
             methods = [name for name, value in vars(section).items() if callable(value) and not name.startswith("__")]
             assert not methods, (section.__name__, methods)
+
+
+def test_every_quantity_has_its_unit_and_a_group_heading_is_no_key_s_meaning():
+    found = {f"{title}: {key.name}": key for title, _, schema in formats() for key in keys(schema)}
+    units = {
+        "camera.latency": "s",
+        "controller.partitioned.depth_gain": "m/s",
+        "controller.vpc.max_twist": "rad/s, m/s",
+        "start.lateral": "fraction",
+        "hand_eye_translation_per_deg": "m/deg",
+        "intrinsics_error": "fraction",
+        "pixel_noise": "px",
+        "tasks[].translation": "goal distances",
+        "starts": "",  # the poses' own keys carry the units
+    }
+    for name, unit in units.items():
+        matches = [key for label, key in found.items() if label.endswith(f": {name}")]
+        assert matches and all(key.unit == unit for key in matches), (name, [key.unit for key in matches])
+    # the comment heading a group of fields is not glued onto the first one's meaning
+    for name in ("camera.latency", "robot.base_position", "intrinsics_error"):
+        assert all(len(key.meaning) < 100 for label, key in found.items() if label.endswith(f": {name}")), name
+    from drake_vs.scenario.schema import AUTO_TERMINAL_ERROR
+
+    assert f"AUTO_TERMINAL_ERROR ({AUTO_TERMINAL_ERROR:g})" in next(k.meaning for k in found.values() if k.name == "controller.terminal_error")

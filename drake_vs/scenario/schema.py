@@ -57,7 +57,7 @@ class CameraConfig:
     marker_radius: float = 0.01  # the markers' radius [m] (rendered)
     # The chain from exposure to controller (drake_vs.systems.camera_chain), for either
     # measurement, seeded by simulation.seed:
-    latency: float = 0.0  # s from a frame's exposure to its arrival; a multiple of controller.period
+    latency: float = 0.0  # from a frame's exposure to its arrival [s]; a multiple of controller.period
     frame_drop: float = 0.0  # probability that a frame never arrives, in [0, 1)
     # Probability, per point and frame, that the detector reports a wrong match for it: a
     # pixel drawn uniformly in the image (the point counted as seen), in [0, 1).
@@ -133,7 +133,7 @@ class ControllerKeys:
     dwell: float = 0.5  # shortest time in a state of Table I before a switch that restricts no more [s]
     max_retreat: float = 5.0  # longest backward motion waiting for a point that left the image [s]
     # Below this image error, with every point in A0, finish with IBVS; 0: never; auto:
-    # AUTO_TERMINAL_ERROR where the assumed pixel noise is above zero (a real camera), else 0.
+    # AUTO_TERMINAL_ERROR (0.02) where the assumed pixel noise is above zero (a real camera), else 0.
     terminal_error: float | str = "auto"
     # The delay [s] the controller assumes from a frame's exposure to its arrival, and
     # brings the frame forward over; a multiple of the period; default camera.latency.

@@ -34,7 +34,7 @@ class PartitionedConfig:
     """controller.partitioned: the gains of the partitioned law's own axes."""
 
     rotation_gain: float = 0.1  # gamma of omega_z [1/s]
-    depth_gain: float = 0.1  # gamma of v_z [m/s per unit of ln(sigma* / sigma)]
+    depth_gain: float = 0.1  # gamma of v_z [m/s], per unit of ln(sigma* / sigma)
 
 
 def check(config: PartitionedConfig, scenario) -> str | None:

@@ -85,8 +85,8 @@ class VpcConfig:
     margin: float = 5.0  # every seen point kept this far inside the image over the horizon [px]
     model: str = "global"  # global (the estimated pose, 3-D) | local (the interaction matrix)
     weights: VpcWeights = field(default_factory=VpcWeights)
-    # The earlier form of controller.max_twist, which load_scenario moves there (the bound
-    # of every law's twist now; vpc's plan keeps each component within it).
+    # The earlier form of controller.max_twist [rad/s, m/s], which load_scenario moves
+    # there (the bound of every law's twist now; vpc's plan keeps each component within it).
     max_twist: list[float] | None = None
     iterations: int = 2  # SQP iterations per tick (osqp)
     solver: str = "osqp"  # osqp: sequential QP | snopt: the nonlinear program

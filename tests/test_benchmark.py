@@ -162,7 +162,7 @@ def test_the_environment_follows_the_gymnasium_api_and_ends_its_episodes():
     scenario = load_scenario(DIAGRAMS / "example1.yaml")
     scenario.simulation.duration = 3.0
     env = ServoEnv(scenario)
-    with warnings.catch_warnings():  # its recommendations for unbounded spaces: a twist is unbounded
+    with warnings.catch_warnings():  # its recommendations: unbounded observations, a twist not normalised
         warnings.simplefilter("ignore", UserWarning)
         check_env(env, skip_render_check=True)
     obs, info = env.reset(seed=0)
@@ -469,3 +469,68 @@ def test_an_environment_dropped_without_close_ends_its_simulation():
     while threading.active_count() > before and time.monotonic() < deadline:
         time.sleep(0.05)
     assert threading.active_count() == before
+
+
+def test_the_action_space_is_the_budget_or_its_normalised_form():
+    from gymnasium.utils.env_checker import check_env
+
+    from drake_vs.core.law import MAX_SPEED
+    from drake_vs.gym import ServoEnv
+
+    scenario = load_scenario(DIAGRAMS / "example1.yaml")
+    scenario.simulation.duration = 1.0
+    assert ServoEnv(scenario).action_space.high.tolist() == [MAX_SPEED] * 6
+    scenario.controller.max_twist = [0.2, 0.1]
+    env, normalized = ServoEnv(scenario), ServoEnv(scenario, normalized_actions=True)
+    assert env.action_space.high.tolist() == [0.2] * 3 + [0.1] * 3 and env.action_space.bounded_below.all()
+    assert normalized.action_space.low.tolist() == [-1.0] * 6 and normalized.action_space.high.tolist() == [1.0] * 6
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("always")
+        check_env(normalized, skip_render_check=True)
+    assert not [w for w in said if "action space" in str(w.message)], [str(w.message) for w in said]
+    env.reset(seed=0)
+    normalized.reset(seed=0)
+    for action in ([1e300] * 6, [0, 0, 0.3, 0, 0, 0]):
+        with pytest.raises(ValueError, match="an action must be"):
+            env.step(np.array(action))
+    with pytest.raises(ValueError, match=re.escape("within the action space, ±[1.0, 1.0")):
+        normalized.step(np.array([0, 0, 1.5, 0, 0, 0]))
+    # an action of 1 is the budget's bound: both move the camera alike
+    assert np.array_equal(
+        env.step(np.array([0, 0, 0.2, 0, 0, -0.1]))[0]["pixels"],
+        normalized.step(np.array([0, 0, 1.0, 0, 0, -1.0]))[0]["pixels"],
+    )
+    env.close()
+    normalized.close()
+    assert ServoEnv().action_space.high.tolist() == [0.2] * 3 + [0.1] * 3  # the shipped benchmark's budget
+
+
+@pytest.mark.parametrize(
+    "options, expected",
+    [
+        ([("task", "optical_axis_90")], "must be a mapping, e.g. {'task': NAME}; got list"),
+        ({"variant": "noise"}, "'variant' picks a variant of a task: give 'task' too"),
+        ({"tsk": "optical_axis_90"}, "take 'task' and 'variant'; got 'tsk'"),
+    ],
+    ids=["list", "variant alone", "unknown"],
+)
+def test_reset_options_the_environment_does_not_take_are_refused(options, expected):
+    from drake_vs.gym import ServoEnv
+
+    env = ServoEnv(load_scenario(DIAGRAMS / "example1.yaml"))
+    with pytest.raises(ValueError, match=re.escape(expected)):
+        env.reset(options=options)
+
+
+def test_an_environment_is_not_copied_and_its_deletion_never_fails():
+    import copy
+
+    from drake_vs.gym import ServoEnv
+
+    env = ServoEnv(load_scenario(DIAGRAMS / "example1.yaml"))
+    for _ in range(2):  # before an episode and during one
+        with pytest.raises(TypeError, match="a ServoEnv cannot be copied"):
+            copy.deepcopy(env)
+        env.reset()
+    env.close()
+    ServoEnv.__new__(ServoEnv).__del__()  # one whose making failed: nothing to end, nothing raised

@@ -25,7 +25,6 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.math import RigidTransform, RotationMatrix
 
 from drake_vs.carriers.renderer import check_renderer
-from drake_vs.core.camera import project
 from drake_vs.core.laws import NAMES
 from drake_vs.core.laws.partitioned import PartitionedConfig
 from drake_vs.core.rotation import rotation_from_exponential
@@ -51,9 +50,10 @@ from drake_vs.scenario.checks import (
     check_run_length,
     check_scenario,
     load_scenario,
+    out_of_view,
 )
 from drake_vs.scenario.files import check_unquoted_numbers, parse_yaml, read_text, regular_file
-from drake_vs.scenario.quantities import hand_eye_transform, image_bands, target_points, true_intrinsics
+from drake_vs.scenario.quantities import hand_eye_transform, target_points, true_intrinsics
 from drake_vs.scenario.schema import (
     SPEEDS,
     HandEyeErrorConfig,
@@ -339,16 +339,16 @@ def sample_start(base: Scenario, sweep: SweepConfig, index: int) -> RigidTransfo
     robot, when the robot reaches it with room to move (MAX_REACH_DRAWS of them at
     most). A fixed start that is not so is a ScenarioError."""
     rng = np.random.default_rng([sweep.seed, index])
-    p_WP, K = target_points(base), true_intrinsics(base)
-    centroid = p_WP.mean(axis=0)
-    bands = image_bands(base)
-    mounts = [hand_eye_transform(_hand_eye(sweep, index, size)) for size in sweep.hand_eye_error]
+    centroid = target_points(base).mean(axis=0)
+    errors = (_trial_hand_eye(base, sweep, index, size) for size in sweep.hand_eye_error)
+    mounts = [RigidTransform() if error is None else hand_eye_transform(error) for error in errors]
     reaches = reach_check(base) if base.robot is not None else None
     if sweep.starts is not None:
         start = sweep.starts[index]
         X_WC = RigidTransform(rotation_from_exponential(start.rotation), start.position)
-        if not all(_in_view(p_WP, X_WC @ X_CT, K, bands) for X_CT in mounts):
-            raise ScenarioError(f"start {index}: a point is outside the image or behind the camera")
+        problem = _out_of_view(base, X_WC, mounts)
+        if problem is not None:
+            raise ScenarioError(f"start {index}: {problem}")
         if reaches is not None and not reaches(X_WC):
             raise ScenarioError(f"start {index}: the robot does not reach it with room to move")
         return X_WC
@@ -361,7 +361,7 @@ def sample_start(base: Scenario, sweep: SweepConfig, index: int) -> RigidTransfo
         offset = sweep.start.lateral * distance * rng.uniform(-1, 1, 2)
         p_WC = centroid - R_WC @ np.array([offset[0], offset[1], distance])
         X_WC = RigidTransform(R_WC, p_WC)
-        if not all(_in_view(p_WP, X_WC @ X_CT, K, bands) for X_CT in mounts):
+        if _out_of_view(base, X_WC, mounts) is not None:
             continue
         if reaches is None or reaches(X_WC):
             return X_WC
@@ -374,9 +374,11 @@ def sample_start(base: Scenario, sweep: SweepConfig, index: int) -> RigidTransfo
 MAX_REACH_DRAWS = 200  # starts in view that the robot is asked to reach, per trial
 
 
-def _in_view(p_WP: np.ndarray, X_WC: RigidTransform, K: np.ndarray, bands) -> bool:
-    pixels, depths = project(p_WP, X_WC, K)
-    return bool(np.all(depths > 0) and np.all(bands.distances(pixels) >= 0))
+def _out_of_view(base: Scenario, X_WC: RigidTransform, mounts: list[RigidTransform]) -> str | None:
+    """The first point the camera at X_WC on any of the mounts X_CT does not see
+    (scenario.checks.out_of_view, as a scenario's start is checked); None: they all see all."""
+    problems = (out_of_view(base, X_WC @ X_CT, "start's camera") for X_CT in mounts)
+    return next((problem for problem in problems if problem is not None), None)
 
 
 def reach_check(base: Scenario):
@@ -386,6 +388,14 @@ def reach_check(base: Scenario):
 
     plant, _, robot = make_arm_plant(base)
     return lambda X_WC: reaches_with_room(plant, robot, X_WC, base.simulation.seed)
+
+
+def _trial_hand_eye(base: Scenario, sweep: SweepConfig, index: int, size_deg: float) -> HandEyeErrorConfig | None:
+    """The hand-eye error trial `index` runs at size_deg: drawn (_hand_eye), or at 0 the
+    base robot's own (None: calibrated exactly, or no robot)."""
+    if size_deg > 0:
+        return _hand_eye(sweep, index, size_deg)
+    return base.robot.hand_eye_error if base.robot is not None else None
 
 
 def _hand_eye(sweep: SweepConfig, index: int, size_deg: float) -> HandEyeErrorConfig:
@@ -456,8 +466,9 @@ def trial_scenario(base: Scenario, sweep: SweepConfig, trial: Trial) -> Scenario
         seed=(base.simulation.seed * 1_000_003 + sweep.seed) * 1_000_003 + trial.index,
     )
     robot = base.robot
-    if robot is not None and trial.hand_eye_error > 0:
-        robot = dataclasses.replace(robot, hand_eye_error=_hand_eye(sweep, trial.index, trial.hand_eye_error))
+    if robot is not None:
+        error = _trial_hand_eye(base, sweep, trial.index, trial.hand_eye_error)
+        robot = dataclasses.replace(robot, hand_eye_error=error)
     scenario = dataclasses.replace(
         base,
         camera=camera,

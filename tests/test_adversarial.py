@@ -956,3 +956,32 @@ def test_r3_15_an_out_path_through_folders_that_do_not_exist_leaves_none(tmp_pat
     result = run(command, *arguments, "--out", "nothere/sub/../..", cwd=tmp_path)
     assert_one_line(result, "use another --out" if command == SWEEP else "not a run's result")
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["mine.txt", tiny_sweep.name])
+
+
+UR = (DIAGRAMS / "ur_example2.yaml").read_text()
+# The UR-like arm's camera turned 0.3 rad about its y axis off the model's: a point leaves
+# the true image at the start, though the model's camera sees them all.
+UR_OFF_MOUNT = UR.replace(
+    "  joint_damping: 400.0\n", "  joint_damping: 400.0\n  hand_eye_error: {rotation: [0, 0.3, 0]}\n"
+)
+
+
+def test_r3_16_a_mount_error_that_hides_a_point_at_the_start_is_one_line(tmp_path):
+    result = run(SIMULATE, scenario_file(tmp_path, UR_OFF_MOUNT), "--out", tmp_path / "out", "--duration", 0.5)
+    assert_one_line(result, "is outside the image of the true initial camera (robot.hand_eye_error)")
+    assert not (tmp_path / "out").exists()
+
+
+def test_r3_16_a_sweep_checks_its_starts_with_the_base_robots_own_mount_error():
+    import dataclasses
+
+    from drake_vs.scenario import ScenarioError, load_scenario
+    from drake_vs.scenario.schema import HandEyeErrorConfig
+    from drake_vs.sweep import SweepConfig, sample_start
+
+    base = load_scenario(DIAGRAMS / "ur_example2.yaml")
+    off = HandEyeErrorConfig(rotation=[0, 0.3, 0])
+    base = dataclasses.replace(base, robot=dataclasses.replace(base.robot, hand_eye_error=off))
+    sweep = SweepConfig(trials=1, starts=[base.initial_camera])  # at the sweep's hand_eye_error 0: the base's own
+    with pytest.raises(ScenarioError, match=r"start 0: .* is outside the image of the start's camera"):
+        sample_start(base, sweep, 0)

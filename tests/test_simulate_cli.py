@@ -189,7 +189,7 @@ BAD_SCENARIOS = {
     ),
     "point outside the image at start": (
         _with(lambda s: s.target.points.append([0.3, -0.35, 0.95])),
-        "outside the initial image",
+        "outside the image of the initial camera",
     ),
     "desired view outside A0": (_with(lambda s: s.target.points.append([0.38, 0.0, 0.8])), "A0"),
     "point behind the desired camera": (

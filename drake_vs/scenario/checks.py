@@ -36,6 +36,7 @@ from drake_vs.scenario.files import (
 )
 from drake_vs.scenario.quantities import (
     cbf_config,
+    hand_eye_transform,
     image_bands,
     initial_pose,
     render_config,
@@ -658,6 +659,30 @@ def _finite_pose(X: Transform) -> bool:
     return bool(np.all(np.isfinite(matrix)) and np.abs(matrix).max() <= MAX_MAGNITUDE)
 
 
+def out_of_view(s: Scenario, X_WC: RigidTransform, camera: str = "camera") -> str | None:
+    """Why a camera at X_WC (named `camera`) does not see every target point: the first
+    point behind it or outside its image, named; None when it sees them all."""
+    pixels, depths = project(target_points(s), X_WC, true_intrinsics(s))
+    distances = image_bands(s).distances(pixels)
+    if np.any(depths <= 0):
+        return f"target.points[{int(np.argmin(depths))}] (counted from 0) is behind the {camera}"
+    if np.any(distances < 0):
+        return f"target.points[{int(np.argmin(distances))}] (counted from 0) is outside the image of the {camera}"
+    return None
+
+
+def _check_start_in_view(s: Scenario) -> None:
+    """Every point in view at the start: of the initial camera and, with
+    robot.hand_eye_error, of the true camera whose images the servo sees."""
+    X_WC = initial_pose(s)
+    problem = out_of_view(s, X_WC, "initial camera")
+    error = s.robot.hand_eye_error if s.robot is not None else None
+    if problem is None and error is not None:
+        problem = out_of_view(s, X_WC @ hand_eye_transform(error), "true initial camera (robot.hand_eye_error)")
+    if problem is not None:
+        raise ScenarioError(problem)
+
+
 def _check_points(s: Scenario) -> None:
     if any(len(p) != 3 for p in s.target.points):
         raise ScenarioError("every target point must have 3 coordinates [x, y, z]")
@@ -679,13 +704,8 @@ def _check_points(s: Scenario) -> None:
         raise ScenarioError(
             "the desired view is not controller.cbf.margin inside the image: the goal breaks the barrier"
         )
-    initial, depths = project(p_WP, initial_pose(s), K)
-    if np.any(depths <= 0):
-        raise ScenarioError(f"target.points[{int(np.argmin(depths))}] (counted from 0) is behind the initial camera")
-    if np.any(bands.distances(initial) < 0):
-        raise ScenarioError(
-            f"target.points[{int(np.argmin(bands.distances(initial)))}] (counted from 0) is outside the initial image"
-        )
+    _check_start_in_view(s)
+    initial = project(p_WP, initial_pose(s), K)[0]
     K_inv = np.linalg.inv(K)
     pose = estimate_relative_pose(normalize(initial, K_inv), normalize(desired, K_inv), K)
     if pose.status == EstimateStatus.DEGENERATE:

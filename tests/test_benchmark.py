@@ -534,3 +534,16 @@ def test_an_environment_is_not_copied_and_its_deletion_never_fails():
         env.reset()
     env.close()
     ServoEnv.__new__(ServoEnv).__del__()  # one whose making failed: nothing to end, nothing raised
+
+
+def test_what_a_benchmark_file_names_cannot_inject_markdown():
+    from drake_vs.results.benchmark_report import benchmark_markdown
+
+    row = {"task": "t", "variant": "nominal", "law": "ibvs", "converged": "True", "fov_kept": "True"}
+    row |= {"robot_status": "ok", "time_to_converge": "1.0", "min_margin_px": "5"}
+    rows = [row | {"family": "x\n## injected | <!-- *"}, row | {"task": "start_0", "family": "r\n## y"}]
+    text = benchmark_markdown(rows, "drake-vs-benchmark b`\n## c.yaml")
+    headings = [line for line in text.splitlines() if line.startswith("#")]
+    assert headings[1:3] == ["## Speed", r"## X \#\# injected \| \<!-- \*"]
+    assert r"## R \#\# y: 1 random starts" in headings
+    assert "Made by `` drake-vs-benchmark b` ## c.yaml ``." in text

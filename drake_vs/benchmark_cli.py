@@ -1,11 +1,10 @@
 """The benchmark command: drake-vs-benchmark [BENCHMARK.yaml] --out DIR [--quick]
 [--laws A,B] [--policy module:callable] [--workers N | --scheduler ADDRESS]."""
 
-import argparse
 import sys
 from pathlib import Path
 
-from drake_vs.command_line import OneLineParser, output_path, print_listing
+from drake_vs.command_line import NameList, OneLineParser, output_path, print_listing
 from drake_vs.sweep_cli import add_worker_arguments, run_on_workers
 
 PROG = "drake-vs-benchmark"
@@ -27,7 +26,7 @@ def parse_args(argv):
         default="benchmark",
         help="benchmark YAML, or a shipped one's name (default: benchmark; --list)",
     )
-    parser.add_argument("--list", action="store_true", help="list the shipped benchmarks, one line each, and exit")
+    parser.add_argument("--list", action="store_true", help="list the shipped benchmarks and exit")
     parser.add_argument("--out", help="output folder: BENCHMARK.md, benchmark.csv, heatmap.png, sweeps/ (required)")
     parser.add_argument("--quick", action="store_true", help="the file's quick selection: a few tasks, in minutes")
     parser.add_argument(
@@ -39,7 +38,9 @@ def parse_args(argv):
             "benchmark file's `tuned` names) and TUNING.md"
         ),
     )
-    parser.add_argument("--laws", type=_names, help="comma-separated laws in place of the file's (e.g. switching,ibvs)")
+    parser.add_argument(
+        "--laws", nargs="+", action=NameList, metavar="A,B", help="laws in place of the file's (e.g. switching,ibvs)"
+    )
     parser.add_argument(
         "--policy",
         metavar="MODULE:CALLABLE",
@@ -57,17 +58,10 @@ def parse_args(argv):
         parser.error("--out is required (or --list)")
     if args.tune and (args.quick or args.policy):
         parser.error("--tune chooses the laws' speeds: it takes neither --quick nor --policy")
+    if args.laws and "policy" in args.laws:
+        parser.error("argument --laws: the law 'policy' is the one --policy scores: give --policy module:callable")
     args.out_path = output_path(args.out) if args.out else None
     return args
-
-
-def _names(text: str) -> list[str]:
-    names = [name.strip() for name in text.split(",")]
-    if not all(names):
-        raise argparse.ArgumentTypeError(f"an empty name in {text!r}: give laws as a,b,c")
-    if "policy" in names:
-        raise argparse.ArgumentTypeError("the law 'policy' is the one --policy scores: give --policy module:callable")
-    return names
 
 
 def main(argv=None) -> int:

@@ -37,6 +37,16 @@ def print_listing(text: str) -> None:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # nothing left to flush at exit
 
 
+class NameList(argparse.Action):
+    """An option's names (nargs="+"), comma-separated (a,b,c) or space-separated, as one list."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        names = [name.strip() for value in values for name in value.split(",")]
+        if not all(names):
+            parser.error(f"argument {option_string}: an empty name in {' '.join(values)!r}: give them as a,b,c")
+        setattr(namespace, self.dest, names)
+
+
 def positive(kind=float, at_most=float("inf")):
     """An argparse type: a finite, positive number of `kind`, at most `at_most`."""
 

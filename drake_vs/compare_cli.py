@@ -7,12 +7,14 @@ figure of the true image trajectories, a panel per law, and prints each run's su
 import sys
 
 from drake_vs.command_line import (
+    NameList,
     OneLineParser,
     StopRequest,
     fail,
     lasting_imports,
     output_path,
     positive,
+    print_listing,
     run_interruptible,
 )
 from drake_vs.results.png import is_our_png
@@ -25,16 +27,29 @@ def parse_args(argv, laws):
         prog=PROG, description="Run every law from the same start and draw their image trajectories."
     )
     parser.add_argument(
-        "scenario", nargs="?", default="example2_cbf", help="scenario YAML or shipped name (default: example2_cbf)"
+        "scenario",
+        nargs="?",
+        default="example2_cbf",
+        help="scenario YAML or shipped name (default: example2_cbf; see --list)",
     )
+    parser.add_argument("--list", action="store_true", help="list the shipped scenarios and exit")
     parser.add_argument(
         "--out", default="law_comparison.png", help="the figure to write (PNG; default: law_comparison.png)"
     )
-    parser.add_argument("--laws", nargs="+", choices=laws, default=list(laws), help="the laws to run (default: all)")
+    parser.add_argument(
+        "--laws",
+        nargs="+",
+        action=NameList,
+        metavar="A,B",
+        default=list(laws),
+        help=f"the laws to run, e.g. switching,ibvs (default: all: {','.join(laws)}; or the scenario's own)",
+    )
     parser.add_argument("--duration", type=positive(), help="override simulation.duration [s]")
     args = parser.parse_args(argv)
+    if args.list:
+        return args
     if len(set(args.laws)) != len(args.laws):
-        parser.error(f"--laws lists a law twice: {' '.join(args.laws)}")
+        parser.error(f"--laws lists a law twice: {','.join(args.laws)}")
     args.out_path = out = output_path(args.out)
     if out.suffix.lower() != ".png" or out.is_dir() or not out.parent.is_dir():
         parser.error(f"--out must be a PNG file in an existing folder, got {args.out}")
@@ -59,9 +74,12 @@ def _run(argv, stops: StopRequest) -> int:
         from drake_vs.results.writing import write_file_atomically
         from drake_vs.scenario import ScenarioError, load_scenario
         from drake_vs.scenario.checks import check_run_length, with_overrides
-        from drake_vs.scenario.shipped import resolve
+        from drake_vs.scenario.shipped import listing, resolve
 
     args = parse_args(argv, NAMES)
+    if args.list:
+        print_listing(listing("scenario"))
+        return 0
     try:
         base = load_scenario(resolve(args.scenario))
         if base.robot is not None:

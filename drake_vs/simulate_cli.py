@@ -36,7 +36,7 @@ def parse_args(argv, laws):
         default=DEFAULT_SCENARIO,
         help="scenario YAML, or the name of a shipped one (default: example2, the paper's Example 2; see --list)",
     )
-    parser.add_argument("--list", action="store_true", help="list the shipped scenarios, one line each, and exit")
+    parser.add_argument("--list", action="store_true", help="list the shipped scenarios and exit")
     parser.add_argument("--out", default="results", help="output folder (default: results)")
     parser.add_argument(
         "--set",
@@ -47,7 +47,12 @@ def parse_args(argv, laws):
         ),
     )
     parser.add_argument(
-        "--law", choices=laws, help="override controller.law (cbf_NAME: the law NAME through the CBF filter)"
+        "--law",
+        metavar="NAME",
+        help=(
+            f"override controller.law: {', '.join(laws)}, cbf_NAME (the law NAME through the CBF filter), or the "
+            "law of the scenario's controller.law_file"
+        ),
     )
     parser.add_argument("--duration", type=positive(), help="override simulation.duration [s]")
     parser.add_argument("--meshcat", action="store_true", help="serve a live Meshcat view while simulating")

@@ -38,7 +38,7 @@ def parse_args(argv):
         ),
     )
     parser.add_argument("sweep", nargs="?", help="sweep YAML, or the name of a shipped one (e.g. sweep_global; --list)")
-    parser.add_argument("--list", action="store_true", help="list the shipped sweeps, one line each, and exit")
+    parser.add_argument("--list", action="store_true", help="list the shipped sweeps and exit")
     parser.add_argument("--out", help="output folder: results.csv, report.md, figures/ (required)")
     parser.add_argument("--trials", type=positive(int), help="run only the first N starts (a quick look)")
     add_worker_arguments(parser)

@@ -227,7 +227,7 @@ def test_the_compare_command_draws_every_law_from_the_same_start(tmp_path):
         (("--out", "{tmp}/laws.txt"), "--out must be a PNG file"),
         (("--out", "{tmp}/missing/laws.png"), "--out must be a PNG file in an existing folder"),
         (("--laws", "cbf", "cbf", "--out", "{tmp}/laws.png"), "--laws lists a law twice"),
-        (("--laws", "lqr", "--out", "{tmp}/laws.png"), "invalid choice: 'lqr'"),
+        (("--laws", "lqr", "--out", "{tmp}/laws.png"), "controller.law must be one of"),
         (("arm_example2", "--out", "{tmp}/laws.png"), "the scenario has a robot"),
         (("{tmp}/none.yaml", "--out", "{tmp}/laws.png"), "none.yaml"),
     ],

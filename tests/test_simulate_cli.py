@@ -295,7 +295,7 @@ def test_missing_and_unreadable_files(tmp_path, previous_results):
     _assert_rejected(simulate(binary, "--out", previous_results), previous_results, "cannot read")
 
 
-@pytest.mark.parametrize("args, expected", [(["--duration", "-1"], "positive"), (["--law", "magic"], "invalid choice")])
+@pytest.mark.parametrize("args, expected", [(["--duration", "-1"], "positive"), (["--law", "magic"], "got 'magic'")])
 def test_bad_arguments_are_one_line_and_exit_2(args, expected, previous_results):
     _assert_rejected(simulate(*args, "--out", previous_results), previous_results, expected)
 
@@ -383,20 +383,53 @@ def test_lasting_imports_freeze_what_they_make_and_leave_the_collector_on_even_i
         gc.unfreeze()
 
 
-def test_list_names_each_shipped_file_of_its_kind_on_one_line():
+def test_list_names_each_shipped_file_of_its_kind_wrapped_to_the_terminal():
+    from drake_vs.scenario.shipped import listing, shipped
+
     scenarios = {path.stem for path in DIAGRAMS.glob("*.yaml") if not path.stem.startswith(("sweep_", "benchmark"))}
     for command, kind, expected in (
         ("drake_vs.simulate_cli", "scenario", scenarios),
+        ("drake_vs.compare_cli", "scenario", scenarios),
         ("drake_vs.sweep_cli", "sweep", {path.stem for path in DIAGRAMS.glob("sweep_*.yaml")}),
         ("drake_vs.benchmark_cli", "benchmark", {"benchmark"}),
     ):
-        result = subprocess.run([sys.executable, "-m", command, "--list"], capture_output=True, text=True, timeout=120)
+        result = subprocess.run(
+            [sys.executable, "-m", command, "--list"],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            env=os.environ | {"COLUMNS": "72"},
+        )
         assert result.returncode == 0, result.stderr
         lines = result.stdout.splitlines()
-        assert {line.split()[0] for line in lines} == expected, kind
-        assert all(len(line.split(maxsplit=1)) == 2 and len(line) <= 120 for line in lines)  # a name, then what it is
+        assert {line.split()[0] for line in lines if not line.startswith(" ")} == expected, kind
+        assert all(len(line) <= 72 for line in lines) and "…" not in result.stdout, result.stdout
+        # every word of each summary, none cut
+        assert " ".join(result.stdout.split()) == " ".join(f"{name} {what}" for name, what in shipped(kind)), kind
     example2 = next(line for line in lines_of("drake_vs.simulate_cli") if line.startswith("example2 "))
     assert "Example 2 of Chesi et al." in example2
+    narrow = listing("scenario", width=50).splitlines()
+    assert all(len(line) <= 50 or len(line.split()) == 1 for line in narrow)  # but a word longer than a line
+
+
+def test_laws_are_comma_separated_in_compare_and_benchmark_and_space_separated_too(tmp_path):
+    from drake_vs import benchmark_cli, compare_cli
+    from drake_vs.core.laws import NAMES
+
+    laws = ["--laws", "switching,cbf", "ibvs"]
+    assert compare_cli.parse_args([*laws, "--out", str(tmp_path / "f.png")], NAMES).laws == ["switching", "cbf", "ibvs"]
+    assert benchmark_cli.parse_args([*laws, "--out", str(tmp_path)]).laws == ["switching", "cbf", "ibvs"]
+
+
+def test_law_takes_the_scenarios_own_law_and_a_mistyped_one_suggests_the_nearest(tmp_path):
+    for law in ("saturated_ibvs", "cbf_saturated_ibvs"):
+        result = simulate("own_law", "--law", law, "--duration", 0.2, "--out", tmp_path / law)
+        assert result.returncode == 0 and f"law {law}:" in result.stdout, result.stderr
+    for scenario, law, nearest in (("example2", "ibv", "ibvs"), ("own_law", "cbf_saturated_ibs", "cbf_saturated_ibvs")):
+        result = simulate(scenario, "--law", law, "--out", tmp_path / "out")
+        assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
+        assert f"got {law!r} (did you mean {nearest}?)" in result.stderr, result.stderr
+    assert not (tmp_path / "out").exists()
 
 
 @pytest.mark.parametrize("command", ["drake_vs.simulate_cli", "drake_vs.sweep_cli", "drake_vs.benchmark_cli"])
@@ -431,6 +464,18 @@ def test_an_unknown_name_suggests_the_nearest_shipped_file(tmp_path, command, na
     assert result.returncode == 2
     assert len(result.stderr.strip().splitlines()) == 1 and f"did you mean {nearest}?" in result.stderr, result.stderr
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    "command", ["drake_vs.simulate_cli", "drake_vs.compare_cli", "drake_vs.sweep_cli", "drake_vs.benchmark_cli"]
+)
+def test_a_name_too_long_for_a_path_is_one_line(tmp_path, command):
+    out = tmp_path / ("out.png" if command == "drake_vs.compare_cli" else "out")
+    result = subprocess.run(
+        [sys.executable, "-m", command, "a" * 5000, "--out", str(out)], capture_output=True, text=True, timeout=120
+    )
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert "name of 5,000 characters is too long" in result.stderr and not out.exists(), result.stderr
 
 
 def test_the_help_texts_stand_alone():

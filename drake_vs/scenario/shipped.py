@@ -2,13 +2,17 @@
 diagrams/): finding one by name, and listing them."""
 
 import difflib
+import os
 import re
+import shutil
+import textwrap
 from importlib.resources import files
 from pathlib import Path
 
 from drake_vs.scenario.files import ScenarioError
 
 KINDS = ("scenario", "sweep", "benchmark")  # and "tuned": a benchmark's tuned speeds, listed with none
+MAX_NAME_BYTES, MAX_PATH_BYTES = 255, 4095  # of a file's name and of a whole path (Linux's)
 
 
 def shipped_files() -> Path:
@@ -26,8 +30,8 @@ def kind_of(text: str) -> str:
     return "sweep" if re.search(r"^base:", text, re.MULTILINE) else "scenario"
 
 
-def summary_line(text: str, width: int = 76) -> str:
-    """The first sentence of a file's opening comment, cut to `width` characters."""
+def summary_line(text: str) -> str:
+    """The first sentence of a file's opening comment."""
     lines = []
     for line in text.splitlines():
         if not line.startswith("#"):
@@ -35,7 +39,7 @@ def summary_line(text: str, width: int = 76) -> str:
         lines.append(line.lstrip("#").strip())
     said = " ".join(lines)
     sentence = re.split(r"(?<!\bal)(?<!\be\.g)(?<!\bi\.e)\.\s+(?=[A-Z(])", said, maxsplit=1)[0].rstrip(".")
-    return sentence if len(sentence) <= width else sentence[: width - 1].rstrip() + "…"
+    return sentence
 
 
 def shipped(kind: str) -> list[tuple[str, str]]:
@@ -48,19 +52,37 @@ def shipped(kind: str) -> list[tuple[str, str]]:
     return found
 
 
-def listing(kind: str) -> str:
-    """The shipped files of `kind`, one line each: the name, then what it is."""
+def listing(kind: str, width: int | None = None) -> str:
+    """The shipped files of `kind`, each its name, then what it is, wrapped at word
+    boundaries to `width` columns (default: the terminal's)."""
     names = shipped(kind)
-    width = max(len(name) for name, _ in names)
-    return "\n".join(f"{name:<{width}}  {what}" for name, what in names)
+    indent = max(len(name) for name, _ in names) + 2
+    width = max(width or shutil.get_terminal_size().columns, indent + 20)  # a narrow terminal: a few words a line
+    return "\n".join(
+        textwrap.fill(
+            what,
+            width,
+            initial_indent=f"{name:<{indent}}",
+            subsequent_indent=" " * indent,
+            break_long_words=False,
+            break_on_hyphens=False,
+        )
+        for name, what in names
+    )
 
 
 def resolve(name: str, kind: str = "scenario") -> Path:
     """A scenario, sweep or benchmark file: `name` as a path when it exists, else the
     shipped file of that name (".yaml" optional), else, for a name with a folder, `name`
     as given (for the loader to report). A bare name that is neither is a ScenarioError
-    naming the nearest shipped file of that kind."""
+    naming the nearest shipped file of that kind, and so is a name too long for a path."""
     path = Path(name)
+    longest = max((len(os.fsencode(part)) for part in path.parts), default=0)
+    if longest > MAX_NAME_BYTES or len(os.fsencode(name)) > MAX_PATH_BYTES:
+        raise ScenarioError(
+            f"{name[:40]}…: a {kind} file's name of {len(name):,} characters is too long "
+            f"(a path has at most {MAX_NAME_BYTES} bytes a part, {MAX_PATH_BYTES} in all)"
+        )
     if path.exists():
         return path
     for candidate in (name, f"{name}.yaml"):

@@ -1,11 +1,13 @@
 """What the servo is built from: a scenario's ServoSpec."""
 
 import dataclasses
+import difflib
 
 import numpy as np
 
 from drake_vs.core.barrier import Barrier, depth_interval
 from drake_vs.core.camera import normalize, project
+from drake_vs.core.law import FILTER_PREFIX, KNOWN
 from drake_vs.core.laws import NAMES, Law, find_law
 from drake_vs.core.servo import ServoCore, ServoSpec, noise_image_error
 from drake_vs.core.switching import Gains
@@ -40,8 +42,16 @@ def scenario_law(s: Scenario) -> Law:
     law = find_law(c.law)
     if law is None:
         own = " (or the law of controller.law_file)" if c.law_file else ""
-        raise ValueError(f"controller.law must be one of {', '.join(NAMES)}{own}, or cbf_NAME; got {c.law!r}")
+        said = f"controller.law must be one of {', '.join(NAMES)}{own}, or cbf_NAME; got {c.law!r}"
+        raise ValueError(said + nearest_law(c.law))
     return law
+
+
+def nearest_law(name: str) -> str:
+    """' (did you mean NAME?)' for the known law (or cbf_NAME) nearest to name, else ''."""
+    known = [*KNOWN, *(FILTER_PREFIX + other for other, law in KNOWN.items() if law.filters is None)]
+    nearest = difflib.get_close_matches(name, known, n=1)
+    return f" (did you mean {nearest[0]}?)" if nearest else ""
 
 
 def with_terminal_error(s: Scenario) -> Scenario:

@@ -377,7 +377,7 @@ MAX_REACH_DRAWS = 200  # starts in view that the robot is asked to reach, per tr
 def _out_of_view(base: Scenario, X_WC: RigidTransform, mounts: list[RigidTransform]) -> str | None:
     """The first point the camera at X_WC on any of the mounts X_CT does not see
     (scenario.checks.out_of_view, as a scenario's start is checked); None: they all see all."""
-    problems = (out_of_view(base, X_WC @ X_CT, "start's camera") for X_CT in mounts)
+    problems = (out_of_view(base, X_WC @ X_CT) for X_CT in mounts)
     return next((problem for problem in problems if problem is not None), None)
 
 

@@ -983,5 +983,5 @@ def test_r3_16_a_sweep_checks_its_starts_with_the_base_robots_own_mount_error():
     off = HandEyeErrorConfig(rotation=[0, 0.3, 0])
     base = dataclasses.replace(base, robot=dataclasses.replace(base.robot, hand_eye_error=off))
     sweep = SweepConfig(trials=1, starts=[base.initial_camera])  # at the sweep's hand_eye_error 0: the base's own
-    with pytest.raises(ScenarioError, match=r"start 0: .* is outside the image of the start's camera"):
+    with pytest.raises(ScenarioError, match=r"start 0: .* is outside the image of the camera"):
         sample_start(base, sweep, 0)

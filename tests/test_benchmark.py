@@ -244,7 +244,7 @@ def _benchmark(*args):
         ("quick: {tasks: [nope]}\n", "quick lists the task nope"),
         ("random: {base: B, starts: -1}\n", "random.starts"),
         ("laws: [nolaw]\ntasks:\n  - {name: a, family: f, base: B, rotation_deg: 30}\n", "nolaw"),
-        ("tasks:\n  - {name: a, family: f, base: B, translation: [0, 0, 0.9]}\n", "outside the image"),
+        ("tasks:\n  - {name: a, family: f, base: B, translation: [0, 0, 0.9]}\n", "is behind the camera"),
         ("tasks:\n  - {name: a, family: f, base: B, rotation_deg: 1e400}\n", "finite"),
         ("variants:\n  - {name: nominal}\n", "not nominal"),
         ("tasks:\n  - {name: a, family: f, base: nope.yaml}\n", "cannot read"),

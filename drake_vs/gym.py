@@ -13,7 +13,8 @@ within it, the budget scales the twist's |omega| and |v| as it does every law's.
 Reward, per step: -(the mean distance of the visible points to their desired pixels,
 px) / 100, less 1 for each point not visible. An episode ends (terminated) when the run
 does: converged for the scenario's settle_time, or the carrier stopped; it is truncated
-at the scenario's duration.
+at the scenario's duration. One in which no frame arrives ends at reset (info["ended"]),
+its observation seeing no point.
 """
 
 import contextlib

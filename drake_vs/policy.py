@@ -19,6 +19,10 @@ Observation (a dict; pixels [px], in the true image):
     (camera.measurement rendered, without latency or lost frames).
 Action: the twist [omega; v] of the camera frame C, in C [rad/s; m/s], (6,).
 
+A run in which no frame ever arrives holds throughout, as a law's does: the policy is
+never asked for an action, and the run's one observation sees no point (visible all 0,
+pixels 0: none was ever estimated).
+
 The simulation runs in a thread of its own, which waits for each action; a run is
 stepped from one thread.
 """
@@ -50,14 +54,14 @@ class _Closed(Exception):
     """Ends a simulation whose run was stopped."""
 
 
-def _step(spec, _params, view: View, memory: np.ndarray):
+def _step(_spec, _params, view: View, memory: np.ndarray):
     """The law named policy: HOLD without a fresh frame; else S1 and the run's action."""
     if not view.fresh:
         return _HOLD, np.zeros(6), memory
     run = _RUNS.get(threading.get_ident())
     if run is None:
         raise ScenarioError(f"the law {POLICY!r} is a policy's: run it through drake_vs.policy.PolicyRun")
-    return S1, run._exchange(run._observation(spec, view)), memory
+    return S1, run._exchange(run._observation(view.pixels, view.consistent)), memory
 
 
 KNOWN[POLICY] = Law(POLICY, _step)
@@ -72,7 +76,8 @@ class PolicyRun:
     """One run of a scenario (its controller.law policy) stepped observation by action:
     start() -> (observation, ended), then act(twist) -> (observation, ended) until it
     has ended; then `trajectory` holds the run (results.trajectory.Trajectory), and the
-    observation given at the end is the last one again. stop() ends a run under way."""
+    observation given at the end is the last one again (with no frame in the whole run,
+    start() ends it with one that sees no point). stop() ends a run under way."""
 
     def __init__(self, scenario: Scenario, image: bool = False):
         if image and (
@@ -83,7 +88,7 @@ class PolicyRun:
         self._desired = desired_view(scenario)  # the goal's pixels (n, 2), in every observation
         self.trajectory = None
         self._last = None
-        self._detector = None
+        self._spec = self._detector = None
         self._to_run, self._to_sim = queue.Queue(maxsize=1), queue.Queue(maxsize=1)
         self._thread = threading.Thread(target=self._simulate, daemon=True)
 
@@ -116,16 +121,18 @@ class PolicyRun:
         self._to_run.put(("end", result))
 
     def _built(self, servo) -> None:
+        self._spec = servo.spec
         if self.image:
             self._detector = servo.diagram.GetSubsystemByName("marker_detector")
 
-    def _observation(self, spec, view: View) -> dict:
+    def _observation(self, pixels: np.ndarray, visible: np.ndarray) -> dict:
+        """The observation of the points' pixels (n, 2) [px] and which are visible (n,)."""
         obs = {
-            "pixels": view.pixels.copy(),
-            "visible": view.consistent.astype(np.int8),
+            "pixels": pixels.copy(),
+            "visible": visible.astype(np.int8),
             "desired": self._desired.copy(),
-            "desired_depths": spec.depths_desired.copy(),
-            "K": spec.K_hat.copy(),
+            "desired_depths": self._spec.depths_desired.copy(),
+            "K": self._spec.K_hat.copy(),
         }
         if self.image:
             obs["image"] = self._detector.image.data[..., :3].copy()
@@ -148,8 +155,8 @@ class PolicyRun:
         if isinstance(value, BaseException):
             raise value
         self.trajectory = value
-        if self._last is None:
-            raise ScenarioError("the run ended before the policy saw a frame")
+        if self._last is None:  # no frame arrived: the policy was never asked
+            self._last = self._observation(np.zeros_like(self._desired), np.zeros(len(self._desired), bool))
         return self._last, True
 
 

@@ -452,6 +452,22 @@ def test_laws_written_as_one_text_and_bad_laws_options_are_one_line(tmp_path):
         assert result.returncode == 2 and expected in result.stderr and len(result.stderr.splitlines()) == 1
 
 
+def test_an_episode_in_which_no_frame_arrives_ends_at_reset_seeing_no_point():
+    from drake_vs.core.switching import Mode
+    from drake_vs.gym import ServoEnv
+
+    scenario = load_scenario(DIAGRAMS / "example1.yaml")
+    scenario.camera.latency, scenario.simulation.duration = 1.0, 0.5  # no frame arrives in the run
+    env = ServoEnv(scenario)
+    obs, info = env.reset()
+    assert info["ended"] and env.observation_space.contains(obs)
+    assert not obs["visible"].any() and not obs["pixels"].any()
+    assert np.all(env.run.trajectory.state == Mode.HOLD)  # throughout, as every law does
+    with pytest.raises(RuntimeError, match="call reset"):
+        env.step(np.zeros(6))
+    env.close()
+
+
 def test_an_environment_dropped_without_close_ends_its_simulation():
     import gc
     import threading

@@ -145,6 +145,21 @@ def test_the_sweep_command_writes_the_table_and_the_report(small_sweep, tmp_path
     assert "100%" in result.stderr  # the progress bar
 
 
+def test_a_policy_gets_its_row_in_a_run_in_which_no_frame_arrives_as_a_law_does(tmp_path):
+    """A latency longer than the run: no frame ever arrives. The policy is never asked;
+    its row holds throughout and is the ibvs law's, which the scripted policy computes."""
+    path = tmp_path / "sweep.yaml"
+    path.write_text(
+        f"base: {DIAGRAMS / 'example1.yaml'}\ntrials: 1\nlaws: [ibvs, policy]\n"
+        "policy: drake_vs.policy:ibvs_policy\nlatency: [1.0]\nduration: 0.5\n"
+    )
+    with ThreadPoolExecutor(1) as executor:
+        ibvs, policy = sorted(read_table(run_sweep(path, tmp_path / "out", executor)), key=lambda row: row["law"])
+    assert ibvs["ticks_HOLD"] == policy["ticks_HOLD"] == "10"  # 0.5 s of 50 ms ticks
+    drop = lambda row: {k: v for k, v in row.items() if k not in ("law", "wall_time", "wall_time_per_tick")}  # noqa: E731
+    assert drop(policy) == drop(ibvs)
+
+
 def test_a_policy_or_law_file_changed_since_the_sweep_started_is_refused_naming_it(tmp_path):
     law = tmp_path / "saturated_ibvs.py"
     law.write_text((DIAGRAMS / "saturated_ibvs.py").read_text())

@@ -966,13 +966,13 @@ UR_OFF_MOUNT = UR.replace(
 )
 
 
-def test_r3_16_a_mount_error_that_hides_a_point_at_the_start_is_one_line(tmp_path):
+def test_a_mount_error_that_hides_a_point_at_the_start_is_one_line(tmp_path):
     result = run(SIMULATE, scenario_file(tmp_path, UR_OFF_MOUNT), "--out", tmp_path / "out", "--duration", 0.5)
     assert_one_line(result, "is outside the image of the true initial camera (robot.hand_eye_error)")
     assert not (tmp_path / "out").exists()
 
 
-def test_r3_16_a_sweep_checks_its_starts_with_the_base_robots_own_mount_error():
+def test_a_sweep_checks_its_starts_with_the_base_robots_own_mount_error():
     import dataclasses
 
     from drake_vs.scenario import ScenarioError, load_scenario

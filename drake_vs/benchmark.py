@@ -60,7 +60,7 @@ class TaskConfig:
     rotation_deg: float = 0.0  # the camera turned this much [deg] ...
     axis: list[float] = field(default_factory=lambda: [0.0, 0.0, 1.0])  # ... about this axis (in C*) ...
     about: str = "camera"  # ... through the camera's centre, or the target's centroid ("target": an orbit)
-    # then moved by this (in C*), in units of the goal's distance to the target's centroid
+    # then moved by this (in C*) [goal distances]: in units of the goal's distance to the target's centroid
     translation: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
 
 
@@ -391,6 +391,10 @@ def check_benchmark(bench_path, out, quick=False, laws=None, policy="", tune=Fal
         found = tuning_parts(bench, bench_path.parent, laws)
     else:
         found = parts(bench, bench_path.parent, quick, laws, policy)
+    if quick and not found:
+        raise ScenarioError(
+            f"{bench_path}: --quick selects no run: its quick section names the tasks and random_starts it runs"
+        )
     check_benchmark_folder(out)
     checked = []
     for part in found:

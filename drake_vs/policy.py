@@ -19,13 +19,16 @@ Observation (a dict; pixels [px], in the true image):
     (camera.measurement rendered, without latency or lost frames).
 Action: the twist [omega; v] of the camera frame C, in C [rad/s; m/s], (6,).
 
+A run in which no frame ever arrives holds throughout, as a law's does: the policy is
+never asked for an action, and the run's one observation sees no point (visible all 0,
+pixels 0: none was ever estimated).
+
 The simulation runs in a thread of its own, which waits for each action; a run is
 stepped from one thread.
 """
 
 import dataclasses
 import importlib
-import importlib.util
 import queue
 import sys
 import threading
@@ -35,10 +38,10 @@ import numpy as np
 
 from drake_vs.command_line import Interrupted
 from drake_vs.core.camera import normalize_visible
-from drake_vs.core.law import KNOWN, Law, View
+from drake_vs.core.law import KNOWN, Law, View, checked_twist
 from drake_vs.core.switching import S1, Mode, ibvs_twist
 from drake_vs.diagram import simulate
-from drake_vs.scenario.checks import ScenarioError
+from drake_vs.scenario.files import ScenarioError, error_line, python_module
 from drake_vs.scenario.quantities import desired_view
 from drake_vs.scenario.schema import Scenario
 
@@ -51,14 +54,14 @@ class _Closed(Exception):
     """Ends a simulation whose run was stopped."""
 
 
-def _step(spec, _params, view: View, memory: np.ndarray):
+def _step(_spec, _params, view: View, memory: np.ndarray):
     """The law named policy: HOLD without a fresh frame; else S1 and the run's action."""
     if not view.fresh:
         return _HOLD, np.zeros(6), memory
     run = _RUNS.get(threading.get_ident())
     if run is None:
         raise ScenarioError(f"the law {POLICY!r} is a policy's: run it through drake_vs.policy.PolicyRun")
-    return S1, run._exchange(run._observation(spec, view)), memory
+    return S1, run._exchange(run._observation(view.pixels, view.consistent)), memory
 
 
 KNOWN[POLICY] = Law(POLICY, _step)
@@ -73,7 +76,8 @@ class PolicyRun:
     """One run of a scenario (its controller.law policy) stepped observation by action:
     start() -> (observation, ended), then act(twist) -> (observation, ended) until it
     has ended; then `trajectory` holds the run (results.trajectory.Trajectory), and the
-    observation given at the end is the last one again. stop() ends a run under way."""
+    observation given at the end is the last one again (with no frame in the whole run,
+    start() ends it with one that sees no point). stop() ends a run under way."""
 
     def __init__(self, scenario: Scenario, image: bool = False):
         if image and (
@@ -84,7 +88,7 @@ class PolicyRun:
         self._desired = desired_view(scenario)  # the goal's pixels (n, 2), in every observation
         self.trajectory = None
         self._last = None
-        self._detector = None
+        self._spec = self._detector = None
         self._to_run, self._to_sim = queue.Queue(maxsize=1), queue.Queue(maxsize=1)
         self._thread = threading.Thread(target=self._simulate, daemon=True)
 
@@ -117,16 +121,18 @@ class PolicyRun:
         self._to_run.put(("end", result))
 
     def _built(self, servo) -> None:
+        self._spec = servo.spec
         if self.image:
             self._detector = servo.diagram.GetSubsystemByName("marker_detector")
 
-    def _observation(self, spec, view: View) -> dict:
+    def _observation(self, pixels: np.ndarray, visible: np.ndarray) -> dict:
+        """The observation of the points' pixels (n, 2) [px] and which are visible (n,)."""
         obs = {
-            "pixels": view.pixels.copy(),
-            "visible": view.consistent.astype(np.int8),
+            "pixels": pixels.copy(),
+            "visible": visible.astype(np.int8),
             "desired": self._desired.copy(),
-            "desired_depths": spec.depths_desired.copy(),
-            "K": spec.K_hat.copy(),
+            "desired_depths": self._spec.depths_desired.copy(),
+            "K": self._spec.K_hat.copy(),
         }
         if self.image:
             obs["image"] = self._detector.image.data[..., :3].copy()
@@ -149,18 +155,9 @@ class PolicyRun:
         if isinstance(value, BaseException):
             raise value
         self.trajectory = value
-        if self._last is None:
-            raise ScenarioError("the run ended before the policy saw a frame")
+        if self._last is None:  # no frame arrived: the policy was never asked
+            self._last = self._observation(np.zeros_like(self._desired), np.zeros(len(self._desired), bool))
         return self._last, True
-
-
-def checked_twist(action) -> np.ndarray:
-    """An action as a twist (6,); ValueError unless it is 6 finite real numbers."""
-    raw = np.asarray(action) if action is not None else None
-    if raw is None or raw.shape != (6,) or raw.dtype.kind not in "iuf" or not np.all(np.isfinite(raw)):
-        said = "None" if raw is None else f"{raw.dtype} of shape {raw.shape}: {raw.tolist()}"
-        raise ValueError(f"an action is a finite twist [omega; v] of 6 real numbers, got {said}"[:300])
-    return raw.astype(float)
 
 
 def run_policy(scenario: Scenario, policy):
@@ -174,8 +171,7 @@ def run_policy(scenario: Scenario, policy):
             try:
                 action = policy(obs)
             except (Exception, SystemExit, KeyboardInterrupt) as e:  # a policy may fail in any way; each in a line
-                said = str(e).strip().splitlines()
-                raise ScenarioError(f"the policy failed: {type(e).__name__}{': ' + said[0] if said else ''}") from None
+                raise ScenarioError(f"the policy failed: {error_line(e)}") from None
             try:
                 twist = checked_twist(action)
             except (ValueError, TypeError) as e:
@@ -194,26 +190,30 @@ def load_policy(reference: str):
         raise ValueError(f"{reference!r} is not module:callable (or file.py:callable)")
     if module_name.endswith(".py") and not Path(module_name).is_file():
         raise ValueError(f"{module_name} is not a file")
-    try:
-        if module_name.endswith(".py"):
-            key = "drake_vs_policy_" + str(abs(hash(module_name)))
-            if key not in sys.modules:
-                spec = importlib.util.spec_from_file_location(key, module_name)
-                module = importlib.util.module_from_spec(spec)
-                spec.loader.exec_module(module)
-                sys.modules[key] = module
-            module = sys.modules[key]
-        else:
+    if module_name.endswith(".py"):
+        key = "drake_vs_policy_" + str(abs(hash(module_name)))
+        module = sys.modules.get(key) or python_module(module_name, key, "policy file")
+    else:
+        try:
             module = importlib.import_module(module_name)
-    except Interrupted:
-        raise
-    except (Exception, SystemExit, KeyboardInterrupt) as e:  # a policy's module may fail in any way; each in a line
-        said = str(e).strip().splitlines()
-        raise ValueError(f"{module_name}: {type(e).__name__}{': ' + said[0] if said else ''}") from None
+        except Interrupted:
+            raise
+        except (Exception, SystemExit, KeyboardInterrupt) as e:  # a policy's module may fail in any way; each in a line
+            raise ValueError(f"{module_name}: {error_line(e)}") from None
     policy = getattr(module, name, None)
     if not callable(policy):
         raise ValueError(f"{module_name} has no callable {name}")
     return policy
+
+
+def policy_file(reference: str) -> Path | None:
+    """The file a loaded policy's code was read from: its file.py, or its module's file
+    (None for a module without one)."""
+    module_name = reference.rpartition(":")[0]
+    if module_name.endswith(".py"):
+        return Path(module_name)
+    file = getattr(sys.modules.get(module_name), "__file__", None)
+    return Path(file) if file else None
 
 
 def policy_reference(text: str, folder: Path) -> str:

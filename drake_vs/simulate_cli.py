@@ -13,6 +13,7 @@ from drake_vs.command_line import (
     lasting_imports,
     output_path,
     positive,
+    print_listing,
     run_interruptible,
 )
 
@@ -35,7 +36,7 @@ def parse_args(argv, laws):
         default=DEFAULT_SCENARIO,
         help="scenario YAML, or the name of a shipped one (default: example2, the paper's Example 2; see --list)",
     )
-    parser.add_argument("--list", action="store_true", help="list the shipped scenarios, one line each, and exit")
+    parser.add_argument("--list", action="store_true", help="list the shipped scenarios and exit")
     parser.add_argument("--out", default="results", help="output folder (default: results)")
     parser.add_argument(
         "--set",
@@ -46,7 +47,12 @@ def parse_args(argv, laws):
         ),
     )
     parser.add_argument(
-        "--law", choices=laws, help="override controller.law (cbf_NAME: the law NAME through the CBF filter)"
+        "--law",
+        metavar="NAME",
+        help=(
+            f"override controller.law: {', '.join(laws)}, cbf_NAME (the law NAME through the CBF filter), or the "
+            "law of the scenario's controller.law_file"
+        ),
     )
     parser.add_argument("--duration", type=positive(), help="override simulation.duration [s]")
     parser.add_argument("--meshcat", action="store_true", help="serve a live Meshcat view while simulating")
@@ -143,7 +149,7 @@ def _run(argv, stops: StopRequest) -> int:
 
     args = parse_args(argv, NAMES)
     if args.list:
-        print(listing("scenario"))
+        print_listing(listing("scenario"))
         return 0
     compile_notice(PROG)  # compile_servo steps the servo core once, which compiles it on a first run
     try:

@@ -10,7 +10,9 @@ import contextlib
 import dataclasses
 import fcntl
 import functools
+import hashlib
 import itertools
+import json
 import math
 import os
 from concurrent.futures import FIRST_COMPLETED, wait
@@ -23,15 +25,22 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.math import RigidTransform, RotationMatrix
 
 from drake_vs.carriers.renderer import check_renderer
-from drake_vs.core.camera import project
 from drake_vs.core.laws import NAMES
 from drake_vs.core.laws.partitioned import PartitionedConfig
 from drake_vs.core.rotation import rotation_from_exponential
 from drake_vs.diagram import simulate
-from drake_vs.policy import POLICY, load_policy, policy_reference, run_policy
+from drake_vs.policy import POLICY, load_policy, policy_file, policy_reference, run_policy
 from drake_vs.results.report import write_report
 from drake_vs.results.summary import summarize
-from drake_vs.results.table import DIMENSIONS, GUARD_COLUMNS, MOTION_COLUMNS, GrowingTable, read_table, row_key
+from drake_vs.results.table import (
+    DIMENSIONS,
+    GUARD_COLUMNS,
+    MOTION_COLUMNS,
+    GrowingTable,
+    check_row,
+    read_table,
+    row_key,
+)
 from drake_vs.results.writing import write_file_atomically
 from drake_vs.scenario.checks import (
     MAX_HAND_EYE_ROTATION,
@@ -41,9 +50,10 @@ from drake_vs.scenario.checks import (
     check_run_length,
     check_scenario,
     load_scenario,
+    out_of_view,
 )
 from drake_vs.scenario.files import check_unquoted_numbers, parse_yaml, read_text, regular_file
-from drake_vs.scenario.quantities import hand_eye_transform, image_bands, target_points, true_intrinsics
+from drake_vs.scenario.quantities import hand_eye_transform, target_points, true_intrinsics
 from drake_vs.scenario.schema import (
     SPEEDS,
     HandEyeErrorConfig,
@@ -64,7 +74,7 @@ class StartConfig:
 
     max_angle_deg: float = 180.0  # rotation angle of R_WC, uniform in [0, max] about a uniform axis [deg]
     distance: list[float] = field(default_factory=lambda: [0.5, 2.0])  # camera to target centroid [m], uniform
-    lateral: float = 0.1  # optical axis passes within lateral * distance of the centroid
+    lateral: float = 0.1  # optical axis passes within lateral times the distance of the centroid [fraction]
 
 
 @dataclass
@@ -101,8 +111,8 @@ class SweepConfig:
     stop_error: float | None = None  # override the base scenario's
     settle_time: float = 2.0  # overrides controller.settle_time: a trial ends once converged this long [s]
     start: StartConfig = field(default_factory=StartConfig)  # how a random start is drawn
-    # Fixed starts in place of random ones: start k is starts[k] (X_WC: rotation as
-    # exponential coordinates [rad], position [m]), and trials must be their number. Each
+    # Fixed starts in place of random ones: start k is starts[k] (X_WC, as a scenario's
+    # initial_camera), and trials must be their number. Each
     # is checked as a random draw is (in view, reached by the robot with room).
     starts: list[InitialCameraConfig] | None = None
     # A policy scored as the law named `policy` (drake_vs.policy): "module:callable", or
@@ -111,8 +121,8 @@ class SweepConfig:
     # Sweep dimensions: every combination of these values is run for every start and law.
     # Every other setting of the base scenario is kept: a dimension left out is the base's.
     # The dimensions (results.table.DIMENSIONS), in the order of the table's columns.
-    intrinsics_error: list[float] = field(default_factory=lambda: [0.0])  # K_hat off by up to +-X (fraction)
-    pixel_noise: list[float] | None = None  # px; default: the base's camera.pixel_noise
+    intrinsics_error: list[float] = field(default_factory=lambda: [0.0])  # K_hat off by up to +-X [fraction]
+    pixel_noise: list[float] | None = None  # [px]; default: the base's camera.pixel_noise
     lost_points: list[int] = field(default_factory=lambda: [0])  # points hidden during feature_loss, beside the base's
     latency: list[float] | None = None  # camera.latency [s]; default: the base's
     frame_drop: list[float] | None = None  # camera.frame_drop; default: the base's
@@ -125,7 +135,7 @@ class SweepConfig:
     # a random axis, and moved hand_eye_translation_per_deg times it along a random
     # direction, off the robot's model (robot.hand_eye_error); each start draws its own.
     hand_eye_error: list[float] = field(default_factory=lambda: [0.0])
-    hand_eye_translation_per_deg: float = 0.005  # m per degree: 1 deg with 5 mm, 3 deg with 15 mm
+    hand_eye_translation_per_deg: float = 0.005  # [m/deg]: 1 deg with 5 mm, 3 deg with 15 mm
     feature_loss: FeatureLossConfig = field(default_factory=FeatureLossConfig)  # when lost_points are hidden
     # One actuation budget laid over the base's controller for every law; None: the base's.
     budget: BudgetConfig | None = None
@@ -329,16 +339,16 @@ def sample_start(base: Scenario, sweep: SweepConfig, index: int) -> RigidTransfo
     robot, when the robot reaches it with room to move (MAX_REACH_DRAWS of them at
     most). A fixed start that is not so is a ScenarioError."""
     rng = np.random.default_rng([sweep.seed, index])
-    p_WP, K = target_points(base), true_intrinsics(base)
-    centroid = p_WP.mean(axis=0)
-    bands = image_bands(base)
-    mounts = [hand_eye_transform(_hand_eye(sweep, index, size)) for size in sweep.hand_eye_error]
+    centroid = target_points(base).mean(axis=0)
+    errors = (_trial_hand_eye(base, sweep, index, size) for size in sweep.hand_eye_error)
+    mounts = [RigidTransform() if error is None else hand_eye_transform(error) for error in errors]
     reaches = reach_check(base) if base.robot is not None else None
     if sweep.starts is not None:
         start = sweep.starts[index]
         X_WC = RigidTransform(rotation_from_exponential(start.rotation), start.position)
-        if not all(_in_view(p_WP, X_WC @ X_CT, K, bands) for X_CT in mounts):
-            raise ScenarioError(f"start {index}: a point is outside the image or behind the camera")
+        problem = _out_of_view(base, X_WC, mounts)
+        if problem is not None:
+            raise ScenarioError(f"start {index}: {problem}")
         if reaches is not None and not reaches(X_WC):
             raise ScenarioError(f"start {index}: the robot does not reach it with room to move")
         return X_WC
@@ -351,7 +361,7 @@ def sample_start(base: Scenario, sweep: SweepConfig, index: int) -> RigidTransfo
         offset = sweep.start.lateral * distance * rng.uniform(-1, 1, 2)
         p_WC = centroid - R_WC @ np.array([offset[0], offset[1], distance])
         X_WC = RigidTransform(R_WC, p_WC)
-        if not all(_in_view(p_WP, X_WC @ X_CT, K, bands) for X_CT in mounts):
+        if _out_of_view(base, X_WC, mounts) is not None:
             continue
         if reaches is None or reaches(X_WC):
             return X_WC
@@ -364,9 +374,11 @@ def sample_start(base: Scenario, sweep: SweepConfig, index: int) -> RigidTransfo
 MAX_REACH_DRAWS = 200  # starts in view that the robot is asked to reach, per trial
 
 
-def _in_view(p_WP: np.ndarray, X_WC: RigidTransform, K: np.ndarray, bands) -> bool:
-    pixels, depths = project(p_WP, X_WC, K)
-    return bool(np.all(depths > 0) and np.all(bands.distances(pixels) >= 0))
+def _out_of_view(base: Scenario, X_WC: RigidTransform, mounts: list[RigidTransform]) -> str | None:
+    """The first point the camera at X_WC on any of the mounts X_CT does not see
+    (scenario.checks.out_of_view, as a scenario's start is checked); None: they all see all."""
+    problems = (out_of_view(base, X_WC @ X_CT) for X_CT in mounts)
+    return next((problem for problem in problems if problem is not None), None)
 
 
 def reach_check(base: Scenario):
@@ -376,6 +388,14 @@ def reach_check(base: Scenario):
 
     plant, _, robot = make_arm_plant(base)
     return lambda X_WC: reaches_with_room(plant, robot, X_WC, base.simulation.seed)
+
+
+def _trial_hand_eye(base: Scenario, sweep: SweepConfig, index: int, size_deg: float) -> HandEyeErrorConfig | None:
+    """The hand-eye error trial `index` runs at size_deg: drawn (_hand_eye), or at 0 the
+    base robot's own (None: calibrated exactly, or no robot)."""
+    if size_deg > 0:
+        return _hand_eye(sweep, index, size_deg)
+    return base.robot.hand_eye_error if base.robot is not None else None
 
 
 def _hand_eye(sweep: SweepConfig, index: int, size_deg: float) -> HandEyeErrorConfig:
@@ -446,8 +466,9 @@ def trial_scenario(base: Scenario, sweep: SweepConfig, trial: Trial) -> Scenario
         seed=(base.simulation.seed * 1_000_003 + sweep.seed) * 1_000_003 + trial.index,
     )
     robot = base.robot
-    if robot is not None and trial.hand_eye_error > 0:
-        robot = dataclasses.replace(robot, hand_eye_error=_hand_eye(sweep, trial.index, trial.hand_eye_error))
+    if robot is not None:
+        error = _trial_hand_eye(base, sweep, trial.index, trial.hand_eye_error)
+        robot = dataclasses.replace(robot, hand_eye_error=error)
     scenario = dataclasses.replace(
         base,
         camera=camera,
@@ -507,12 +528,57 @@ LOCK = ".lock"
 
 
 def resolved_sweep_text(sweep: SweepConfig, bases: dict[str, Scenario]) -> str:
-    """The sweep as run: its settings and its bases' content (load_sweep; not file names
-    but the robots' names). A table is resumed only by the sweep whose text this is."""
+    """The sweep as run: its settings, its bases' content (load_sweep; not file names
+    but the robots' names) and the content hash of each user file its trials run
+    (user_files). A table is resumed only by the sweep whose text this is."""
     text = "# sweep\n" + yaml_dump_typed(dataclasses.replace(sweep, base=""))
     if list(bases) == [""]:
-        return text + "# base\n" + yaml_dump_typed(bases[""])
-    return text + "".join(f"# base with robots: {name}\n" + yaml_dump_typed(b) for name, b in bases.items())
+        text += "# base\n" + yaml_dump_typed(bases[""])
+    else:
+        text += "".join(f"# base with robots: {name}\n" + yaml_dump_typed(b) for name, b in bases.items())
+    return text + "".join(f"# file {file_digest(path)} {json.dumps(path)}\n" for path in user_files(sweep, bases))
+
+
+def user_files(sweep: SweepConfig, bases: dict[str, Scenario]) -> list[str]:
+    """The user's Python files that the trials run: the policy's and each base's
+    controller.law_file."""
+    files = {b.controller.law_file for b in bases.values() if b.controller.law_file}
+    files.add(policy_file(sweep.policy) if sweep.policy else None)
+    return sorted(str(file) for file in files if file)
+
+
+def file_digest(path: str) -> str:
+    """The SHA-256 of a file's content; ScenarioError if it cannot be read."""
+    digest = hashlib.sha256()
+    try:
+        with open(regular_file(path, "a file the trials run"), "rb") as f:
+            for chunk in iter(lambda: f.read(2**20), b""):
+                digest.update(chunk)
+    except OSError as e:
+        raise ScenarioError(f"{path}: cannot read a file the trials run: {e.strerror}") from None
+    return digest.hexdigest()
+
+
+def file_digests(resolved_text: str) -> dict[str, str]:
+    """{path: SHA-256} of the user files a resolved sweep's text records."""
+    found = {}
+    for line in resolved_text.splitlines():
+        if line.startswith("# file "):
+            digest, _, path = line.removeprefix("# file ").partition(" ")
+            with contextlib.suppress(ValueError):
+                found[json.loads(path)] = digest
+    return found
+
+
+def _check_files(recorded: bytes, resolved_text: str, out_dir: Path) -> None:
+    """ScenarioError naming a user file whose content is not the one the recorded sweep
+    (its resolved_sweep.yaml) ran."""
+    before = file_digests(recorded.decode(errors="replace"))
+    for path, digest in file_digests(resolved_text).items():
+        if before.get(path, digest) != digest:
+            raise ScenarioError(
+                f"{path} has changed since the sweep in {out_dir} started; restore it or use another --out"
+            )
 
 
 def _same_sweep(recorded: bytes, resolved_text: str) -> bool:
@@ -525,9 +591,9 @@ def _same_sweep(recorded: bytes, resolved_text: str) -> bool:
         sweep_text, _, base_text = recorded.decode().removeprefix("# sweep\n").partition("# base\n")
         sweep = yaml_load_typed(schema=SweepConfig, data=sweep_text)
         base = yaml_load_typed(schema=Scenario, data=base_text)
-    except Exception:  # anything that does not read as a sweep is another one
+        return resolved_sweep_text(with_base_values(sweep, base), {"": base}) == resolved_text
+    except Exception:  # anything that does not read as a sweep (or names a file gone) is another one
         return False
-    return resolved_sweep_text(with_base_values(sweep, base), {"": base}) == resolved_text
 
 
 def check_sweep(sweep_path, out_dir, text: str | None = None) -> tuple[SweepConfig, dict[str, Scenario]]:
@@ -545,6 +611,7 @@ def check_sweep(sweep_path, out_dir, text: str | None = None) -> tuple[SweepConf
     if table.exists():
         if not resolved.exists():
             raise ScenarioError(f"{table} has no {RESOLVED_SWEEP} beside it; use another --out")
+        _check_files(resolved.read_bytes(), resolved_text, out_dir)
         if not _same_sweep(resolved.read_bytes(), resolved_text):
             raise ScenarioError(f"{table} holds another sweep's trials (see {resolved}); use another --out")
     for number, row in enumerate(rows, start=2):
@@ -598,6 +665,8 @@ def check_sweep_folder(out_dir: Path, resolved_text: str) -> None:
         raise ScenarioError(f"{out_dir / LOCK} is not a sweep's lock (it holds data); use another --out")
     if not (out_dir / "results.csv").exists():
         resolved = out_dir / RESOLVED_SWEEP
+        if resolved.is_file():
+            _check_files(resolved.read_bytes(), resolved_text, out_dir)
         if resolved.is_file() and not _same_sweep(resolved.read_bytes(), resolved_text):
             raise ScenarioError(f"{resolved} is another sweep's, and there is no table beside it; use another --out")
         for name in ("report.md", "figures"):
@@ -666,13 +735,15 @@ def run_sweep(sweep_path, out_dir, executor, limit=None, progress=None, command=
     with sweep_lock(out_dir):
         sweep, bases = check_sweep(sweep_path, out_dir)  # again, now that no other sweep can write
         path = out_dir / "results.csv"
-        write_file_atomically(out_dir / RESOLVED_SWEEP, lambda f: f.write(resolved_sweep_text(sweep, bases)))
+        resolved_text = resolved_sweep_text(sweep, bases)
+        write_file_atomically(out_dir / RESOLVED_SWEEP, lambda f: f.write(resolved_text))
+        files = file_digests(resolved_text)
         todo = trials(sweep, limit)
         belongs = lambda key: _position(sweep, key) is not None  # noqa: E731
         with GrowingTable(path, belongs) as table:
             missing = [t for t in todo if t.key not in table.rows]
             base_texts = {name: yaml_dump_typed(base) for name, base in bases.items()}
-            futures = {executor.submit(run_trial_of_text, base_texts[t.robot], sweep, t): t for t in missing}
+            futures = {executor.submit(run_trial_of_text, base_texts[t.robot], sweep, t, files): t for t in missing}
             done = len(todo) - len(missing)
             if progress:
                 progress(done, len(todo))
@@ -692,10 +763,14 @@ def _base(text: str) -> Scenario:
     return scenario_from_yaml(text)
 
 
-def run_trial_of_text(base_text: str, sweep: SweepConfig, trial: Trial) -> dict:
+def run_trial_of_text(base_text: str, sweep: SweepConfig, trial: Trial, files: dict | None = None) -> dict:
     """run_trial on the trial's base scenario (its robot's) given as its YAML
     (yaml_dump_typed), as run_sweep sends it to the workers: a few kB, parsed once a
-    worker, not at every trial."""
+    worker, not at every trial. `files` ({path: SHA-256}, file_digests) are the user
+    files as the sweep started: one changed since is a ScenarioError."""
+    for path, digest in (files or {}).items():
+        if file_digest(path) != digest:
+            raise ScenarioError(f"{path} has changed since the sweep started")
     return run_trial(_base(base_text), sweep, trial)
 
 
@@ -710,10 +785,12 @@ def _as_completed(futures, health):
 
 
 def _result(future, trial: Trial, health) -> dict:
-    """A finished trial's row; its failure as one ScenarioError (the executor's health
-    first: a lost cluster is the cause, not the trial)."""
+    """A finished trial's row, checked as the table reads it back (check_row); its
+    failure, or a row the table would not read (a value beyond any float), as one
+    ScenarioError (the executor's health first: a lost cluster is the cause, not the
+    trial)."""
     try:
-        return future.result()
+        row = future.result()
     except ScenarioError as e:
         raise ScenarioError(f"trial {trial.index} ({trial.law}): {e}") from None
     except Exception as e:  # a worker killed, a cluster lost, or a fault: each stops the sweep
@@ -721,3 +798,8 @@ def _result(future, trial: Trial, health) -> dict:
             health()
         what = " ".join(str(e).split()) or "no message"
         raise ScenarioError(f"trial {trial.index} ({trial.law}) failed: {type(e).__name__}: {what}") from None
+    try:
+        check_row(row)
+    except ValueError as e:  # not appended: the table stays one that resumes
+        raise ScenarioError(f"trial {trial.index} ({trial.law}): its row cannot be recorded: {e}") from None
+    return row

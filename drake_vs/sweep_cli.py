@@ -18,6 +18,7 @@ from drake_vs.command_line import (
     one_line,
     output_path,
     positive,
+    print_listing,
     restore_signals,
 )
 from drake_vs.scenario.checks import ScenarioError
@@ -37,7 +38,7 @@ def parse_args(argv):
         ),
     )
     parser.add_argument("sweep", nargs="?", help="sweep YAML, or the name of a shipped one (e.g. sweep_global; --list)")
-    parser.add_argument("--list", action="store_true", help="list the shipped sweeps, one line each, and exit")
+    parser.add_argument("--list", action="store_true", help="list the shipped sweeps and exit")
     parser.add_argument("--out", help="output folder: results.csv, report.md, figures/ (required)")
     parser.add_argument("--trials", type=positive(int), help="run only the first N starts (a quick look)")
     add_worker_arguments(parser)
@@ -76,16 +77,21 @@ def _ignore_stop_signals():
 
 
 class LocalPool(ProcessPoolExecutor):
-    """Local worker processes that leave Ctrl-C and SIGTERM to the sweep, and that stop(),
-    at once, kills: a trial under way is lost (its row is not written), the finished rows
-    are in the table."""
+    """Local worker processes that leave Ctrl-C and SIGTERM to the sweep, and that stop()
+    kills, at once or after a grace period: a trial under way is lost (its row is not
+    written), the finished rows are in the table."""
 
     def __init__(self, workers: int):
         super().__init__(max_workers=workers, initializer=_ignore_stop_signals)
 
-    def stop(self) -> None:
+    def stop(self, grace: float = 0.0) -> None:
+        """Ends the workers: each has `grace` seconds to exit on its own (a thread that a
+        policy left running keeps it), then is killed."""
         processes = list((self._processes or {}).values())
         self.shutdown(wait=False, cancel_futures=True)
+        deadline = time.monotonic() + grace
+        for process in processes:
+            process.join(max(0.0, deadline - time.monotonic()))
         for process in processes:
             process.kill()
         for process in processes:
@@ -225,7 +231,7 @@ def run_on_workers(prog: str, args, check, job, kept: Path, noun: str = "trials"
         for bar in bars:
             bar.close()
         if pool is not None:
-            pool.shutdown(wait=True) if finished else pool.stop()
+            pool.stop(WORKER_GRACE if finished else 0.0)
         if client_close is not None:
             client_close()
         restore_signals(stops, previous)
@@ -237,7 +243,7 @@ def main(argv=None) -> int:
     if args.list:
         from drake_vs.scenario.shipped import listing
 
-        print(listing("sweep"))
+        print_listing(listing("sweep"))
         return 0
     command = " ".join(["drake-vs-sweep", *(argv if argv is not None else sys.argv[1:])])
 

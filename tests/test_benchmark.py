@@ -162,7 +162,7 @@ def test_the_environment_follows_the_gymnasium_api_and_ends_its_episodes():
     scenario = load_scenario(DIAGRAMS / "example1.yaml")
     scenario.simulation.duration = 3.0
     env = ServoEnv(scenario)
-    with warnings.catch_warnings():  # its recommendations for unbounded spaces: a twist is unbounded
+    with warnings.catch_warnings():  # its recommendations: unbounded observations, a twist not normalised
         warnings.simplefilter("ignore", UserWarning)
         check_env(env, skip_render_check=True)
     obs, info = env.reset(seed=0)
@@ -244,7 +244,7 @@ def _benchmark(*args):
         ("quick: {tasks: [nope]}\n", "quick lists the task nope"),
         ("random: {base: B, starts: -1}\n", "random.starts"),
         ("laws: [nolaw]\ntasks:\n  - {name: a, family: f, base: B, rotation_deg: 30}\n", "nolaw"),
-        ("tasks:\n  - {name: a, family: f, base: B, translation: [0, 0, 0.9]}\n", "outside the image"),
+        ("tasks:\n  - {name: a, family: f, base: B, translation: [0, 0, 0.9]}\n", "is behind the camera"),
         ("tasks:\n  - {name: a, family: f, base: B, rotation_deg: 1e400}\n", "finite"),
         ("variants:\n  - {name: nominal}\n", "not nominal"),
         ("tasks:\n  - {name: a, family: f, base: nope.yaml}\n", "cannot read"),
@@ -289,6 +289,15 @@ def test_a_policy_that_fails_or_answers_nonsense_stops_the_benchmark_in_one_line
         last = result.stderr.strip().split("\n")[-1]  # after the progress bar, erased by its \r
         assert last.startswith("drake-vs-benchmark: error: its sweep example2-nominal: trial 0 (policy)"), last
         assert expected in last, result.stderr
+
+
+def test_quick_on_a_benchmark_whose_quick_section_selects_no_run_is_one_line(tmp_path):
+    bench = tmp_path / "tasks_only.yaml"
+    bench.write_text(TINY.split("random:")[0] + "random: {starts: 0}\n")  # no quick section: no task of it
+    result = _benchmark(bench, "--quick", "--out", tmp_path / "out")
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert "--quick selects no run" in result.stderr, result.stderr
+    assert not (tmp_path / "out").exists()
 
 
 def test_a_folder_that_is_not_a_benchmark_is_refused(tmp_path):
@@ -393,6 +402,21 @@ def test_a_policy_that_exits_mid_run_stops_the_benchmark_in_one_line(tmp_path):
     assert "its sweep example2-nominal: trial 0 (policy): the policy failed: SystemExit" in last, result.stderr
 
 
+def test_a_policy_that_leaves_a_thread_running_does_not_keep_the_benchmark_from_ending(tmp_path):
+    (tmp_path / "p.py").write_text(
+        "import threading, time\n"
+        "def p(obs):\n"
+        "    threading.Thread(target=time.sleep, args=(1e9,)).start()  # not a daemon: it keeps its process\n"
+        "    return [0.0] * 6\n"
+    )
+    bench = tmp_path / "tiny.yaml"
+    bench.write_text(TINY)
+    start = time.monotonic()
+    result = _benchmark(bench, "--quick", "--out", tmp_path / "out", "--policy", f"{tmp_path}/p.py:p")
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "out" / "BENCHMARK.md").is_file() and time.monotonic() - start < 200
+
+
 @pytest.mark.parametrize(
     "action, expected",
     [(None, "got None"), (np.zeros((2, 3)), "of shape (2, 3)"), (np.zeros(6, complex), "complex128")],
@@ -428,6 +452,22 @@ def test_laws_written_as_one_text_and_bad_laws_options_are_one_line(tmp_path):
         assert result.returncode == 2 and expected in result.stderr and len(result.stderr.splitlines()) == 1
 
 
+def test_an_episode_in_which_no_frame_arrives_ends_at_reset_seeing_no_point():
+    from drake_vs.core.switching import Mode
+    from drake_vs.gym import ServoEnv
+
+    scenario = load_scenario(DIAGRAMS / "example1.yaml")
+    scenario.camera.latency, scenario.simulation.duration = 1.0, 0.5  # no frame arrives in the run
+    env = ServoEnv(scenario)
+    obs, info = env.reset()
+    assert info["ended"] and env.observation_space.contains(obs)
+    assert not obs["visible"].any() and not obs["pixels"].any()
+    assert np.all(env.run.trajectory.state == Mode.HOLD)  # throughout, as every law does
+    with pytest.raises(RuntimeError, match="call reset"):
+        env.step(np.zeros(6))
+    env.close()
+
+
 def test_an_environment_dropped_without_close_ends_its_simulation():
     import gc
     import threading
@@ -445,3 +485,81 @@ def test_an_environment_dropped_without_close_ends_its_simulation():
     while threading.active_count() > before and time.monotonic() < deadline:
         time.sleep(0.05)
     assert threading.active_count() == before
+
+
+def test_the_action_space_is_the_budget_or_its_normalised_form():
+    from gymnasium.utils.env_checker import check_env
+
+    from drake_vs.core.law import MAX_SPEED
+    from drake_vs.gym import ServoEnv
+
+    scenario = load_scenario(DIAGRAMS / "example1.yaml")
+    scenario.simulation.duration = 1.0
+    assert ServoEnv(scenario).action_space.high.tolist() == [MAX_SPEED] * 6
+    scenario.controller.max_twist = [0.2, 0.1]
+    env, normalized = ServoEnv(scenario), ServoEnv(scenario, normalized_actions=True)
+    assert env.action_space.high.tolist() == [0.2] * 3 + [0.1] * 3 and env.action_space.bounded_below.all()
+    assert normalized.action_space.low.tolist() == [-1.0] * 6 and normalized.action_space.high.tolist() == [1.0] * 6
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("always")
+        check_env(normalized, skip_render_check=True)
+    assert not [w for w in said if "action space" in str(w.message)], [str(w.message) for w in said]
+    env.reset(seed=0)
+    normalized.reset(seed=0)
+    for action in ([1e300] * 6, [0, 0, 0.3, 0, 0, 0]):
+        with pytest.raises(ValueError, match="an action must be"):
+            env.step(np.array(action))
+    with pytest.raises(ValueError, match=re.escape("within the action space, ±[1.0, 1.0")):
+        normalized.step(np.array([0, 0, 1.5, 0, 0, 0]))
+    # an action of 1 is the budget's bound: both move the camera alike
+    assert np.array_equal(
+        env.step(np.array([0, 0, 0.2, 0, 0, -0.1]))[0]["pixels"],
+        normalized.step(np.array([0, 0, 1.0, 0, 0, -1.0]))[0]["pixels"],
+    )
+    env.close()
+    normalized.close()
+    assert ServoEnv().action_space.high.tolist() == [0.2] * 3 + [0.1] * 3  # the shipped benchmark's budget
+
+
+@pytest.mark.parametrize(
+    "options, expected",
+    [
+        ([("task", "optical_axis_90")], "must be a mapping, e.g. {'task': NAME}; got list"),
+        ({"variant": "noise"}, "'variant' picks a variant of a task: give 'task' too"),
+        ({"tsk": "optical_axis_90"}, "take 'task' and 'variant'; got 'tsk'"),
+    ],
+    ids=["list", "variant alone", "unknown"],
+)
+def test_reset_options_the_environment_does_not_take_are_refused(options, expected):
+    from drake_vs.gym import ServoEnv
+
+    env = ServoEnv(load_scenario(DIAGRAMS / "example1.yaml"))
+    with pytest.raises(ValueError, match=re.escape(expected)):
+        env.reset(options=options)
+
+
+def test_an_environment_is_not_copied_and_its_deletion_never_fails():
+    import copy
+
+    from drake_vs.gym import ServoEnv
+
+    env = ServoEnv(load_scenario(DIAGRAMS / "example1.yaml"))
+    for _ in range(2):  # before an episode and during one
+        with pytest.raises(TypeError, match="a ServoEnv cannot be copied"):
+            copy.deepcopy(env)
+        env.reset()
+    env.close()
+    ServoEnv.__new__(ServoEnv).__del__()  # one whose making failed: nothing to end, nothing raised
+
+
+def test_what_a_benchmark_file_names_cannot_inject_markdown():
+    from drake_vs.results.benchmark_report import benchmark_markdown
+
+    row = {"task": "t", "variant": "nominal", "law": "ibvs", "converged": "True", "fov_kept": "True"}
+    row |= {"robot_status": "ok", "time_to_converge": "1.0", "min_margin_px": "5"}
+    rows = [row | {"family": "x\n## injected | <!-- *"}, row | {"task": "start_0", "family": "r\n## y"}]
+    text = benchmark_markdown(rows, "drake-vs-benchmark b`\n## c.yaml")
+    headings = [line for line in text.splitlines() if line.startswith("#")]
+    assert headings[1:3] == ["## Speed", r"## X \#\# injected \| \<!-- \*"]
+    assert r"## R \#\# y: 1 random starts" in headings
+    assert "Made by `` drake-vs-benchmark b` ## c.yaml ``." in text

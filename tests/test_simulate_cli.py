@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -173,6 +174,10 @@ BAD_SCENARIOS = {
     "unknown key": (EXAMPLE2_TEXT.replace("  pixel_noise: 0.0", "  pixel_nosie: 0.0"), "unknown"),
     "wrong type": (EXAMPLE2_TEXT.replace("width: 320", "width: wide"), "width"),
     "float for an int": (EXAMPLE2_TEXT.replace("width: 320", "width: 320.5"), "width"),
+    "an integer beyond Python's digits": (
+        EXAMPLE2_TEXT.replace("  seed: 0", "  seed: " + "1" * 4400),
+        "line 42: an integer of 4,400 digits; at most 4,300 are read",
+    ),
     "not a mapping": ("- 1\n- 2\n", "dict"),
     "empty file": ("", "empty scenario file"),
     "fewer than 8 points": (_with(lambda s: s.target.points.pop()), "7 points"),
@@ -184,7 +189,7 @@ BAD_SCENARIOS = {
     ),
     "point outside the image at start": (
         _with(lambda s: s.target.points.append([0.3, -0.35, 0.95])),
-        "outside the initial image",
+        "outside the image of the initial camera",
     ),
     "desired view outside A0": (_with(lambda s: s.target.points.append([0.38, 0.0, 0.8])), "A0"),
     "point behind the desired camera": (
@@ -290,7 +295,7 @@ def test_missing_and_unreadable_files(tmp_path, previous_results):
     _assert_rejected(simulate(binary, "--out", previous_results), previous_results, "cannot read")
 
 
-@pytest.mark.parametrize("args, expected", [(["--duration", "-1"], "positive"), (["--law", "magic"], "invalid choice")])
+@pytest.mark.parametrize("args, expected", [(["--duration", "-1"], "positive"), (["--law", "magic"], "got 'magic'")])
 def test_bad_arguments_are_one_line_and_exit_2(args, expected, previous_results):
     _assert_rejected(simulate(*args, "--out", previous_results), previous_results, expected)
 
@@ -319,6 +324,39 @@ def test_interrupt_writes_nothing(tmp_path, after):
     assert not out.exists() or not any(out.iterdir())
 
 
+def test_a_second_signal_ends_a_run_whose_law_blocks_at_once(tmp_path):
+    blocked = tmp_path / "blocked"
+    law = (DIAGRAMS / "saturated_ibvs.py").read_text()
+    (tmp_path / "saturated_ibvs.py").write_text(
+        "import time\nCALLS = []\n"
+        + law.replace(
+            "    seen = view.consistent\n",
+            f"    CALLS.append(1)\n    if len(CALLS) > 5:\n        open({str(blocked)!r}, 'w').close()\n"
+            "        time.sleep(1e9)\n    seen = view.consistent\n",
+        )
+    )
+    (tmp_path / "own_law.yaml").write_text((DIAGRAMS / "own_law.yaml").read_text())
+    out = tmp_path / "out"
+    process = subprocess.Popen(
+        [sys.executable, str(SCRIPT), str(tmp_path / "own_law.yaml"), "--out", str(out)],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 120
+    while not blocked.exists():
+        assert time.monotonic() < deadline and process.poll() is None
+        time.sleep(0.2)
+    process.send_signal(signal.SIGINT)  # only requests the stop, which the blocked law never gives a chance
+    time.sleep(1.0)
+    assert process.poll() is None
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=30)
+    assert process.returncode == 143, stderr
+    assert stderr.strip().splitlines()[-1] == "drake-vs-simulate: terminated again; stopped at once, no results written"
+    assert "Traceback" not in stderr
+    assert not out.exists()
+
+
 def test_unwritable_output_is_one_line(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
@@ -345,20 +383,62 @@ def test_lasting_imports_freeze_what_they_make_and_leave_the_collector_on_even_i
         gc.unfreeze()
 
 
-def test_list_names_each_shipped_file_of_its_kind_on_one_line():
+def test_list_names_each_shipped_file_of_its_kind_wrapped_to_the_terminal():
+    from drake_vs.scenario.shipped import listing, shipped
+
     scenarios = {path.stem for path in DIAGRAMS.glob("*.yaml") if not path.stem.startswith(("sweep_", "benchmark"))}
     for command, kind, expected in (
         ("drake_vs.simulate_cli", "scenario", scenarios),
+        ("drake_vs.compare_cli", "scenario", scenarios),
         ("drake_vs.sweep_cli", "sweep", {path.stem for path in DIAGRAMS.glob("sweep_*.yaml")}),
         ("drake_vs.benchmark_cli", "benchmark", {"benchmark"}),
     ):
-        result = subprocess.run([sys.executable, "-m", command, "--list"], capture_output=True, text=True, timeout=120)
+        result = subprocess.run(
+            [sys.executable, "-m", command, "--list"],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            env=os.environ | {"COLUMNS": "72"},
+        )
         assert result.returncode == 0, result.stderr
         lines = result.stdout.splitlines()
-        assert {line.split()[0] for line in lines} == expected, kind
-        assert all(len(line.split(maxsplit=1)) == 2 and len(line) <= 120 for line in lines)  # a name, then what it is
+        assert {line.split()[0] for line in lines if not line.startswith(" ")} == expected, kind
+        assert all(len(line) <= 72 for line in lines) and "…" not in result.stdout, result.stdout
+        # every word of each summary, none cut
+        assert " ".join(result.stdout.split()) == " ".join(f"{name} {what}" for name, what in shipped(kind)), kind
     example2 = next(line for line in lines_of("drake_vs.simulate_cli") if line.startswith("example2 "))
     assert "Example 2 of Chesi et al." in example2
+    narrow = listing("scenario", width=50).splitlines()
+    assert all(len(line) <= 50 or len(line.split()) == 1 for line in narrow)  # but a word longer than a line
+
+
+def test_laws_are_comma_separated_in_compare_and_benchmark_and_space_separated_too(tmp_path):
+    from drake_vs import benchmark_cli, compare_cli
+    from drake_vs.core.laws import NAMES
+
+    laws = ["--laws", "switching,cbf", "ibvs"]
+    assert compare_cli.parse_args([*laws, "--out", str(tmp_path / "f.png")], NAMES).laws == ["switching", "cbf", "ibvs"]
+    assert benchmark_cli.parse_args([*laws, "--out", str(tmp_path)]).laws == ["switching", "cbf", "ibvs"]
+
+
+def test_law_takes_the_scenarios_own_law_and_a_mistyped_one_suggests_the_nearest(tmp_path):
+    for law in ("saturated_ibvs", "cbf_saturated_ibvs"):
+        result = simulate("own_law", "--law", law, "--duration", 0.2, "--out", tmp_path / law)
+        assert result.returncode == 0 and f"law {law}:" in result.stdout, result.stderr
+    for scenario, law, nearest in (("example2", "ibv", "ibvs"), ("own_law", "cbf_saturated_ibs", "cbf_saturated_ibvs")):
+        result = simulate(scenario, "--law", law, "--out", tmp_path / "out")
+        assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
+        assert f"got {law!r} (did you mean {nearest}?)" in result.stderr, result.stderr
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("command", ["drake_vs.simulate_cli", "drake_vs.sweep_cli", "drake_vs.benchmark_cli"])
+def test_list_into_a_reader_that_closes_early_ends_quietly(command):
+    listing = [sys.executable, "-m", command, "--list"]
+    process = subprocess.Popen(listing, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    process.stdout.close()  # as `| head -1` does, before the listing is written
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 0 and stderr == b"", stderr.decode()
 
 
 def lines_of(command):
@@ -386,6 +466,18 @@ def test_an_unknown_name_suggests_the_nearest_shipped_file(tmp_path, command, na
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.parametrize(
+    "command", ["drake_vs.simulate_cli", "drake_vs.compare_cli", "drake_vs.sweep_cli", "drake_vs.benchmark_cli"]
+)
+def test_a_name_too_long_for_a_path_is_one_line(tmp_path, command):
+    out = tmp_path / ("out.png" if command == "drake_vs.compare_cli" else "out")
+    result = subprocess.run(
+        [sys.executable, "-m", command, "a" * 5000, "--out", str(out)], capture_output=True, text=True, timeout=120
+    )
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert "name of 5,000 characters is too long" in result.stderr and not out.exists(), result.stderr
+
+
 def test_the_help_texts_stand_alone():
     for command in ("drake_vs.simulate_cli", "drake_vs.sweep_cli", "drake_vs.benchmark_cli", "drake_vs.compare_cli"):
         result = subprocess.run([sys.executable, "-m", command, "--help"], capture_output=True, text=True, timeout=60)
@@ -403,7 +495,13 @@ def test_set_layers_keys_over_the_file_and_a_bad_one_is_one_line(tmp_path):
 
     layered = load_scenario(DIAGRAMS / "example1.yaml", "{controller: {gains: {rotation: 0.2}}}")
     assert layered.controller.gains.rotation == 0.2 and layered.controller.gains.translation == 0.15  # the file's
-    for text, expected in (("{controler: {}}", "--set: invalid scenario: controler"), ("[1, 2", "--set: invalid YAML")):
+    for text, expected in (
+        ("{controler: {}}", "--set: invalid scenario: controler"),
+        ("[1, 2", "--set: invalid YAML"),
+        ("", "--set is empty"),
+        ("{simulation: {duration: -1}}", "error: --set: simulation.duration must be positive"),
+        ("{simulation: {seed: " + "1" * 4400 + "}}", "--set: line 1: an integer of 4,400 digits"),
+    ):
         bad = simulate("example1", "--out", tmp_path / "bad", "--set", text)
         assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1, bad.stderr
         assert expected in bad.stderr, bad.stderr

@@ -36,6 +36,7 @@ from drake_vs.scenario.files import (
 )
 from drake_vs.scenario.quantities import (
     cbf_config,
+    hand_eye_transform,
     image_bands,
     initial_pose,
     render_config,
@@ -76,6 +77,8 @@ def load_scenario(path, overrides: str | None = None) -> Scenario:
     text = read_text(path, "scenario file")
     if not text.strip():
         raise ScenarioError(f"{path}: empty scenario file")
+    if overrides is not None and not overrides.strip():
+        raise ScenarioError(f"{OVERRIDES} is empty: give scenario keys as YAML, e.g. {{simulation: {{duration: 30}}}}")
     scenario, raws = None, []
     for where, layer in ((path, text), (OVERRIDES, overrides)):
         if layer is None:
@@ -84,18 +87,35 @@ def load_scenario(path, overrides: str | None = None) -> Scenario:
         raws.append(_raw_yaml(where, layer))
         scenario = _typed(where, layer, raws[-1], scenario)
     try:
-        for raw in raws:
-            _check_render_keys(raw)
-        _migrate_controller(scenario.controller)
-        if scenario.robot is not None:
-            _migrate_robot(scenario.robot)
-            scenario.robot.packages = [str((path.parent / p).resolve()) for p in scenario.robot.packages]
-        if scenario.controller.law_file is not None:
-            scenario.controller.law_file = str((path.parent / scenario.controller.law_file).resolve())
-        check_scenario(scenario)
+        return _completed(path, scenario, raws)
     except ScenarioError as e:
-        raise ScenarioError(f"{path}: {e}") from None
+        # the file alone without the error: the overrides' error
+        blamed = OVERRIDES if overrides is not None and _passes(path, text, raws[0]) else path
+        raise ScenarioError(f"{blamed}: {e}") from None
+
+
+def _completed(path: Path, scenario: Scenario, raws: list) -> Scenario:
+    """The scenario read from the file at path (and overrides: raws, their YAML data)
+    with its earlier fields moved and its files made absolute, checked."""
+    for raw in raws:
+        _check_render_keys(raw)
+    _migrate_controller(scenario.controller)
+    if scenario.robot is not None:
+        _migrate_robot(scenario.robot)
+        scenario.robot.packages = [str((path.parent / p).resolve()) for p in scenario.robot.packages]
+    if scenario.controller.law_file is not None:
+        scenario.controller.law_file = str((path.parent / scenario.controller.law_file).resolve())
+    check_scenario(scenario)
     return scenario
+
+
+def _passes(path: Path, text: str, raw) -> bool:
+    """Whether the scenario file alone is one that load_scenario accepts."""
+    try:
+        _completed(path, _typed(path, text, raw, None), [raw])
+    except ScenarioError:
+        return False
+    return True
 
 
 RENDER_INTRINSICS = ("width", "height", "focal", "center_x", "center_y")
@@ -639,6 +659,30 @@ def _finite_pose(X: Transform) -> bool:
     return bool(np.all(np.isfinite(matrix)) and np.abs(matrix).max() <= MAX_MAGNITUDE)
 
 
+def out_of_view(s: Scenario, X_WC: RigidTransform, camera: str = "camera") -> str | None:
+    """Why a camera at X_WC (named `camera`) does not see every target point: the first
+    point behind it or outside its image, named; None when it sees them all."""
+    pixels, depths = project(target_points(s), X_WC, true_intrinsics(s))
+    distances = image_bands(s).distances(pixels)
+    if np.any(depths <= 0):
+        return f"target.points[{int(np.argmin(depths))}] (counted from 0) is behind the {camera}"
+    if np.any(distances < 0):
+        return f"target.points[{int(np.argmin(distances))}] (counted from 0) is outside the image of the {camera}"
+    return None
+
+
+def _check_start_in_view(s: Scenario) -> None:
+    """Every point in view at the start: of the initial camera and, with
+    robot.hand_eye_error, of the true camera whose images the servo sees."""
+    X_WC = initial_pose(s)
+    problem = out_of_view(s, X_WC, "initial camera")
+    error = s.robot.hand_eye_error if s.robot is not None else None
+    if problem is None and error is not None:
+        problem = out_of_view(s, X_WC @ hand_eye_transform(error), "true initial camera (robot.hand_eye_error)")
+    if problem is not None:
+        raise ScenarioError(problem)
+
+
 def _check_points(s: Scenario) -> None:
     if any(len(p) != 3 for p in s.target.points):
         raise ScenarioError("every target point must have 3 coordinates [x, y, z]")
@@ -660,13 +704,8 @@ def _check_points(s: Scenario) -> None:
         raise ScenarioError(
             "the desired view is not controller.cbf.margin inside the image: the goal breaks the barrier"
         )
-    initial, depths = project(p_WP, initial_pose(s), K)
-    if np.any(depths <= 0):
-        raise ScenarioError(f"target.points[{int(np.argmin(depths))}] (counted from 0) is behind the initial camera")
-    if np.any(bands.distances(initial) < 0):
-        raise ScenarioError(
-            f"target.points[{int(np.argmin(bands.distances(initial)))}] (counted from 0) is outside the initial image"
-        )
+    _check_start_in_view(s)
+    initial = project(p_WP, initial_pose(s), K)[0]
     K_inv = np.linalg.inv(K)
     pose = estimate_relative_pose(normalize(initial, K_inv), normalize(desired, K_inv), K)
     if pose.status == EstimateStatus.DEGENERATE:

@@ -3,12 +3,16 @@ depth and expansion, without duplicate keys or quoted numbers.
 
 A FIFO, a device or a folder given as a file would block or never end; a YAML file of
 nested aliases (a "billion laughs") expands a few kilobytes into gigabytes; a key given
-twice silently loses its first value. Each is a ScenarioError naming it in one line.
+twice silently loses its first value; a Python file of one's own (a law, a policy) may
+fail in any way when run. Each is a ScenarioError naming it in one line.
 """
 
 import dataclasses
+import importlib.util
 import os
+import re
 import stat
+import sys
 import types
 import typing
 from pathlib import Path
@@ -61,6 +65,28 @@ def read_text(path, what: str) -> str:
         raise ScenarioError(f"{path}: cannot read {what}: not UTF-8 text") from None
 
 
+def error_line(error: BaseException) -> str:
+    """An exception as one line: its type and the first line of its message."""
+    said = str(error).strip().splitlines()
+    return f"{type(error).__name__}{': ' + said[0] if said else ''}"
+
+
+def python_module(path, name: str, what: str):
+    """The module `name` (put in sys.modules) that a Python file of at most MAX_FILE_BYTES
+    defines, run once (read_text). Running it may fail in any way, SystemExit and
+    KeyboardInterrupt too: a ScenarioError naming the file in one line."""
+    source = read_text(path, what)
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # for the dataclasses and kernels it defines
+    try:
+        exec(compile(source, str(path), "exec"), module.__dict__)
+    except (Exception, SystemExit, KeyboardInterrupt) as e:  # each told in a line
+        sys.modules.pop(name, None)
+        raise ScenarioError(f"{path}: {error_line(e)}") from None
+    return module
+
+
 def parse_yaml(path, text: str):
     """The YAML document of text as a node graph (yaml.compose, aliases shared), after
     checking its depth and expanded size on the event stream, which takes no recursion
@@ -94,6 +120,8 @@ def _check_shape(path, events) -> None:
             nodes += 1
             if event.anchor:
                 anchors[event.anchor] = 1
+            if not event.style:  # plain: it may be read as a number
+                _check_digits(path, event)
         elif isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
             open_anchors.append((event.anchor, nodes))
             nodes += 1
@@ -110,6 +138,21 @@ def _check_shape(path, events) -> None:
             raise ScenarioError(
                 f"{path}: line {event.start_mark.line + 1}: more than {MAX_YAML_NODES:,} values once its aliases "
                 "are expanded"
+            )
+
+
+_INTEGER = re.compile(r"[-+]?[0-9][0-9_]*(:[0-9_]+)*")  # YAML's decimal (and base 60) integers
+
+
+def _check_digits(path, event) -> None:
+    """Raises ScenarioError for an integer of more digits than Python reads
+    (sys.get_int_max_str_digits)."""
+    limit = sys.get_int_max_str_digits()
+    if limit and len(event.value) > limit and _INTEGER.fullmatch(event.value):
+        digits = max(len(part.replace("_", "").lstrip("+-")) for part in event.value.split(":"))
+        if digits > limit:
+            raise ScenarioError(
+                f"{path}: line {event.start_mark.line + 1}: an integer of {digits:,} digits; at most {limit:,} are read"
             )
 
 

@@ -111,7 +111,7 @@ def _row(name: str, s: dict, robot: bool) -> str:
         f"{1e3 * position:.2f} / {np.degrees(rotation):.3f}",
     ]
     if robot:
-        cells.append(s["robot_status"])
+        cells.append(s["robot_status"] or "free-flying")
     return "| " + " | ".join(cells) + " |"
 
 

@@ -19,8 +19,9 @@ nav:
       - The benchmark: benchmark.md
   - Reference: reference.md
   - Results:
-      - Results: results.md
+      - The paper's claims and the sweeps: results.md
       - The benchmark's results: benchmark-results.md
+      - The benchmark's tuning: benchmark-tuning.md
   - Design: design.md
   - Reliability: reliability.md
 markdown_extensions:

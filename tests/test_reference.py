@@ -62,4 +62,5 @@ def test_every_quantity_has_its_unit_and_a_group_heading_is_no_key_s_meaning():
         assert all(len(key.meaning) < 100 for label, key in found.items() if label.endswith(f": {name}")), name
     from drake_vs.scenario.schema import AUTO_TERMINAL_ERROR
 
-    assert f"AUTO_TERMINAL_ERROR ({AUTO_TERMINAL_ERROR:g})" in next(k.meaning for k in found.values() if k.name == "controller.terminal_error")
+    terminal = next(k.meaning for k in found.values() if k.name == "controller.terminal_error")
+    assert f"AUTO_TERMINAL_ERROR ({AUTO_TERMINAL_ERROR:g})" in terminal

@@ -161,13 +161,16 @@ def test_a_policy_gets_its_row_in_a_run_in_which_no_frame_arrives_as_a_law_does(
 
 
 def test_a_policy_or_law_file_changed_since_the_sweep_started_is_refused_naming_it(tmp_path):
+    # A copy of the shipped law under a name of its own: a process refuses a second file
+    # that defines a name another has taken, and the suite loads the shipped one too.
     law = tmp_path / "saturated_ibvs.py"
-    law.write_text((DIAGRAMS / "saturated_ibvs.py").read_text())
-    (tmp_path / "own_law.yaml").write_text((DIAGRAMS / "own_law.yaml").read_text())
+    law.write_text((DIAGRAMS / "saturated_ibvs.py").read_text().replace('Law("saturated_ibvs"', 'Law("copied_ibvs"'))
+    base = (DIAGRAMS / "own_law.yaml").read_text().replace("law: saturated_ibvs", "law: copied_ibvs")
+    (tmp_path / "own_law.yaml").write_text(base)
     policy = tmp_path / "still.py"
     policy.write_text("def p(obs):\n    return [0.0] * 6\n")
     sweep = tmp_path / "sweep.yaml"
-    sweep.write_text("base: own_law.yaml\ntrials: 1\nlaws: [saturated_ibvs, policy]\npolicy: still.py:p\nduration: 1\n")
+    sweep.write_text("base: own_law.yaml\ntrials: 1\nlaws: [copied_ibvs, policy]\npolicy: still.py:p\nduration: 1\n")
     out = tmp_path / "out"
     with ProcessPoolExecutor(2) as executor:
         table = run_sweep(sweep, out, executor)

@@ -62,3 +62,38 @@ def test_cached_kernels_are_dropped_when_any_source_of_theirs_changes(tmp_path):
     (tmp_path / "b.py").write_text("y = 3\n")  # another file than the kernel's
     assert drop_stale_kernels(cache, tmp_path) and not kernels[0].exists()
     assert not drop_stale_kernels(cache, tmp_path)
+
+
+def test_numba_s_cache_files_are_saved_under_an_exclusive_lock_and_loaded_under_a_shared_one(tmp_path):
+    # Two processes compiling kernels of one file at once must not map their signatures to
+    # one data file: a save holds the folder's lock alone, a load shares it.
+    import fcntl
+
+    from drake_vs.core import serialise_cache_files
+
+    held = {}
+
+    def attempt(kind):
+        with open(tmp_path / "kernels.lock", "a") as other:  # another open file: another holder
+            try:
+                fcntl.flock(other, kind | fcntl.LOCK_NB)
+            except BlockingIOError:
+                return False
+            return True
+
+    class CacheFile:
+        _cache_path = str(tmp_path)
+
+        def save(self, key, data):
+            held["save"] = attempt(fcntl.LOCK_SH)
+
+        def load(self, key):
+            held["load"] = attempt(fcntl.LOCK_SH), attempt(fcntl.LOCK_EX)
+
+    serialise_cache_files(CacheFile)
+    serialise_cache_files(CacheFile)  # once only
+    CacheFile().save("key", b"")
+    CacheFile().load("key")
+    assert held == {"save": False, "load": (True, False)}
+    CacheFile._cache_path = str(tmp_path / "missing")
+    CacheFile().load("key")  # no folder, no lock: numba finds nothing there either

@@ -6,7 +6,11 @@ folder (numba's own choice), else in a private folder of the temporary directory
 (drake_vs.caches); where none can be written they compile at every start.
 """
 
+import contextlib
+import fcntl
+import functools
 import hashlib
+import os
 import sys
 from pathlib import Path
 
@@ -76,7 +80,47 @@ def drop_stale_kernels(cache: Path, folder: Path = SOURCES) -> bool:
     return True
 
 
+@contextlib.contextmanager
+def _locked(folder: str, kind: int):
+    """An flock of `kind` on the folder's kernel lock file, held while the block runs (none
+    where the folder cannot hold one: numba then finds no cache there either)."""
+    try:
+        lock = open(os.path.join(folder, "kernels.lock"), "a")
+    except OSError:
+        yield
+        return
+    with lock:
+        fcntl.flock(lock, kind)
+        yield
+
+
+def serialise_cache_files(cache_file=None) -> None:
+    """Makes numba's cache files safe to share between processes: a save (read the index,
+    choose a data file, write both) holds an exclusive lock and a load a shared one. Two
+    processes that compile kernels of one source file at once could otherwise each map
+    their own signature to the same data file, and one of them later load the other's
+    machine code."""
+    if cache_file is None:
+        from numba.core.caching import IndexDataCacheFile as cache_file
+    if getattr(cache_file, "serialised", False):
+        return
+    save, load = cache_file.save, cache_file.load
+
+    @functools.wraps(save)
+    def locked_save(self, key, data):
+        with _locked(self._cache_path, fcntl.LOCK_EX):
+            return save(self, key, data)
+
+    @functools.wraps(load)
+    def locked_load(self, key):
+        with _locked(self._cache_path, fcntl.LOCK_SH):
+            return load(self, key)
+
+    cache_file.save, cache_file.load, cache_file.serialised = locked_save, locked_load, True
+
+
 KERNEL_CACHE = kernel_cache()
 CACHE_KERNELS = KERNEL_CACHE is not None  # what every @numba.njit(cache=...) of the package says
 if CACHE_KERNELS:
+    serialise_cache_files()
     drop_stale_kernels(KERNEL_CACHE)
